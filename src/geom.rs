@@ -1,0 +1,138 @@
+//! Small 2-D geometry shared by the algorithm modules: points and affine maps.
+//!
+//! Image coordinates throughout: x to the right, y down, origin at the centre of the
+//! top-left pixel.
+
+use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
+
+/// A point in image coordinates (pixels).
+pub type Point = nalgebra::Point2<f64>;
+
+/// Builds a [`Point`].
+pub fn pt(x: f64, y: f64) -> Point {
+    Point::new(x, y)
+}
+
+/// Twice the signed area of the triangle `a b c` (positive when `a b c` turns
+/// counter-clockwise in a y-up frame, i.e. clockwise on screen with y down).
+pub fn cross(a: &Point, b: &Point, c: &Point) -> f64 {
+    (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x)
+}
+
+/// Unsigned area of the triangle `a b c`.
+pub fn triangle_area(a: &Point, b: &Point, c: &Point) -> f64 {
+    0.5 * cross(a, b, c).abs()
+}
+
+/// A 2-D affine map `p ↦ A p + t`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Affine {
+    /// The linear part.
+    pub a: Matrix2<f64>,
+    /// The translation.
+    pub t: Vector2<f64>,
+}
+
+impl Default for Affine {
+    fn default() -> Self {
+        Self::identity()
+    }
+}
+
+impl Affine {
+    /// The identity map.
+    pub fn identity() -> Self {
+        Self { a: Matrix2::identity(), t: Vector2::zeros() }
+    }
+
+    /// A pure translation.
+    pub fn translation(dx: f64, dy: f64) -> Self {
+        Self { a: Matrix2::identity(), t: Vector2::new(dx, dy) }
+    }
+
+    /// Applies the map to a point.
+    pub fn apply(&self, p: &Point) -> Point {
+        Point::from(self.a * p.coords + self.t)
+    }
+
+    /// `self ∘ other`: first `other`, then `self`.
+    pub fn compose(&self, other: &Affine) -> Affine {
+        Affine { a: self.a * other.a, t: self.a * other.t + self.t }
+    }
+
+    /// The inverse map, or `None` when the linear part is singular.
+    pub fn inverse(&self) -> Option<Affine> {
+        let inv = self.a.try_inverse()?;
+        Some(Affine { a: inv, t: -(inv * self.t) })
+    }
+
+    /// Determinant of the linear part (negative: the map flips orientation).
+    pub fn det(&self) -> f64 {
+        self.a.determinant()
+    }
+
+    /// The unique affine map taking triangle `src` onto triangle `dst`, or `None`
+    /// when `src` is degenerate.
+    pub fn from_triangles(src: &[Point; 3], dst: &[Point; 3]) -> Option<Affine> {
+        let s = Matrix3::new(
+            src[0].x, src[1].x, src[2].x, //
+            src[0].y, src[1].y, src[2].y, //
+            1.0, 1.0, 1.0,
+        );
+        let inv = s.try_inverse()?;
+        let dx = Vector3::new(dst[0].x, dst[1].x, dst[2].x);
+        let dy = Vector3::new(dst[0].y, dst[1].y, dst[2].y);
+        let rx = inv.transpose() * dx;
+        let ry = inv.transpose() * dy;
+        Some(Affine {
+            a: Matrix2::new(rx[0], rx[1], ry[0], ry[1]),
+            t: Vector2::new(rx[2], ry[2]),
+        })
+    }
+
+    /// Least-squares affine map taking `src[i]` to `dst[i]` (at least three points
+    /// not on one line), or `None` when degenerate.
+    pub fn fit(src: &[Point], dst: &[Point]) -> Option<Affine> {
+        if src.len() != dst.len() || src.len() < 3 {
+            return None;
+        }
+        let mut ata = Matrix3::<f64>::zeros();
+        let mut atx = Vector3::<f64>::zeros();
+        let mut aty = Vector3::<f64>::zeros();
+        for (s, d) in src.iter().zip(dst) {
+            let v = Vector3::new(s.x, s.y, 1.0);
+            ata += v * v.transpose();
+            atx += v * d.x;
+            aty += v * d.y;
+        }
+        let inv = ata.try_inverse()?;
+        let rx = inv * atx;
+        let ry = inv * aty;
+        Some(Affine { a: Matrix2::new(rx[0], rx[1], ry[0], ry[1]), t: Vector2::new(rx[2], ry[2]) })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn triangle_map_is_exact_and_invertible() {
+        let src = [pt(0.0, 0.0), pt(10.0, 0.0), pt(0.0, 5.0)];
+        let dst = [pt(3.0, 4.0), pt(12.0, 7.0), pt(1.0, 9.0)];
+        let m = Affine::from_triangles(&src, &dst).unwrap();
+        for (s, d) in src.iter().zip(&dst) {
+            assert!((m.apply(s) - d).norm() < 1e-9);
+        }
+        let back = m.inverse().unwrap();
+        assert!((back.apply(&dst[1]) - src[1]).norm() < 1e-9);
+        let fit = Affine::fit(&src, &dst).unwrap();
+        assert!((fit.a - m.a).norm() < 1e-9 && (fit.t - m.t).norm() < 1e-9);
+    }
+
+    #[test]
+    fn degenerate_triangle_has_no_map() {
+        let src = [pt(0.0, 0.0), pt(1.0, 1.0), pt(2.0, 2.0)];
+        assert!(Affine::from_triangles(&src, &src).is_none());
+    }
+}

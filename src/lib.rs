@@ -1,0 +1,26 @@
+//! # dtm-retarget
+//!
+//! Image-based motion retargeting with the Delaunay Triangles Model (Lee & Jung): a
+//! performer filmed by a static camera drives a still photograph of a subject.
+//!
+//! Layout (see `docs/ARCHITECTURE.md`):
+//! - [`runtime`]: a generic streaming runtime — stages on threads, bounded links,
+//!   metrics, shutdown. Knows nothing of video.
+//! - [`media`]: sources (video files, image sequences) and sinks (encoders, PNG
+//!   sequences) over FFmpeg.
+//! - [`segment`], [`dtm`], [`retarget`], [`warp`]: the paper's algorithm, one plain
+//!   library per step — no threads, channels or I/O inside.
+//! - [`scene`]: a synthetic scene renderer with ground truth, for the demo and tests.
+//! - [`pipeline`]: assembles concrete stages from a pipeline description.
+//! - [`config`]: layered, validated configuration.
+
+pub mod config;
+pub mod dtm;
+pub mod geom;
+pub mod media;
+pub mod pipeline;
+pub mod retarget;
+pub mod runtime;
+pub mod scene;
+pub mod segment;
+pub mod warp;

@@ -1,0 +1,1 @@
+//! Assembles concrete stages from a pipeline description.
