@@ -1,3 +1,342 @@
-fn main() {
-    println!("dtm-retarget");
+//! The `dtm-retarget` command line.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::{anyhow, Context, Result};
+use clap::{Args, Parser, Subcommand};
+use dtm_retarget::config::{Config, ConfigError, ConfigLoader};
+use dtm_retarget::pipeline::{self, BuildError, PipelineSpec};
+use dtm_retarget::runtime::{RunReport, StopToken};
+
+/// Image-based motion retargeting with the Delaunay Triangles Model (Lee & Jung).
+#[derive(Parser, Debug)]
+#[command(name = "dtm-retarget", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run source → background model → sinks on a performer clip.
+    Analyze(AnalyzeArgs),
+    /// Render the built-in scene and analyze it.
+    Demo(DemoArgs),
+    /// Run a pipeline description (pipelines/*.toml).
+    Run(RunArgs),
+    /// Check a pipeline or config file and report every problem.
+    Validate(ValidateArgs),
+    /// Print the effective configuration.
+    Config(ConfigArgs),
+}
+
+#[derive(Args, Debug, Clone, Default)]
+struct ConfigArgs {
+    /// A config file layered over the defaults (repeatable; later wins).
+    #[arg(long = "config", value_name = "FILE")]
+    configs: Vec<PathBuf>,
+    /// Override one value: section.key=value (repeatable; applied last).
+    #[arg(long = "set", value_name = "K=V")]
+    sets: Vec<String>,
+}
+
+#[derive(Args, Debug, Clone, Default)]
+struct RunOpts {
+    /// Print a per-stage table at the end.
+    #[arg(long)]
+    stats: bool,
+    /// Write the run's figures as JSON.
+    #[arg(long, value_name = "FILE")]
+    stats_json: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+#[derive(Args, Debug)]
+struct AnalyzeArgs {
+    /// The performer: a video file or an image pattern (dir/%05d.png, 0-based).
+    #[arg(long, value_name = "VIDEO|PATTERN")]
+    performer: String,
+    /// Write one 8-bit PNG mask per input frame (255 = performer): a pattern such as masks/%05d.png.
+    #[arg(long, value_name = "PATTERN")]
+    performer_masks: Option<String>,
+    /// Write the input with the silhouette drawn on it (a video file or a PNG pattern).
+    #[arg(long, value_name = "VIDEO|PATTERN")]
+    overlay: Option<String>,
+    #[command(flatten)]
+    config: ConfigArgs,
+    #[command(flatten)]
+    run: RunOpts,
+}
+
+#[derive(Args, Debug)]
+struct DemoArgs {
+    /// Where to write the demo's inputs and outputs.
+    #[arg(long, value_name = "DIR", default_value = "demo-output")]
+    output_dir: PathBuf,
+    #[command(flatten)]
+    config: ConfigArgs,
+    #[command(flatten)]
+    run: RunOpts,
+}
+
+#[derive(Args, Debug)]
+struct RunArgs {
+    /// The pipeline description.
+    pipeline: PathBuf,
+    #[command(flatten)]
+    config: ConfigArgs,
+    #[command(flatten)]
+    run: RunOpts,
+}
+
+#[derive(Args, Debug)]
+struct ValidateArgs {
+    /// A pipeline (pipelines/*.toml) or config file.
+    file: PathBuf,
+}
+
+/// Failures, by exit code.
+enum Failure {
+    /// Bad usage, bad config, or unusable input found before processing: exit 2.
+    Usage(anyhow::Error),
+    /// Failure while running: exit 1.
+    Runtime(anyhow::Error),
+}
+
+impl<E: Into<anyhow::Error>> From<E> for Failure {
+    fn from(e: E) -> Self {
+        Failure::Usage(e.into())
+    }
+}
+
+fn print_error(e: &anyhow::Error) {
+    let mut msg = e.to_string();
+    for cause in e.chain().skip(1) {
+        msg.push_str(": ");
+        msg.push_str(&cause.to_string());
+    }
+    eprintln!("error: {msg}");
+}
+
+fn main() -> ExitCode {
+    // Panics inside pipeline threads are caught and reported as errors naming the
+    // stage; anything else is a bug, reported in one line.
+    std::panic::set_hook(Box::new(|info| {
+        let t = std::thread::current();
+        let name = t.name().unwrap_or("");
+        if !(name.starts_with("src-") || name.starts_with("stage-") || name.starts_with("sink-")) {
+            eprintln!("error: internal error (please report): {info}");
+        }
+    }));
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    let r = match cli.command {
+        Command::Analyze(a) => analyze(a),
+        Command::Demo(a) => demo(a),
+        Command::Run(a) => run_file(a),
+        Command::Validate(a) => validate(a),
+        Command::Config(a) => print_config(a),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Usage(e)) => {
+            print_error(&e);
+            ExitCode::from(2)
+        }
+        Err(Failure::Runtime(e)) => {
+            print_error(&e);
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn load_config(args: &ConfigArgs, pipeline_overrides: Option<&toml::Table>) -> Result<Config> {
+    Ok(config_layers(args, pipeline_overrides)?)
+}
+
+fn config_layers(args: &ConfigArgs, pipeline_overrides: Option<&toml::Table>) -> Result<Config, ConfigError> {
+    let mut l = ConfigLoader::new();
+    if let Some(t) = pipeline_overrides {
+        l.add_table(t.clone(), "pipeline [config]");
+    }
+    for f in &args.configs {
+        l.add_file(f)?;
+    }
+    for s in &args.sets {
+        l.add_set(s)?;
+    }
+    l.build()
+}
+
+fn print_config(a: ConfigArgs) -> Result<(), Failure> {
+    let cfg = load_config(&a, None)?;
+    print!("{}", toml::to_string_pretty(&cfg).context("cannot print the configuration")?);
+    Ok(())
+}
+
+fn validate(a: ValidateArgs) -> Result<(), Failure> {
+    let text = std::fs::read_to_string(&a.file).with_context(|| format!("cannot read {}", a.file.display()))?;
+    let table: toml::Table =
+        text.parse().map_err(|e: toml::de::Error| anyhow!("{} is not valid TOML: {}", a.file.display(), e.message()))?;
+    if table.contains_key("source") || table.contains_key("sinks") || table.contains_key("stages") {
+        let spec = PipelineSpec::from_toml(&text).map_err(|m| anyhow!("{}: {m}", a.file.display()))?;
+        let mut problems = spec.check();
+        match config_layers(&ConfigArgs::default(), Some(&spec.config)) {
+            Err(ConfigError::Invalid(v)) => problems.extend(v),
+            Err(e) => return Err(e.into()),
+            Ok(_) => {}
+        }
+        if !problems.is_empty() {
+            return Err(BuildError::Invalid(problems).into());
+        }
+        println!("{}: a valid pipeline", a.file.display());
+    } else {
+        let mut l = ConfigLoader::new();
+        l.add_str(&text, &a.file.display().to_string())?;
+        l.build()?;
+        println!("{}: a valid configuration", a.file.display());
+    }
+    Ok(())
+}
+
+fn run_file(a: RunArgs) -> Result<(), Failure> {
+    let text = std::fs::read_to_string(&a.pipeline).with_context(|| format!("cannot read {}", a.pipeline.display()))?;
+    // `--set source.path=…` and `--set sinks…` address the pipeline; other keys the config.
+    let mut table: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| anyhow!("{} is not valid TOML: {}", a.pipeline.display(), e.message()))?;
+    let mut config_sets = Vec::new();
+    for s in &a.config.sets {
+        let key = s.split('=').next().unwrap_or("");
+        if key.starts_with("source.") || key == "name" {
+            let t = dtm_retarget::config::parse_assignment(s)?;
+            merge(&mut table, t);
+        } else {
+            config_sets.push(s.clone());
+        }
+    }
+    let spec: PipelineSpec = table
+        .try_into()
+        .map_err(|e: toml::de::Error| anyhow!("{}: {}", a.pipeline.display(), e.message().trim()))?;
+    let cfg = load_config(&ConfigArgs { configs: a.config.configs.clone(), sets: config_sets }, Some(&spec.config))?;
+    execute(&spec, &cfg, &a.run)
+}
+
+fn merge(dst: &mut toml::Table, src: toml::Table) {
+    for (k, v) in src {
+        match (dst.get_mut(&k), v) {
+            (Some(toml::Value::Table(d)), toml::Value::Table(s)) => merge(d, s),
+            (_, v) => {
+                dst.insert(k, v);
+            }
+        }
+    }
+}
+
+fn analyze(a: AnalyzeArgs) -> Result<(), Failure> {
+    let cfg = load_config(&a.config, None)?;
+    let spec = pipeline::analyze_spec(&a.performer, a.performer_masks.as_deref(), a.overlay.as_deref());
+    execute(&spec, &cfg, &a.run)
+}
+
+fn demo(a: DemoArgs) -> Result<(), Failure> {
+    let cfg = load_config(&a.config, None)?;
+    std::fs::create_dir_all(&a.output_dir)
+        .with_context(|| format!("cannot create the output directory {}", a.output_dir.display()))?;
+    let clip = a.output_dir.join("performer.mkv");
+    if !a.run.quiet {
+        eprintln!("rendering the built-in scene to {}", clip.display());
+    }
+    render_demo_clip(&clip, &cfg).map_err(Failure::Runtime)?;
+    let spec = pipeline::analyze_spec(
+        &clip.to_string_lossy(),
+        Some(&a.output_dir.join("masks/%05d.png").to_string_lossy()),
+        Some(&a.output_dir.join("overlay.mp4").to_string_lossy()),
+    );
+    execute(&spec, &cfg, &a.run)?;
+    if !a.run.quiet {
+        eprintln!("wrote {}", a.output_dir.display());
+    }
+    Ok(())
+}
+
+fn render_demo_clip(path: &Path, cfg: &Config) -> Result<()> {
+    use dtm_retarget::media::{open_writer, Picture, Rational, Timing};
+    use dtm_retarget::scene::{Scene, SceneConfig};
+    let scene = Scene::new(SceneConfig::demo());
+    let sc = scene.config().clone();
+    let fps = Rational::new((sc.fps * 1000.0).round() as i32, 1000);
+    let tb = Rational::new(fps.den, fps.num);
+    let mut enc = cfg.encoder.clone();
+    enc.mkv_codec = dtm_retarget::media::MkvCodec::Ffv1;
+    let mut w = open_writer(&path.to_string_lossy(), &enc, fps, tb)?;
+    for i in 0..scene.frame_count() {
+        let (img, _) = scene.render(i);
+        let t = Timing { index: u64::from(i), pts: i64::from(i), duration: 1, time_base: tb };
+        w.write(&t, Picture::Rgb(&img))?;
+    }
+    w.finish()?;
+    Ok(())
+}
+
+fn execute(spec: &PipelineSpec, cfg: &Config, opts: &RunOpts) -> Result<(), Failure> {
+    let (p, info) = pipeline::build(spec, cfg)?;
+    let stop = StopToken::new();
+    {
+        let stop = stop.clone();
+        // A second handler cannot be installed (tests call several commands); ignore that.
+        let _ = ctrlc::set_handler(move || stop.stop());
+    }
+    let bar = (!opts.quiet && std::io::stderr().is_terminal()).then(|| {
+        let b = indicatif::ProgressBar::new(0);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{spinner} {pos}/{len} frames {per_sec} [{elapsed_precise}] {wide_bar}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b.enable_steady_tick(Duration::from_millis(200));
+        b
+    });
+    let (report, err) = p.run_report(&stop, |pr| {
+        if let Some(b) = &bar {
+            b.set_length(pr.total());
+            b.set_position(pr.done());
+        }
+    });
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    write_stats(&report, opts).map_err(Failure::Runtime)?;
+    let skipped = info.skipped.load(std::sync::atomic::Ordering::Relaxed);
+    if skipped > 0 {
+        eprintln!("warning: {}: skipped {skipped} undecodable packet(s) or frame(s); decoded {} frame(s)", spec.source.path, report.frames);
+    }
+    if stop.is_stopped() && !opts.quiet {
+        eprintln!("interrupted: stopped after {} frames; outputs finalised", report.frames);
+    }
+    match err {
+        Some(e) => Err(Failure::Runtime(e.into())),
+        None => Ok(()),
+    }
+}
+
+fn write_stats(report: &RunReport, opts: &RunOpts) -> Result<()> {
+    if opts.stats {
+        eprint!("{}", report.table());
+    }
+    if let Some(p) = &opts.stats_json {
+        let text = serde_json::to_string_pretty(report)?;
+        std::fs::write(p, text).with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    Ok(())
 }

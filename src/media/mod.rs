@@ -1,6 +1,234 @@
 //! Sources and sinks: video files through FFmpeg, image sequences, PNG sequences.
+//!
+//! A source yields RGB frames with their timing ([`FrameSource`]); a writer takes
+//! pictures with their timing ([`FrameWriter`]). A V4L2 camera plugs in as another
+//! [`FrameSource`].
 
+mod pattern;
+mod sequence;
+mod video;
+
+use std::path::{Path, PathBuf};
+
+use image::{GrayImage, RgbImage, RgbaImage};
 use serde::{Deserialize, Serialize};
+
+pub use pattern::Pattern;
+pub use sequence::{ImageSequenceSource, PngSequenceWriter};
+pub use video::{VideoFileSource, VideoFileWriter};
+
+/// A rational number (time bases, frame rates).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct Rational {
+    /// Numerator.
+    pub num: i32,
+    /// Denominator.
+    pub den: i32,
+}
+
+impl Rational {
+    /// `num / den`.
+    pub const fn new(num: i32, den: i32) -> Self {
+        Self { num, den }
+    }
+    /// As a float (0 when the denominator is 0).
+    pub fn as_f64(self) -> f64 {
+        if self.den == 0 {
+            0.0
+        } else {
+            f64::from(self.num) / f64::from(self.den)
+        }
+    }
+}
+
+/// When a frame is shown.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Timing {
+    /// 0-based index in the input.
+    pub index: u64,
+    /// Presentation timestamp, in `time_base` units.
+    pub pts: i64,
+    /// How long the frame is shown, in `time_base` units.
+    pub duration: i64,
+    /// Unit of `pts` and `duration`, in seconds.
+    pub time_base: Rational,
+}
+
+impl Timing {
+    /// The presentation time in seconds.
+    pub fn seconds(&self) -> f64 {
+        self.pts as f64 * self.time_base.as_f64()
+    }
+}
+
+/// What a source knows of its stream before the first frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StreamInfo {
+    /// Frame width, pixels.
+    pub width: u32,
+    /// Frame height, pixels.
+    pub height: u32,
+    /// Time base of the timestamps.
+    pub time_base: Rational,
+    /// Average frame rate.
+    pub frame_rate: Rational,
+    /// Number of frames, when the container says.
+    pub frames: Option<u64>,
+}
+
+/// A source of RGB frames.
+pub trait FrameSource: Send {
+    /// The stream's properties.
+    fn info(&self) -> &StreamInfo;
+    /// The next frame, or `None` at the end.
+    fn next_frame(&mut self) -> Result<Option<(Timing, RgbImage)>, MediaError>;
+    /// Packets or frames that could not be decoded and were skipped.
+    fn skipped(&self) -> u64 {
+        0
+    }
+}
+
+/// A picture to write.
+#[derive(Clone, Copy, Debug)]
+pub enum Picture<'a> {
+    /// Colour.
+    Rgb(&'a RgbImage),
+    /// Colour with alpha.
+    Rgba(&'a RgbaImage),
+    /// 8-bit grey (masks).
+    Gray(&'a GrayImage),
+}
+
+impl Picture<'_> {
+    /// Width and height.
+    pub fn dimensions(&self) -> (u32, u32) {
+        match self {
+            Picture::Rgb(i) => i.dimensions(),
+            Picture::Rgba(i) => i.dimensions(),
+            Picture::Gray(i) => i.dimensions(),
+        }
+    }
+}
+
+/// A writer of frames (an encoder or an image sequence).
+pub trait FrameWriter: Send {
+    /// Writes one frame.
+    fn write(&mut self, timing: &Timing, picture: Picture<'_>) -> Result<(), MediaError>;
+    /// Finalises the output (drains the encoder, writes the trailer). Idempotent.
+    fn finish(&mut self) -> Result<(), MediaError>;
+}
+
+/// Errors of sources and writers.
+#[derive(Debug, thiserror::Error)]
+pub enum MediaError {
+    /// The input does not exist.
+    #[error("{0}: no such file")]
+    NotFound(PathBuf),
+    /// FFmpeg could not open or read the input.
+    #[error("{path}: cannot open as a video")]
+    Open {
+        /// The input.
+        path: PathBuf,
+        /// FFmpeg's error.
+        #[source]
+        source: ffmpeg_next::Error,
+    },
+    /// The input has no video stream.
+    #[error("{0}: has no video stream")]
+    NoVideoStream(PathBuf),
+    /// The input decoded to no frame at all.
+    #[error("{0}: contains no decodable video frame")]
+    NoFrames(PathBuf),
+    /// An image could not be read.
+    #[error("{path}: cannot read image")]
+    Image {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: image::ImageError,
+    },
+    /// Frames of an image sequence differ in size.
+    #[error("{path}: is {got:?} but the sequence started at {want:?}")]
+    SizeChange {
+        /// The file.
+        path: PathBuf,
+        /// Its size.
+        got: (u32, u32),
+        /// The first frame's size.
+        want: (u32, u32),
+    },
+    /// An output pattern has no frame-number directive.
+    #[error("output pattern {0:?} has no frame number: use a printf directive such as %05d")]
+    BadPattern(String),
+    /// An output's extension is not supported.
+    #[error("{0}: unsupported output format (use .mp4, .mov, .mkv, or a PNG pattern like dir/%05d.png)")]
+    UnsupportedOutput(PathBuf),
+    /// An output cannot be created.
+    #[error("{path}: cannot create output")]
+    Create {
+        /// The output.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// FFmpeg failed while decoding, encoding or muxing.
+    #[error("{path}: {what}")]
+    Ffmpeg {
+        /// The file.
+        path: PathBuf,
+        /// What was being done.
+        what: String,
+        /// FFmpeg's error.
+        #[source]
+        source: ffmpeg_next::Error,
+    },
+    /// Writing an image failed.
+    #[error("{path}: cannot write image")]
+    WriteImage {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: image::ImageError,
+    },
+    /// A frame of another size than the output's.
+    #[error("{path}: frame is {got:?} but the output is {want:?}")]
+    FrameSize {
+        /// The output.
+        path: PathBuf,
+        /// The frame's size.
+        got: (u32, u32),
+        /// The output's size.
+        want: (u32, u32),
+    },
+}
+
+/// Opens a video file or an image-sequence pattern as a source.
+pub fn open_source(spec: &str, cfg: &InputConfig) -> Result<Box<dyn FrameSource>, MediaError> {
+    if Pattern::looks_like(spec) {
+        Ok(Box::new(ImageSequenceSource::open(spec, cfg.sequence_fps)?))
+    } else {
+        Ok(Box::new(VideoFileSource::open(Path::new(spec), cfg)?))
+    }
+}
+
+/// Opens a writer for `spec`: a PNG pattern (`dir/%05d.png`) or a video file by
+/// extension. `rate` and `time_base` describe the incoming frames.
+pub fn open_writer(
+    spec: &str,
+    enc: &EncoderConfig,
+    rate: Rational,
+    time_base: Rational,
+) -> Result<Box<dyn FrameWriter>, MediaError> {
+    let lower = spec.to_ascii_lowercase();
+    if lower.ends_with(".png") {
+        Ok(Box::new(PngSequenceWriter::create(spec)?))
+    } else {
+        Ok(Box::new(VideoFileWriter::create(Path::new(spec), enc, rate, time_base)?))
+    }
+}
 
 use crate::config::{Checker, Validate};
 

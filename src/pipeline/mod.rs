@@ -1,1 +1,295 @@
-//! Assembles concrete stages from a pipeline description.
+//! Assembles concrete stages from a pipeline description, and the thin adapters
+//! between the runtime and the algorithm modules.
+//!
+//! A pipeline description (`pipelines/*.toml`, or built by a CLI command) names a
+//! source, the algorithm stages in order, the sinks, link settings and optional
+//! config overrides. [`PipelineSpec::check`] reports every problem at once;
+//! [`build`] opens the source and the outputs (failures there are input errors, found
+//! before processing) and returns a runnable [`Pipeline`].
+
+mod overlay;
+mod stages;
+
+use std::path::PathBuf;
+use std::sync::atomic::AtomicU64;
+use std::sync::Arc;
+use std::time::Instant;
+
+use image::{GrayImage, RgbImage};
+use serde::{Deserialize, Serialize};
+
+use crate::config::{Config, ConfigIssue};
+use crate::media::{self, MediaError, Timing};
+use crate::runtime::{Item, LinkSpec, Pipeline};
+use crate::segment::Silhouette;
+
+pub use overlay::draw_overlay;
+pub use stages::{BackgroundStage, FileSource, WriterSink};
+
+/// One frame travelling through the pipeline, with everything computed so far.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    /// Index, timestamp, duration.
+    pub timing: Timing,
+    /// When the frame entered the pipeline.
+    pub entered: Instant,
+    /// The decoded RGB image.
+    pub image: Arc<RgbImage>,
+    /// The raw foreground mask, once the background stage has run.
+    pub foreground: Option<Arc<GrayImage>>,
+    /// The performer's silhouette (None: nobody in view), once the background stage has run.
+    pub silhouette: Option<Arc<Silhouette>>,
+}
+
+impl Item for Frame {
+    fn seq(&self) -> u64 {
+        self.timing.index
+    }
+    fn entered(&self) -> Instant {
+        self.entered
+    }
+}
+
+/// The algorithm stages, in the order they must appear.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StageKind {
+    /// Background model and silhouette (paper 2.1).
+    Background,
+}
+
+impl StageKind {
+    /// The stage's name in stats.
+    pub fn name(self) -> &'static str {
+        match self {
+            StageKind::Background => "background",
+        }
+    }
+}
+
+/// What a sink writes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SinkContent {
+    /// The input frames as decoded.
+    Input,
+    /// The performer's silhouette as an 8-bit mask (255 = performer).
+    PerformerMasks,
+    /// The input with the silhouette's outline drawn on it.
+    Overlay,
+}
+
+impl SinkContent {
+    /// The sink's name in stats.
+    pub fn name(self) -> &'static str {
+        match self {
+            SinkContent::Input => "input",
+            SinkContent::PerformerMasks => "performer_masks",
+            SinkContent::Overlay => "overlay",
+        }
+    }
+    /// The first stage this content needs.
+    pub fn needs(self) -> Option<StageKind> {
+        match self {
+            SinkContent::Input => None,
+            SinkContent::PerformerMasks | SinkContent::Overlay => Some(StageKind::Background),
+        }
+    }
+}
+
+/// The source of a pipeline.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SourceSpec {
+    /// A video file, or an image-sequence pattern such as `dir/%05d.png`.
+    pub path: String,
+}
+
+/// An algorithm stage of a pipeline.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StageSpec {
+    /// Which stage.
+    pub kind: StageKind,
+    /// Its input link (default: `[links]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link: Option<LinkSpec>,
+}
+
+/// A sink of a pipeline.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SinkSpec {
+    /// What it writes.
+    pub content: SinkContent,
+    /// Where: a video file (`.mp4`, `.mov`, `.mkv`) or a PNG pattern (`dir/%05d.png`).
+    pub path: String,
+    /// Its input link (default: `[links]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link: Option<LinkSpec>,
+}
+
+/// A whole pipeline description (`pipelines/*.toml`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PipelineSpec {
+    /// A name for messages.
+    #[serde(default)]
+    pub name: String,
+    /// Where frames come from.
+    pub source: SourceSpec,
+    /// Algorithm stages, in order.
+    #[serde(default)]
+    pub stages: Vec<StageSpec>,
+    /// Where results go (none: only the stats).
+    #[serde(default)]
+    pub sinks: Vec<SinkSpec>,
+    /// Config overrides, with the keys of `config/default.toml`.
+    #[serde(default, skip_serializing_if = "toml::Table::is_empty")]
+    pub config: toml::Table,
+}
+
+/// Errors of building a pipeline.
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    /// The description is inconsistent; every problem is listed.
+    #[error("{} pipeline problem(s):\n  {}", .0.len(), .0.iter().map(|i| i.to_string()).collect::<Vec<_>>().join("\n  "))]
+    Invalid(Vec<ConfigIssue>),
+    /// The source could not be opened.
+    #[error("cannot open the input")]
+    Source(#[source] MediaError),
+    /// An output could not be created.
+    #[error("cannot create output `{sink}`")]
+    Sink {
+        /// The sink's name.
+        sink: String,
+        /// The cause.
+        #[source]
+        source: MediaError,
+    },
+}
+
+fn issue(key: &str, value: impl std::fmt::Display, expected: &str) -> ConfigIssue {
+    ConfigIssue { key: key.into(), value: value.to_string(), expected: expected.into(), origin: "pipeline".into() }
+}
+
+impl PipelineSpec {
+    /// Parses a pipeline description.
+    pub fn from_toml(text: &str) -> Result<PipelineSpec, String> {
+        toml::from_str(text).map_err(|e: toml::de::Error| e.message().trim().to_string())
+    }
+
+    /// Every inconsistency at once (stage order, sink needs, output patterns).
+    pub fn check(&self) -> Vec<ConfigIssue> {
+        let mut v = Vec::new();
+        if self.source.path.trim().is_empty() {
+            v.push(issue("source.path", "\"\"", "a video file or an image pattern"));
+        }
+        for (i, w) in self.stages.windows(2).enumerate() {
+            if w[0].kind >= w[1].kind {
+                v.push(issue(
+                    &format!("stages[{}].kind", i + 1),
+                    w[1].kind.name(),
+                    "stages in the order background, dtm, retarget, warp, each once",
+                ));
+            }
+        }
+        for (i, s) in self.sinks.iter().enumerate() {
+            if let Some(need) = s.content.needs() {
+                if !self.stages.iter().any(|st| st.kind == need) {
+                    v.push(issue(
+                        &format!("sinks[{i}].content"),
+                        s.content.name(),
+                        &format!("a pipeline with the `{}` stage", need.name()),
+                    ));
+                }
+            }
+            let lower = s.path.to_ascii_lowercase();
+            if lower.ends_with(".png") {
+                if media::Pattern::parse(&s.path).is_err() {
+                    v.push(issue(&format!("sinks[{i}].path"), &s.path, "a PNG pattern with a frame number, e.g. dir/%05d.png"));
+                }
+            } else if !(lower.ends_with(".mp4") || lower.ends_with(".mov") || lower.ends_with(".m4v") || lower.ends_with(".mkv")) {
+                v.push(issue(&format!("sinks[{i}].path"), &s.path, "a .mp4, .mov or .mkv file, or a PNG pattern"));
+            }
+            for link in s.link.iter() {
+                if !(1..=1024).contains(&link.capacity_frames) {
+                    v.push(issue(&format!("sinks[{i}].link.capacity_frames"), link.capacity_frames, "a value in [1, 1024]"));
+                }
+            }
+        }
+        for (i, s) in self.stages.iter().enumerate() {
+            for link in s.link.iter() {
+                if !(1..=1024).contains(&link.capacity_frames) {
+                    v.push(issue(&format!("stages[{i}].link.capacity_frames"), link.capacity_frames, "a value in [1, 1024]"));
+                }
+            }
+        }
+        v
+    }
+}
+
+/// What [`build`] knows of the run besides the pipeline itself.
+#[derive(Clone, Debug)]
+pub struct BuildInfo {
+    /// The input stream.
+    pub stream: media::StreamInfo,
+    /// Undecodable packets skipped by the source so far.
+    pub skipped: Arc<AtomicU64>,
+}
+
+/// Opens the source and every output and wires the stages. Everything that can be
+/// found wrong before processing is found here.
+pub fn build(spec: &PipelineSpec, cfg: &Config) -> Result<(Pipeline<Frame>, BuildInfo), BuildError> {
+    let problems = spec.check();
+    if !problems.is_empty() {
+        return Err(BuildError::Invalid(problems));
+    }
+    let source = FileSource::open(&spec.source.path, &cfg.input).map_err(BuildError::Source)?;
+    let info = source.info().clone();
+    let built = BuildInfo { stream: info.clone(), skipped: source.skipped_counter() };
+    let mut p = Pipeline::new("decode", Box::new(source));
+    let default_link = cfg.links.spec();
+    for st in &spec.stages {
+        let link = st.link.unwrap_or(default_link);
+        match st.kind {
+            StageKind::Background => {
+                p.stage(st.kind.name(), Box::new(BackgroundStage::new(&cfg.background, &cfg.silhouette)), link);
+            }
+        }
+    }
+    let mut used = std::collections::HashMap::<&str, u32>::new();
+    for s in &spec.sinks {
+        let writer = media::open_writer(&s.path, &cfg.encoder, info.frame_rate, info.time_base)
+            .map_err(|source| BuildError::Sink { sink: s.path.clone(), source })?;
+        let base = s.content.name();
+        let n = used.entry(base).or_insert(0);
+        *n += 1;
+        let name = if *n == 1 { base.to_string() } else { format!("{base}#{n}") };
+        p.sink(&name, Box::new(WriterSink::new(s.content, writer)), s.link.unwrap_or(default_link));
+    }
+    Ok((p, built))
+}
+
+/// The pipeline of `dtm-retarget analyze`.
+pub fn analyze_spec(performer: &str, masks: Option<&str>, overlay: Option<&str>) -> PipelineSpec {
+    let mut sinks = Vec::new();
+    if let Some(m) = masks {
+        sinks.push(SinkSpec { content: SinkContent::PerformerMasks, path: m.into(), link: None });
+    }
+    if let Some(o) = overlay {
+        sinks.push(SinkSpec { content: SinkContent::Overlay, path: o.into(), link: None });
+    }
+    PipelineSpec {
+        name: "analyze".into(),
+        source: SourceSpec { path: performer.into() },
+        stages: vec![StageSpec { kind: StageKind::Background, link: None }],
+        sinks,
+        config: toml::Table::new(),
+    }
+}
+
+/// Paths named by a spec's outputs (to check they differ from the input, etc.).
+pub fn output_paths(spec: &PipelineSpec) -> Vec<PathBuf> {
+    spec.sinks.iter().map(|s| PathBuf::from(&s.path)).collect()
+}

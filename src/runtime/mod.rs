@@ -1,9 +1,140 @@
-//! A generic streaming runtime: stages on their own threads joined by bounded links,
-//! per-stage metrics, end of stream, first-error shutdown. Knows nothing of video.
+//! A generic streaming runtime: a source, stages and sinks, each on its own thread,
+//! joined by bounded links; per-stage metrics; end of stream; first-error shutdown.
+//! It knows nothing of video: items are any `T: Item`.
+//!
+//! End of stream is the closing of a link (every sender dropped): each stage flushes
+//! and closes its own output in turn, so every sink finalises. The first error stops
+//! the source, lets everything downstream of the failing stage flush what it already
+//! has (so files stay playable), and is returned naming its stage.
+//!
+//! ```
+//! use dtm_retarget::runtime::*;
+//! #[derive(Clone)]
+//! struct N(u64, std::time::Instant);
+//! impl Item for N {
+//!     fn seq(&self) -> u64 { self.0 }
+//!     fn entered(&self) -> std::time::Instant { self.1 }
+//! }
+//! struct Count(u64);
+//! impl Source<N> for Count {
+//!     fn next(&mut self) -> Result<Option<N>, BoxError> {
+//!         self.0 += 1;
+//!         Ok((self.0 <= 5).then(|| N(self.0 - 1, std::time::Instant::now())))
+//!     }
+//! }
+//! struct Collect(std::sync::Arc<std::sync::Mutex<Vec<u64>>>);
+//! impl Sink<N> for Collect {
+//!     fn consume(&mut self, item: &N) -> Result<(), BoxError> { self.0.lock().unwrap().push(item.0); Ok(()) }
+//! }
+//! let got = std::sync::Arc::new(std::sync::Mutex::new(vec![]));
+//! let mut p = Pipeline::new("count", Box::new(Count(0)));
+//! p.sink("collect", Box::new(Collect(got.clone())), LinkSpec::default());
+//! let report = p.run(&StopToken::new()).unwrap();
+//! assert_eq!(*got.lock().unwrap(), vec![0, 1, 2, 3, 4]);
+//! assert_eq!(report.frames, 5);
+//! ```
+
+mod link;
+mod metrics;
+
+use std::any::Any;
+use std::collections::HashMap;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread;
+use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
+pub use link::{link, Disconnected, LinkReceiver, LinkSender, LinkStats};
+pub use metrics::{Latency, RunReport, StageStats, Summary};
+
 use crate::config::{Checker, Validate};
+
+/// The error type stages return; the runtime wraps it with the stage's name.
+pub type BoxError = Box<dyn std::error::Error + Send + Sync + 'static>;
+
+/// What the runtime needs to know of an item.
+pub trait Item: Send + 'static {
+    /// Sequence number (frame index).
+    fn seq(&self) -> u64;
+    /// When the item entered the pipeline.
+    fn entered(&self) -> Instant;
+}
+
+/// Produces items. `Ok(None)` ends the stream.
+pub trait Source<T>: Send {
+    /// The next item.
+    fn next(&mut self) -> Result<Option<T>, BoxError>;
+    /// How many items to expect, when known (for progress display).
+    fn len_hint(&self) -> Option<u64> {
+        None
+    }
+}
+
+/// Where a stage puts its results.
+pub struct Output<'a, T> {
+    links: &'a [LinkSender<T>],
+    emitted: u64,
+    gone: bool,
+}
+
+impl<T: Clone> Output<'_, T> {
+    /// Emits one item to every downstream link.
+    pub fn push(&mut self, item: T) {
+        let n = self.links.len();
+        if n == 0 {
+            return;
+        }
+        for l in &self.links[..n - 1] {
+            if l.send(item.clone()).is_err() {
+                self.gone = true;
+            }
+        }
+        if self.links[n - 1].send(item).is_err() {
+            self.gone = true;
+        }
+        self.emitted += 1;
+    }
+}
+
+/// Transforms items: zero, one or more out per item in.
+pub trait Stage<T>: Send {
+    /// Processes one item.
+    fn process(&mut self, item: T, out: &mut Output<'_, T>) -> Result<(), BoxError>;
+    /// Called once at end of stream, before the output closes.
+    fn flush(&mut self, _out: &mut Output<'_, T>) -> Result<(), BoxError> {
+        Ok(())
+    }
+}
+
+/// Consumes items.
+pub trait Sink<T>: Send {
+    /// Consumes one item.
+    fn consume(&mut self, item: &T) -> Result<(), BoxError>;
+    /// Called once at end of stream (or after an upstream failure): finalise outputs.
+    fn finish(&mut self) -> Result<(), BoxError> {
+        Ok(())
+    }
+}
+
+/// A link's capacity and policy.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkSpec {
+    /// Capacity in items.
+    pub capacity_frames: usize,
+    /// Policy when full.
+    pub policy: LinkPolicy,
+}
+
+impl Default for LinkSpec {
+    fn default() -> Self {
+        let d = LinksConfig::default();
+        Self { capacity_frames: d.capacity_frames, policy: d.policy }
+    }
+}
 
 /// What a link does when it is full.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
@@ -32,8 +163,431 @@ impl Default for LinksConfig {
     }
 }
 
+impl LinksConfig {
+    /// As a [`LinkSpec`].
+    pub fn spec(&self) -> LinkSpec {
+        LinkSpec { capacity_frames: self.capacity_frames, policy: self.policy }
+    }
+}
+
 impl Validate for LinksConfig {
     fn validate(&self, section: &str, c: &mut Checker) {
         c.range(&format!("{section}.capacity_frames"), self.capacity_frames, 1, 1024);
+    }
+}
+
+/// Asks a running pipeline to stop: the source ends the stream, everything drains and
+/// every output is finalised. Cheap to clone; safe to trigger from a signal handler.
+#[derive(Clone, Debug, Default)]
+pub struct StopToken(Arc<AtomicBool>);
+
+impl StopToken {
+    /// A token that has not been triggered.
+    pub fn new() -> Self {
+        Self::default()
+    }
+    /// Requests the stop.
+    pub fn stop(&self) {
+        self.0.store(true, Ordering::SeqCst);
+    }
+    /// Whether a stop was requested.
+    pub fn is_stopped(&self) -> bool {
+        self.0.load(Ordering::SeqCst)
+    }
+}
+
+/// Errors of a pipeline run.
+#[derive(Debug, thiserror::Error)]
+pub enum RuntimeError {
+    /// A stage returned an error.
+    #[error("stage `{stage}` failed")]
+    Stage {
+        /// The stage's name.
+        stage: String,
+        /// Its error.
+        #[source]
+        source: BoxError,
+    },
+    /// A stage panicked (a bug).
+    #[error("stage `{stage}` panicked: {message}")]
+    Panic {
+        /// The stage's name.
+        stage: String,
+        /// The panic's message.
+        message: String,
+    },
+    /// A thread could not be started.
+    #[error("cannot start the thread of stage `{stage}`")]
+    Spawn {
+        /// The stage's name.
+        stage: String,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+impl RuntimeError {
+    /// The name of the stage that failed.
+    pub fn stage(&self) -> &str {
+        match self {
+            RuntimeError::Stage { stage, .. } | RuntimeError::Panic { stage, .. } | RuntimeError::Spawn { stage, .. } => {
+                stage
+            }
+        }
+    }
+}
+
+/// Progress observers: the number of items the last sink has finished.
+#[derive(Clone, Debug, Default)]
+pub struct Progress {
+    done: Arc<AtomicU64>,
+    total: Arc<AtomicU64>,
+}
+
+impl Progress {
+    /// Items finished so far.
+    pub fn done(&self) -> u64 {
+        self.done.load(Ordering::Relaxed)
+    }
+    /// Items expected (0 when unknown).
+    pub fn total(&self) -> u64 {
+        self.total.load(Ordering::Relaxed)
+    }
+}
+
+enum Node<T> {
+    Stage(String, Box<dyn Stage<T>>, LinkSpec),
+    Sink(String, Box<dyn Sink<T>>, LinkSpec),
+}
+
+/// A linear pipeline: source → stages → one or more sinks (each sink gets every item).
+pub struct Pipeline<T> {
+    source_name: String,
+    source: Box<dyn Source<T>>,
+    nodes: Vec<Node<T>>,
+    progress: Progress,
+}
+
+struct Shared {
+    failed: AtomicBool,
+    first_error: Mutex<Option<RuntimeError>>,
+    latencies: Mutex<HashMap<u64, f64>>,
+}
+
+impl Shared {
+    fn fail(&self, e: RuntimeError) {
+        self.failed.store(true, Ordering::SeqCst);
+        let mut g = self.first_error.lock().unwrap_or_else(|p| p.into_inner());
+        if g.is_none() {
+            *g = Some(e);
+        }
+    }
+}
+
+fn panic_message(p: Box<dyn Any + Send>) -> String {
+    if let Some(s) = p.downcast_ref::<&str>() {
+        s.to_string()
+    } else if let Some(s) = p.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "unknown panic".into()
+    }
+}
+
+struct Timings {
+    ms: Vec<f64>,
+    frames_in: u64,
+    frames_out: u64,
+}
+
+impl<T: Item + Clone> Pipeline<T> {
+    /// A pipeline reading from `source`.
+    pub fn new(source_name: &str, source: Box<dyn Source<T>>) -> Self {
+        Self { source_name: source_name.into(), source, nodes: Vec::new(), progress: Progress::default() }
+    }
+
+    /// Appends a processing stage fed by a link of `spec`. Stages must come before sinks.
+    pub fn stage(&mut self, name: &str, stage: Box<dyn Stage<T>>, spec: LinkSpec) -> &mut Self {
+        self.nodes.push(Node::Stage(name.into(), stage, spec));
+        self
+    }
+
+    /// Adds a sink fed by its own link of `spec`; every sink gets every item.
+    pub fn sink(&mut self, name: &str, sink: Box<dyn Sink<T>>, spec: LinkSpec) -> &mut Self {
+        self.nodes.push(Node::Sink(name.into(), sink, spec));
+        self
+    }
+
+    /// A handle to watch progress while [`run`](Self::run) is under way.
+    pub fn progress(&self) -> Progress {
+        self.progress.clone()
+    }
+
+    /// Runs to the end of the stream, a stop request or the first error.
+    pub fn run(self, stop: &StopToken) -> Result<RunReport, RuntimeError> {
+        let (report, err) = self.run_report(stop, |_| {});
+        match err {
+            Some(e) => Err(e),
+            None => Ok(report),
+        }
+    }
+
+    /// Runs and always returns the report, with the first error if any.
+    /// `tick` is called on the calling thread about ten times a second while running.
+    pub fn run_report(
+        self,
+        stop: &StopToken,
+        mut tick: impl FnMut(&Progress),
+    ) -> (RunReport, Option<RuntimeError>) {
+        let Pipeline { source_name, mut source, nodes, progress } = self;
+        if let Some(n) = source.len_hint() {
+            progress.total.store(n, Ordering::Relaxed);
+        }
+        let shared = Arc::new(Shared {
+            failed: AtomicBool::new(false),
+            first_error: Mutex::new(None),
+            latencies: Mutex::new(HashMap::new()),
+        });
+        let start = Instant::now();
+        let mut stages: Vec<Node<T>> = Vec::new();
+        let mut sinks: Vec<Node<T>> = Vec::new();
+        for n in nodes {
+            match n {
+                Node::Stage(..) if sinks.is_empty() => stages.push(n),
+                Node::Stage(name, ..) => panic!("stage {name} added after a sink"),
+                Node::Sink(..) => sinks.push(n),
+            }
+        }
+
+        // Links: source → stage0 → … → stageN → (sink links).
+        let mut stage_links = Vec::new();
+        for n in &stages {
+            if let Node::Stage(_, _, spec) = n {
+                stage_links.push(link::<T>(spec.capacity_frames, spec.policy));
+            }
+        }
+        let mut sink_links = Vec::new();
+        for n in &sinks {
+            if let Node::Sink(_, _, spec) = n {
+                sink_links.push(link::<T>(spec.capacity_frames, spec.policy));
+            }
+        }
+        let mut names = vec![source_name.clone()];
+        let mut in_stats: Vec<Option<Arc<LinkStats>>> = vec![None];
+
+        let mut senders_for_next: Vec<LinkSender<T>> = Vec::new();
+        let mut receivers: Vec<LinkReceiver<T>> = Vec::new();
+        for (tx, rx) in stage_links {
+            senders_for_next.push(tx);
+            receivers.push(rx);
+        }
+        let mut sink_txs = Vec::new();
+        let mut sink_rxs = Vec::new();
+        for (tx, rx) in sink_links {
+            sink_txs.push(tx);
+            sink_rxs.push(rx);
+        }
+        // outputs[i] = links that node i (0 = source) writes to.
+        let mut outputs: Vec<Vec<LinkSender<T>>> = Vec::new();
+        for tx in senders_for_next {
+            outputs.push(vec![tx]);
+        }
+        outputs.push(sink_txs);
+        let mut outputs = outputs.into_iter();
+
+        let mut handles: Vec<thread::JoinHandle<Timings>> = Vec::new();
+        let spawn_fail = |shared: &Arc<Shared>, name: &str, e: std::io::Error| {
+            shared.fail(RuntimeError::Spawn { stage: name.into(), source: e });
+        };
+
+        // Source thread.
+        {
+            let out_links = outputs.next().unwrap_or_default();
+            let shared2 = shared.clone();
+            let stop = stop.clone();
+            let name = source_name.clone();
+            match thread::Builder::new().name(format!("src-{name}")).spawn(move || {
+                let mut t = Timings { ms: Vec::new(), frames_in: 0, frames_out: 0 };
+                let mut out = Output { links: &out_links, emitted: 0, gone: false };
+                loop {
+                    if stop.is_stopped() || shared2.failed.load(Ordering::SeqCst) || out.gone {
+                        break;
+                    }
+                    let t0 = Instant::now();
+                    let r = catch_unwind(AssertUnwindSafe(|| source.next()));
+                    match r {
+                        Ok(Ok(Some(item))) => {
+                            t.ms.push(t0.elapsed().as_secs_f64() * 1e3);
+                            out.push(item);
+                        }
+                        Ok(Ok(None)) => break,
+                        Ok(Err(e)) => {
+                            shared2.fail(RuntimeError::Stage { stage: name.clone(), source: e });
+                            break;
+                        }
+                        Err(p) => {
+                            shared2.fail(RuntimeError::Panic { stage: name.clone(), message: panic_message(p) });
+                            break;
+                        }
+                    }
+                }
+                t.frames_out = out.emitted;
+                t
+            }) {
+                Ok(h) => handles.push(h),
+                Err(e) => spawn_fail(&shared, &source_name, e),
+            }
+        }
+
+        // Stage threads.
+        let mut receivers = receivers.into_iter();
+        for n in stages {
+            let Node::Stage(name, mut stage, _) = n else { unreachable!() };
+            let rx = receivers.next().expect("one link per stage");
+            in_stats.push(Some(rx.stats()));
+            names.push(name.clone());
+            let out_links = outputs.next().unwrap_or_default();
+            let shared2 = shared.clone();
+            let name2 = name.clone();
+            match thread::Builder::new().name(format!("stage-{name}")).spawn(move || {
+                let mut t = Timings { ms: Vec::new(), frames_in: 0, frames_out: 0 };
+                let mut out = Output { links: &out_links, emitted: 0, gone: false };
+                let mut ok = true;
+                while let Some(item) = rx.recv() {
+                    t.frames_in += 1;
+                    let t0 = Instant::now();
+                    match catch_unwind(AssertUnwindSafe(|| stage.process(item, &mut out))) {
+                        Ok(Ok(())) => t.ms.push(t0.elapsed().as_secs_f64() * 1e3),
+                        Ok(Err(e)) => {
+                            shared2.fail(RuntimeError::Stage { stage: name2.clone(), source: e });
+                            ok = false;
+                        }
+                        Err(p) => {
+                            shared2.fail(RuntimeError::Panic { stage: name2.clone(), message: panic_message(p) });
+                            ok = false;
+                        }
+                    }
+                    if !ok || out.gone {
+                        break;
+                    }
+                }
+                drop(rx);
+                if ok {
+                    match catch_unwind(AssertUnwindSafe(|| stage.flush(&mut out))) {
+                        Ok(Ok(())) => {}
+                        Ok(Err(e)) => shared2.fail(RuntimeError::Stage { stage: name2.clone(), source: e }),
+                        Err(p) => {
+                            shared2.fail(RuntimeError::Panic { stage: name2.clone(), message: panic_message(p) })
+                        }
+                    }
+                }
+                t.frames_out = out.emitted;
+                t
+            }) {
+                Ok(h) => handles.push(h),
+                Err(e) => spawn_fail(&shared, &name, e),
+            }
+        }
+
+        // Sink threads.
+        for (k, (n, rx)) in sinks.into_iter().zip(sink_rxs).enumerate() {
+            let Node::Sink(name, mut sink, _) = n else { unreachable!() };
+            in_stats.push(Some(rx.stats()));
+            names.push(name.clone());
+            let shared2 = shared.clone();
+            let name2 = name.clone();
+            let progress2 = progress.clone();
+            match thread::Builder::new().name(format!("sink-{name}")).spawn(move || {
+                let mut t = Timings { ms: Vec::new(), frames_in: 0, frames_out: 0 };
+                let mut lat: Vec<(u64, f64)> = Vec::new();
+                let mut ok = true;
+                while let Some(item) = rx.recv() {
+                    t.frames_in += 1;
+                    let t0 = Instant::now();
+                    match catch_unwind(AssertUnwindSafe(|| sink.consume(&item))) {
+                        Ok(Ok(())) => {
+                            t.ms.push(t0.elapsed().as_secs_f64() * 1e3);
+                            t.frames_out += 1;
+                            lat.push((item.seq(), item.entered().elapsed().as_secs_f64() * 1e3));
+                            if k == 0 {
+                                progress2.done.fetch_add(1, Ordering::Relaxed);
+                            }
+                        }
+                        Ok(Err(e)) => {
+                            shared2.fail(RuntimeError::Stage { stage: name2.clone(), source: e });
+                            ok = false;
+                        }
+                        Err(p) => {
+                            shared2.fail(RuntimeError::Panic { stage: name2.clone(), message: panic_message(p) });
+                            ok = false;
+                        }
+                    }
+                    if !ok {
+                        break;
+                    }
+                }
+                drop(rx);
+                // Finalise even after an upstream failure, so that files stay playable.
+                match catch_unwind(AssertUnwindSafe(|| sink.finish())) {
+                    Ok(Ok(())) => {}
+                    Ok(Err(e)) => shared2.fail(RuntimeError::Stage { stage: name2.clone(), source: e }),
+                    Err(p) => shared2.fail(RuntimeError::Panic { stage: name2.clone(), message: panic_message(p) }),
+                }
+                let mut g = shared2.latencies.lock().unwrap_or_else(|p| p.into_inner());
+                for (seq, ms) in lat {
+                    let e = g.entry(seq).or_insert(0.0);
+                    *e = e.max(ms);
+                }
+                t
+            }) {
+                Ok(h) => handles.push(h),
+                Err(e) => spawn_fail(&shared, &name, e),
+            }
+        }
+
+        // Wait, ticking the observer.
+        while handles.iter().any(|h| !h.is_finished()) {
+            tick(&progress);
+            thread::sleep(Duration::from_millis(50));
+        }
+        tick(&progress);
+        let mut stats = Vec::new();
+        for (i, h) in handles.into_iter().enumerate() {
+            let t = match h.join() {
+                Ok(t) => t,
+                Err(p) => {
+                    shared.fail(RuntimeError::Panic { stage: names[i].clone(), message: panic_message(p) });
+                    Timings { ms: vec![], frames_in: 0, frames_out: 0 }
+                }
+            };
+            let s = Summary::of(&t.ms);
+            let link = in_stats.get(i).cloned().flatten();
+            stats.push(StageStats {
+                stage: names[i].clone(),
+                frames_in: t.frames_in,
+                frames_out: t.frames_out,
+                dropped: link.as_ref().map_or(0, |l| l.dropped()),
+                mean_ms: s.mean,
+                p50_ms: s.p50,
+                p95_ms: s.p95,
+                max_ms: s.max,
+                queue_high_water: link.as_ref().map_or(0, |l| l.high_water()),
+                drop_reasons: link.as_ref().map(|l| l.drop_reasons()).unwrap_or_default(),
+            });
+        }
+        let wall_s = start.elapsed().as_secs_f64();
+        let frames = stats.first().map_or(0, |s| s.frames_out);
+        let lat: Vec<f64> = shared.latencies.lock().unwrap_or_else(|p| p.into_inner()).values().copied().collect();
+        let l = Summary::of(&lat);
+        let report = RunReport {
+            stages: stats,
+            frames,
+            wall_s,
+            fps: if wall_s > 0.0 { frames as f64 / wall_s } else { 0.0 },
+            latency_ms: Latency { p50: l.p50, p95: l.p95, max: l.max },
+        };
+        let err = shared.first_error.lock().unwrap_or_else(|p| p.into_inner()).take();
+        (report, err)
     }
 }

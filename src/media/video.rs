@@ -1,0 +1,534 @@
+//! Video files in and out through the system FFmpeg (ffmpeg-next).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+use ffmpeg_next as ff;
+use ff::format::Pixel;
+use ff::software::scaling;
+use image::RgbImage;
+
+use super::{EncoderConfig, FrameSource, FrameWriter, InputConfig, MediaError, MkvCodec, Picture, Rational, StreamInfo, Timing};
+
+static INIT: Once = Once::new();
+
+/// Initialises FFmpeg once and keeps its log quiet (errors only).
+pub(crate) fn init() {
+    INIT.call_once(|| {
+        let _ = ff::init();
+        // DTM_FFMPEG_LOG=1 shows FFmpeg's own messages, for debugging.
+        let level = if std::env::var_os("DTM_FFMPEG_LOG").is_some() { ff::log::Level::Info } else { ff::log::Level::Fatal };
+        ff::log::set_level(level);
+    });
+}
+
+fn is_eagain(e: &ff::Error) -> bool {
+    matches!(e, ff::Error::Other { errno } if *errno == ff::error::EAGAIN)
+}
+
+/// A swscale context moved into the thread that uses it.
+struct Scaler {
+    ctx: scaling::Context,
+    src: (Pixel, u32, u32),
+}
+
+// SAFETY: a SwsContext holds no thread-affine state; it is only ever used by one
+// thread at a time (the stage that owns it), which is all `Send` requires.
+unsafe impl Send for Scaler {}
+
+impl Scaler {
+    fn get(slot: &mut Option<Scaler>, src: (Pixel, u32, u32), dst: (Pixel, u32, u32)) -> Result<&mut Scaler, ff::Error> {
+        if slot.as_ref().map(|s| s.src) != Some(src) {
+            let ctx = scaling::Context::get(src.0, src.1, src.2, dst.0, dst.1, dst.2, scaling::Flags::BILINEAR)?;
+            *slot = Some(Scaler { ctx, src });
+        }
+        Ok(slot.as_mut().expect("just set"))
+    }
+}
+
+/// Decodes the best video stream of a file to RGB frames.
+pub struct VideoFileSource {
+    path: PathBuf,
+    ictx: ff::format::context::Input,
+    stream_index: usize,
+    decoder: ff::decoder::Video,
+    info: StreamInfo,
+    scaler: Option<Scaler>,
+    decoded: ff::frame::Video,
+    rgb: ff::frame::Video,
+    eof_sent: bool,
+    done: bool,
+    index: u64,
+    skipped: u64,
+    read_errors: u32,
+    last_pts: Option<i64>,
+    nominal_duration: i64,
+    peeked: Option<(Timing, RgbImage)>,
+}
+
+// SAFETY: all FFmpeg objects inside are owned exclusively by this value and used from
+// one thread at a time (format contexts, decoders and frames are `Send` in ffmpeg-next;
+// the scaler is wrapped above).
+unsafe impl Send for VideoFileSource {}
+
+impl VideoFileSource {
+    /// Opens `path` and its decoder, and decodes the first frame, so that a file with
+    /// no decodable frame is an input error found before processing.
+    pub fn open(path: &Path, cfg: &InputConfig) -> Result<Self, MediaError> {
+        init();
+        if !path.exists() {
+            return Err(MediaError::NotFound(path.to_path_buf()));
+        }
+        let ictx = ff::format::input(&path).map_err(|source| match source {
+            // A container that ends before its first packet: a video with no frames.
+            ff::Error::Eof => MediaError::NoFrames(path.to_path_buf()),
+            source => MediaError::Open { path: path.to_path_buf(), source },
+        })?;
+        let stream = ictx
+            .streams()
+            .best(ff::media::Type::Video)
+            .ok_or_else(|| MediaError::NoVideoStream(path.to_path_buf()))?;
+        let stream_index = stream.index();
+        let tb = stream.time_base();
+        let mut rate = stream.avg_frame_rate();
+        if rate.numerator() <= 0 || rate.denominator() <= 0 {
+            rate = stream.rate();
+        }
+        if rate.numerator() <= 0 || rate.denominator() <= 0 {
+            rate = ff::Rational::new(25, 1);
+        }
+        let frames = (stream.frames() > 0).then_some(stream.frames() as u64);
+        let mut ctx = ff::codec::context::Context::from_parameters(stream.parameters())
+            .map_err(|source| MediaError::Open { path: path.to_path_buf(), source })?;
+        ctx.set_threading(ff::threading::Config {
+            kind: ff::threading::Type::Frame,
+            count: cfg.decoder_threads as usize,
+            ..Default::default()
+        });
+        let decoder = ctx.decoder().video().map_err(|source| MediaError::Open { path: path.to_path_buf(), source })?;
+        if decoder.width() == 0 || decoder.height() == 0 {
+            return Err(MediaError::NoVideoStream(path.to_path_buf()));
+        }
+        let info = StreamInfo {
+            width: decoder.width(),
+            height: decoder.height(),
+            time_base: Rational::new(tb.numerator(), tb.denominator()),
+            frame_rate: Rational::new(rate.numerator(), rate.denominator()),
+            frames,
+        };
+        // One frame's nominal duration in time-base units.
+        let nominal = (f64::from(tb.denominator()) * f64::from(rate.denominator())
+            / (f64::from(tb.numerator()) * f64::from(rate.numerator())))
+        .round()
+        .max(1.0) as i64;
+        let mut s = Self {
+            path: path.to_path_buf(),
+            ictx,
+            stream_index,
+            decoder,
+            info,
+            scaler: None,
+            decoded: ff::frame::Video::empty(),
+            rgb: ff::frame::Video::empty(),
+            eof_sent: false,
+            done: false,
+            index: 0,
+            skipped: 0,
+            read_errors: 0,
+            last_pts: None,
+            nominal_duration: nominal,
+            peeked: None,
+        };
+        s.peeked = s.decode_next()?;
+        if s.peeked.is_none() {
+            return Err(MediaError::NoFrames(path.to_path_buf()));
+        }
+        Ok(s)
+    }
+
+    fn convert(&mut self) -> Result<(Timing, RgbImage), MediaError> {
+        let (w, h) = (self.info.width, self.info.height);
+        let src = (self.decoded.format(), self.decoded.width(), self.decoded.height());
+        let path = self.path.clone();
+        let ffe = |what: &str| {
+            let path = path.clone();
+            let what = what.to_string();
+            move |source| MediaError::Ffmpeg { path, what, source }
+        };
+        let scaler = Scaler::get(&mut self.scaler, src, (Pixel::RGB24, w, h)).map_err(ffe("cannot convert to RGB"))?;
+        scaler.ctx.run(&self.decoded, &mut self.rgb).map_err(ffe("cannot convert to RGB"))?;
+        let stride = self.rgb.stride(0);
+        let data = self.rgb.data(0);
+        let row = w as usize * 3;
+        let mut img = RgbImage::new(w, h);
+        for (y, out) in img.chunks_exact_mut(row).enumerate() {
+            out.copy_from_slice(&data[y * stride..y * stride + row]);
+        }
+        let pts = match self.decoded.timestamp().or(self.decoded.pts()) {
+            Some(p) if self.last_pts.is_none_or(|l| p > l) => p,
+            _ => self.last_pts.map_or(0, |l| l + self.nominal_duration),
+        };
+        self.last_pts = Some(pts);
+        let d = self.decoded.packet().duration;
+        let duration = if d > 0 { d } else { self.nominal_duration };
+        let timing = Timing { index: self.index, pts, duration, time_base: self.info.time_base };
+        self.index += 1;
+        Ok((timing, img))
+    }
+}
+
+impl FrameSource for VideoFileSource {
+    fn info(&self) -> &StreamInfo {
+        &self.info
+    }
+
+    fn skipped(&self) -> u64 {
+        self.skipped
+    }
+
+    fn next_frame(&mut self) -> Result<Option<(Timing, RgbImage)>, MediaError> {
+        if let Some(f) = self.peeked.take() {
+            return Ok(Some(f));
+        }
+        self.decode_next()
+    }
+}
+
+impl VideoFileSource {
+    fn decode_next(&mut self) -> Result<Option<(Timing, RgbImage)>, MediaError> {
+        loop {
+            if self.done {
+                return Ok(None);
+            }
+            match self.decoder.receive_frame(&mut self.decoded) {
+                Ok(()) => return self.convert().map(Some),
+                Err(ff::Error::Eof) => {
+                    self.done = true;
+                    if self.index == 0 {
+                        return Err(MediaError::NoFrames(self.path.clone()));
+                    }
+                    return Ok(None);
+                }
+                Err(e) if is_eagain(&e) => {}
+                Err(_) => {
+                    // A corrupt frame: skip it, count it, keep going.
+                    self.skipped += 1;
+                    continue;
+                }
+            }
+            if self.eof_sent {
+                // The decoder wants input after EOF: nothing more will come.
+                self.done = true;
+                continue;
+            }
+            let mut pkt = ff::Packet::empty();
+            match pkt.read(&mut self.ictx) {
+                Ok(()) => {
+                    if pkt.stream() != self.stream_index {
+                        continue;
+                    }
+                    if let Err(e) = self.decoder.send_packet(&pkt) {
+                        if !is_eagain(&e) {
+                            self.skipped += 1;
+                        }
+                    }
+                }
+                Err(ff::Error::Eof) => {
+                    let _ = self.decoder.send_eof();
+                    self.eof_sent = true;
+                }
+                Err(_) => {
+                    self.read_errors += 1;
+                    self.skipped += 1;
+                    if self.read_errors > 1000 {
+                        let _ = self.decoder.send_eof();
+                        self.eof_sent = true;
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Codec {
+    H264,
+    Ffv1,
+}
+
+struct Opened {
+    encoder: ff::encoder::Video,
+    stream: usize,
+    stream_tb: ff::Rational,
+    enc_tb: ff::Rational,
+    size: (u32, u32),
+    pix: Pixel,
+}
+
+/// Encodes frames to a video file chosen by extension: `.mp4`/`.mov` → H.264 (yuv420p,
+/// faststart); `.mkv` → H.264 or FFV1 (lossless RGB, exact) by config.
+///
+/// Frames keep their timestamps; every packet gets its frame's duration, so the output
+/// has the input's frame count, rate and duration. Odd sizes are padded to even for
+/// 4:2:0 by repeating the last column/row.
+pub struct VideoFileWriter {
+    path: PathBuf,
+    octx: Option<ff::format::context::Output>,
+    codec: Codec,
+    mp4: bool,
+    cfg: EncoderConfig,
+    rate: ff::Rational,
+    time_base: ff::Rational,
+    opened: Option<Opened>,
+    scaler: Option<Scaler>,
+    src: ff::frame::Video,
+    dst: ff::frame::Video,
+    durations: BTreeMap<i64, i64>,
+    frames: u64,
+    last_pts: Option<i64>,
+    finished: bool,
+}
+
+// SAFETY: see `VideoFileSource`; everything is owned and used by one thread at a time.
+unsafe impl Send for VideoFileWriter {}
+
+impl VideoFileWriter {
+    /// Creates the output file now (so an unwritable path fails before processing);
+    /// the encoder opens at the first frame, when the size is known.
+    pub fn create(path: &Path, cfg: &EncoderConfig, rate: Rational, time_base: Rational) -> Result<Self, MediaError> {
+        init();
+        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+        let (codec, mp4) = match ext.as_str() {
+            "mp4" | "mov" | "m4v" => (Codec::H264, true),
+            "mkv" => (if cfg.mkv_codec == MkvCodec::Ffv1 { Codec::Ffv1 } else { Codec::H264 }, false),
+            _ => return Err(MediaError::UnsupportedOutput(path.to_path_buf())),
+        };
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            if !dir.is_dir() {
+                return Err(MediaError::Create {
+                    path: path.to_path_buf(),
+                    source: std::io::Error::new(std::io::ErrorKind::NotFound, "the directory does not exist"),
+                });
+            }
+        }
+        let octx = ff::format::output(&path).map_err(|source| MediaError::Ffmpeg {
+            path: path.to_path_buf(),
+            what: "cannot create output".into(),
+            source,
+        })?;
+        let rate = if rate.num > 0 && rate.den > 0 { ff::Rational::new(rate.num, rate.den) } else { ff::Rational::new(25, 1) };
+        let time_base = if time_base.num > 0 && time_base.den > 0 {
+            ff::Rational::new(time_base.num, time_base.den)
+        } else {
+            rate.invert()
+        };
+        Ok(Self {
+            path: path.to_path_buf(),
+            octx: Some(octx),
+            codec,
+            mp4,
+            cfg: cfg.clone(),
+            rate,
+            time_base,
+            opened: None,
+            scaler: None,
+            src: ff::frame::Video::empty(),
+            dst: ff::frame::Video::empty(),
+            durations: BTreeMap::new(),
+            frames: 0,
+            last_pts: None,
+            finished: false,
+        })
+    }
+
+    fn err(&self, what: &str) -> impl Fn(ff::Error) -> MediaError {
+        let path = self.path.clone();
+        let what = what.to_string();
+        move |source| MediaError::Ffmpeg { path: path.clone(), what: what.clone(), source }
+    }
+
+    fn open(&mut self, w: u32, h: u32) -> Result<(), MediaError> {
+        let octx = self.octx.as_mut().expect("open before finish");
+        let (codec, pix, size) = match self.codec {
+            Codec::H264 => {
+                let c = ff::encoder::find_by_name("libx264").or_else(|| ff::encoder::find(ff::codec::Id::H264));
+                (c, Pixel::YUV420P, ((w + 1) & !1, (h + 1) & !1))
+            }
+            // FFV1 takes 8-bit RGB only packed (bgr0); planar 8-bit GBR is not among its formats.
+            Codec::Ffv1 => (ff::encoder::find(ff::codec::Id::FFV1), Pixel::BGRZ, (w, h)),
+        };
+        let path = self.path.clone();
+        let mk = |what: &str| {
+            let path = path.clone();
+            let what = what.to_string();
+            move |source| MediaError::Ffmpeg { path, what, source }
+        };
+        let codec = codec.ok_or_else(|| mk("no H.264/FFV1 encoder in this FFmpeg")(ff::Error::EncoderNotFound))?;
+        let global = octx.format().flags().contains(ff::format::Flags::GLOBAL_HEADER);
+        let stream = octx.add_stream(codec).map_err(mk("cannot add a video stream"))?.index();
+        let mut enc = ff::codec::context::Context::new_with_codec(codec)
+            .encoder()
+            .video()
+            .map_err(mk("cannot create the encoder"))?;
+        enc.set_width(size.0);
+        enc.set_height(size.1);
+        enc.set_format(pix);
+        enc.set_time_base(self.time_base);
+        enc.set_frame_rate(Some(self.rate));
+        if global {
+            enc.set_flags(ff::codec::Flags::GLOBAL_HEADER);
+        }
+        let mut opts = ff::Dictionary::new();
+        match self.codec {
+            Codec::H264 => {
+                opts.set("preset", &self.cfg.preset);
+                opts.set("crf", &self.cfg.crf.to_string());
+                if !self.cfg.tune.is_empty() {
+                    opts.set("tune", &self.cfg.tune);
+                }
+            }
+            Codec::Ffv1 => {
+                opts.set("level", "3");
+            }
+        }
+        if self.cfg.threads > 0 {
+            opts.set("threads", &self.cfg.threads.to_string());
+        }
+        let encoder = enc.open_with(opts).map_err(mk("cannot open the encoder"))?;
+        {
+            let mut st = octx.stream_mut(stream).expect("stream just added");
+            st.set_parameters(&encoder);
+            st.set_time_base(self.time_base);
+            st.set_rate(self.rate);
+            st.set_avg_frame_rate(self.rate);
+        }
+        let mut hopts = ff::Dictionary::new();
+        if self.mp4 {
+            hopts.set("movflags", "+faststart");
+        }
+        octx.write_header_with(hopts).map_err(mk("cannot write the header"))?;
+        let stream_tb = octx.stream(stream).expect("stream").time_base();
+        self.src = ff::frame::Video::new(Pixel::RGB24, size.0, size.1);
+        self.dst = ff::frame::Video::new(pix, size.0, size.1);
+        self.opened = Some(Opened { encoder, stream, stream_tb, enc_tb: self.time_base, size, pix });
+        Ok(())
+    }
+
+    fn drain(&mut self) -> Result<(), MediaError> {
+        let err = self.err("cannot encode");
+        let (Some(o), Some(octx)) = (self.opened.as_mut(), self.octx.as_mut()) else { return Ok(()) };
+        let mut pkt = ff::Packet::empty();
+        loop {
+            match o.encoder.receive_packet(&mut pkt) {
+                Ok(()) => {
+                    let d = pkt.pts().and_then(|p| self.durations.remove(&p)).unwrap_or(1);
+                    pkt.set_duration(d);
+                    pkt.set_stream(o.stream);
+                    pkt.rescale_ts(o.enc_tb, o.stream_tb);
+                    pkt.write_interleaved(octx).map_err(&err)?;
+                }
+                Err(e) if is_eagain(&e) => return Ok(()),
+                Err(ff::Error::Eof) => return Ok(()),
+                Err(e) => return Err(err(e)),
+            }
+        }
+    }
+}
+
+impl FrameWriter for VideoFileWriter {
+    fn write(&mut self, timing: &Timing, picture: Picture<'_>) -> Result<(), MediaError> {
+        let (w, h) = picture.dimensions();
+        if self.opened.is_none() {
+            self.open(w, h)?;
+        }
+        let (size, pix) = {
+            let o = self.opened.as_ref().expect("opened");
+            (o.size, o.pix)
+        };
+        let want = if self.codec == Codec::H264 { (size.0 - (w & 1).min(size.0 - w), size.1 - (h & 1).min(size.1 - h)) } else { size };
+        if (w, h) != want && (w, h) != size {
+            return Err(MediaError::FrameSize { path: self.path.clone(), got: (w, h), want: size });
+        }
+        // RGB into the (possibly padded) source frame, row by row.
+        let stride = self.src.stride(0);
+        let data = self.src.data_mut(0);
+        let (sw, sh) = (size.0 as usize, size.1 as usize);
+        let (w, h) = (w as usize, h as usize);
+        for y in 0..sh {
+            let sy = y.min(h - 1);
+            let out = &mut data[y * stride..y * stride + sw * 3];
+            match picture {
+                Picture::Rgb(img) => {
+                    let row = &img.as_raw()[sy * w * 3..(sy + 1) * w * 3];
+                    out[..w * 3].copy_from_slice(row);
+                }
+                Picture::Rgba(img) => {
+                    let row = &img.as_raw()[sy * w * 4..(sy + 1) * w * 4];
+                    for (o, i) in out[..w * 3].chunks_exact_mut(3).zip(row.chunks_exact(4)) {
+                        o.copy_from_slice(&i[..3]);
+                    }
+                }
+                Picture::Gray(img) => {
+                    let row = &img.as_raw()[sy * w..(sy + 1) * w];
+                    for (o, &g) in out[..w * 3].chunks_exact_mut(3).zip(row) {
+                        o.fill(g);
+                    }
+                }
+            }
+            if sw > w {
+                let last = [out[(w - 1) * 3], out[(w - 1) * 3 + 1], out[(w - 1) * 3 + 2]];
+                for px in out[w * 3..].chunks_exact_mut(3) {
+                    px.copy_from_slice(&last);
+                }
+            }
+        }
+        let err = self.err("cannot convert for the encoder");
+        let scaler = Scaler::get(&mut self.scaler, (Pixel::RGB24, size.0, size.1), (pix, size.0, size.1)).map_err(&err)?;
+        scaler.ctx.run(&self.src, &mut self.dst).map_err(&err)?;
+        // Timestamps in the encoder's time base, strictly increasing.
+        let tb = ff::Rational::new(timing.time_base.num.max(1), timing.time_base.den.max(1));
+        let enc_tb = self.opened.as_ref().expect("opened").enc_tb;
+        use ff::Rescale;
+        let mut pts = timing.pts.rescale(tb, enc_tb);
+        if let Some(l) = self.last_pts {
+            if pts <= l {
+                pts = l + 1;
+            }
+        }
+        let dur = timing.duration.rescale(tb, enc_tb).max(1);
+        self.last_pts = Some(pts);
+        self.durations.insert(pts, dur);
+        self.dst.set_pts(Some(pts));
+        let e2 = self.err("cannot encode");
+        self.opened.as_mut().expect("opened").encoder.send_frame(&self.dst).map_err(&e2)?;
+        self.frames += 1;
+        self.drain()
+    }
+
+    fn finish(&mut self) -> Result<(), MediaError> {
+        if self.finished {
+            return Ok(());
+        }
+        self.finished = true;
+        if self.opened.is_none() {
+            // Nothing was written: leave no empty, unplayable file behind.
+            self.octx = None;
+            let _ = std::fs::remove_file(&self.path);
+            return Ok(());
+        }
+        let err = self.err("cannot finish encoding");
+        self.opened.as_mut().expect("opened").encoder.send_eof().map_err(&err)?;
+        self.drain()?;
+        let octx = self.octx.as_mut().expect("octx");
+        octx.write_trailer().map_err(self.err("cannot write the trailer"))?;
+        self.octx = None;
+        Ok(())
+    }
+}
+
+impl Drop for VideoFileWriter {
+    fn drop(&mut self) {
+        let _ = self.finish();
+    }
+}

@@ -1,0 +1,75 @@
+//! Helpers shared by the integration tests: synthetic clips and ffprobe.
+#![allow(dead_code)]
+
+use std::path::Path;
+use std::process::Command;
+
+use dtm_retarget::config::Config;
+use dtm_retarget::media::{open_writer, Picture, Rational, Timing};
+use image::RgbImage;
+
+/// A deterministic test frame: a gradient with a square moving one pixel per frame.
+pub fn pattern_frame(i: u32, w: u32, h: u32) -> RgbImage {
+    RgbImage::from_fn(w, h, |x, y| {
+        let sq = x >= (10 + i) % w && x < (10 + i) % w + 16 && y >= h / 3 && y < h / 3 + 16;
+        if sq {
+            image::Rgb([250, 40, 40])
+        } else {
+            image::Rgb([(x * 255 / w.max(1)) as u8, (y * 255 / h.max(1)) as u8, ((x + y + i) % 256) as u8])
+        }
+    })
+}
+
+/// Writes `n` pattern frames at `fps` to `path` (codec by extension; `ffv1` for .mkv
+/// when `lossless`).
+pub fn write_clip(path: &Path, n: u32, w: u32, h: u32, fps: i32, lossless: bool) {
+    let mut cfg = Config::default().encoder;
+    if lossless {
+        cfg.mkv_codec = dtm_retarget::media::MkvCodec::Ffv1;
+    }
+    let tb = Rational::new(1, fps);
+    let mut wr = open_writer(path.to_str().unwrap(), &cfg, Rational::new(fps, 1), tb).unwrap();
+    for i in 0..n {
+        let t = Timing { index: u64::from(i), pts: i64::from(i), duration: 1, time_base: tb };
+        wr.write(&t, Picture::Rgb(&pattern_frame(i, w, h))).unwrap();
+    }
+    wr.finish().unwrap();
+}
+
+/// ffprobe's view of the first video stream: (frames counted by decoding, avg frame
+/// rate, duration in seconds of the container).
+pub fn ffprobe(path: &Path) -> (u64, String, f64) {
+    let out = Command::new("ffprobe")
+        .args(["-v", "error", "-count_frames", "-select_streams", "v:0"])
+        .args(["-show_entries", "stream=nb_read_frames,avg_frame_rate:format=duration"])
+        .args(["-of", "default=noprint_wrappers=1"])
+        .arg(path)
+        .output()
+        .expect("ffprobe runs (install ffmpeg)");
+    assert!(out.status.success(), "ffprobe failed on {}: {}", path.display(), String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    let get = |k: &str| {
+        text.lines().find_map(|l| l.strip_prefix(&format!("{k}="))).unwrap_or_else(|| panic!("no {k} in {text}")).to_string()
+    };
+    (get("nb_read_frames").parse().unwrap(), get("avg_frame_rate"), get("duration").parse().unwrap())
+}
+
+/// PSNR of two RGB images, dB.
+pub fn psnr(a: &RgbImage, b: &RgbImage) -> f64 {
+    assert_eq!(a.dimensions(), b.dimensions());
+    let mse: f64 = a.as_raw().iter().zip(b.as_raw()).map(|(&x, &y)| (f64::from(x) - f64::from(y)).powi(2)).sum::<f64>()
+        / a.as_raw().len() as f64;
+    if mse == 0.0 {
+        f64::INFINITY
+    } else {
+        10.0 * (255.0f64 * 255.0 / mse).log10()
+    }
+}
+
+/// A fresh temporary directory for one test.
+pub fn tmpdir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("dtm-retarget-tests-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
