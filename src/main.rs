@@ -21,7 +21,7 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Run source → background model → sinks on a performer clip.
+    /// Run source → background model → DTM → sinks on a performer clip.
     Analyze(AnalyzeArgs),
     /// Render the built-in scene and analyze it.
     Demo(DemoArgs),
@@ -64,9 +64,12 @@ struct AnalyzeArgs {
     /// Write one 8-bit PNG mask per input frame (255 = performer): a pattern such as masks/%05d.png.
     #[arg(long, value_name = "PATTERN")]
     performer_masks: Option<String>,
-    /// Write the input with the silhouette drawn on it (a video file or a PNG pattern).
+    /// Write the input with the silhouette and the DTM drawn on it (a video file or a PNG pattern).
     #[arg(long, value_name = "VIDEO|PATTERN")]
     overlay: Option<String>,
+    /// Write the DTM of every frame as JSON lines.
+    #[arg(long, value_name = "FILE.jsonl")]
+    dtm_log: Option<String>,
     #[command(flatten)]
     config: ConfigArgs,
     #[command(flatten)]
@@ -246,7 +249,8 @@ fn merge(dst: &mut toml::Table, src: toml::Table) {
 
 fn analyze(a: AnalyzeArgs) -> Result<(), Failure> {
     let cfg = load_config(&a.config, None)?;
-    let spec = pipeline::analyze_spec(&a.performer, a.performer_masks.as_deref(), a.overlay.as_deref());
+    let spec =
+        pipeline::analyze_spec(&a.performer, a.performer_masks.as_deref(), a.overlay.as_deref(), a.dtm_log.as_deref());
     execute(&spec, &cfg, &a.run)
 }
 
@@ -263,6 +267,7 @@ fn demo(a: DemoArgs) -> Result<(), Failure> {
         &clip.to_string_lossy(),
         Some(&a.output_dir.join("masks/%05d.png").to_string_lossy()),
         Some(&a.output_dir.join("overlay.mp4").to_string_lossy()),
+        Some(&a.output_dir.join("dtm.jsonl").to_string_lossy()),
     );
     execute(&spec, &cfg, &a.run)?;
     if !a.run.quiet {

@@ -7,6 +7,7 @@
 //! [`build`] opens the source and the outputs (failures there are input errors, found
 //! before processing) and returns a runnable [`Pipeline`].
 
+mod log;
 mod overlay;
 mod stages;
 
@@ -21,10 +22,11 @@ use serde::{Deserialize, Serialize};
 use crate::config::{Config, ConfigIssue};
 use crate::media::{self, MediaError, Timing};
 use crate::runtime::{Item, LinkSpec, Pipeline};
+use crate::dtm::DtmFrame;
 use crate::segment::Silhouette;
 
 pub use overlay::draw_overlay;
-pub use stages::{BackgroundStage, FileSource, WriterSink};
+pub use stages::{BackgroundStage, DtmLogSink, DtmStage, FileSource, WriterSink};
 
 /// One frame travelling through the pipeline, with everything computed so far.
 #[derive(Clone, Debug)]
@@ -39,6 +41,8 @@ pub struct Frame {
     pub foreground: Option<Arc<GrayImage>>,
     /// The performer's silhouette (None: nobody in view), once the background stage has run.
     pub silhouette: Option<Arc<Silhouette>>,
+    /// The performer's DTM, once the dtm stage has run.
+    pub dtm: Option<Arc<DtmFrame>>,
 }
 
 impl Item for Frame {
@@ -56,13 +60,24 @@ impl Item for Frame {
 pub enum StageKind {
     /// Background model and silhouette (paper 2.1).
     Background,
+    /// Critical points, the DTM, tracking and update (paper 2.2–3.2).
+    Dtm,
 }
 
 impl StageKind {
+    /// The stage this one needs before it.
+    pub fn needs(self) -> Option<StageKind> {
+        match self {
+            StageKind::Background => None,
+            StageKind::Dtm => Some(StageKind::Background),
+        }
+    }
+
     /// The stage's name in stats.
     pub fn name(self) -> &'static str {
         match self {
             StageKind::Background => "background",
+            StageKind::Dtm => "dtm",
         }
     }
 }
@@ -75,8 +90,10 @@ pub enum SinkContent {
     Input,
     /// The performer's silhouette as an 8-bit mask (255 = performer).
     PerformerMasks,
-    /// The input with the silhouette's outline drawn on it.
+    /// The input with the silhouette's outline (and the DTM when present) drawn on it.
     Overlay,
+    /// One JSON object per frame describing the DTM (`.jsonl`).
+    DtmLog,
 }
 
 impl SinkContent {
@@ -86,6 +103,7 @@ impl SinkContent {
             SinkContent::Input => "input",
             SinkContent::PerformerMasks => "performer_masks",
             SinkContent::Overlay => "overlay",
+            SinkContent::DtmLog => "dtm_log",
         }
     }
     /// The first stage this content needs.
@@ -93,6 +111,7 @@ impl SinkContent {
         match self {
             SinkContent::Input => None,
             SinkContent::PerformerMasks | SinkContent::Overlay => Some(StageKind::Background),
+            SinkContent::DtmLog => Some(StageKind::Dtm),
         }
     }
 }
@@ -185,6 +204,13 @@ impl PipelineSpec {
         if self.source.path.trim().is_empty() {
             v.push(issue("source.path", "\"\"", "a video file or an image pattern"));
         }
+        for (i, st) in self.stages.iter().enumerate() {
+            if let Some(need) = st.kind.needs() {
+                if !self.stages[..i].iter().any(|s| s.kind == need) {
+                    v.push(issue(&format!("stages[{i}].kind"), st.kind.name(), &format!("the `{}` stage before it", need.name())));
+                }
+            }
+        }
         for (i, w) in self.stages.windows(2).enumerate() {
             if w[0].kind >= w[1].kind {
                 v.push(issue(
@@ -205,7 +231,11 @@ impl PipelineSpec {
                 }
             }
             let lower = s.path.to_ascii_lowercase();
-            if lower.ends_with(".png") {
+            if s.content == SinkContent::DtmLog {
+                if !(lower.ends_with(".jsonl") || lower.ends_with(".json")) {
+                    v.push(issue(&format!("sinks[{i}].path"), &s.path, "a .jsonl file for the DTM log"));
+                }
+            } else if lower.ends_with(".png") {
                 if media::Pattern::parse(&s.path).is_err() {
                     v.push(issue(&format!("sinks[{i}].path"), &s.path, "a PNG pattern with a frame number, e.g. dir/%05d.png"));
                 }
@@ -256,10 +286,18 @@ pub fn build(spec: &PipelineSpec, cfg: &Config) -> Result<(Pipeline<Frame>, Buil
             StageKind::Background => {
                 p.stage(st.kind.name(), Box::new(BackgroundStage::new(&cfg.background, &cfg.silhouette)), link);
             }
+            StageKind::Dtm => {
+                p.stage(st.kind.name(), Box::new(DtmStage::new(&cfg.dtm)), link);
+            }
         }
     }
     let mut used = std::collections::HashMap::<&str, u32>::new();
     for s in &spec.sinks {
+        if s.content == SinkContent::DtmLog {
+            let sink = DtmLogSink::create(&s.path).map_err(|source| BuildError::Sink { sink: s.path.clone(), source })?;
+            p.sink(s.content.name(), Box::new(sink), s.link.unwrap_or(default_link));
+            continue;
+        }
         let writer = media::open_writer(&s.path, &cfg.encoder, info.frame_rate, info.time_base)
             .map_err(|source| BuildError::Sink { sink: s.path.clone(), source })?;
         let base = s.content.name();
@@ -272,8 +310,11 @@ pub fn build(spec: &PipelineSpec, cfg: &Config) -> Result<(Pipeline<Frame>, Buil
 }
 
 /// The pipeline of `dtm-retarget analyze`.
-pub fn analyze_spec(performer: &str, masks: Option<&str>, overlay: Option<&str>) -> PipelineSpec {
+pub fn analyze_spec(performer: &str, masks: Option<&str>, overlay: Option<&str>, dtm_log: Option<&str>) -> PipelineSpec {
     let mut sinks = Vec::new();
+    if let Some(l) = dtm_log {
+        sinks.push(SinkSpec { content: SinkContent::DtmLog, path: l.into(), link: None });
+    }
     if let Some(m) = masks {
         sinks.push(SinkSpec { content: SinkContent::PerformerMasks, path: m.into(), link: None });
     }
@@ -283,7 +324,10 @@ pub fn analyze_spec(performer: &str, masks: Option<&str>, overlay: Option<&str>)
     PipelineSpec {
         name: "analyze".into(),
         source: SourceSpec { path: performer.into() },
-        stages: vec![StageSpec { kind: StageKind::Background, link: None }],
+        stages: vec![
+            StageSpec { kind: StageKind::Background, link: None },
+            StageSpec { kind: StageKind::Dtm, link: None },
+        ],
         sinks,
         config: toml::Table::new(),
     }

@@ -1,8 +1,11 @@
-//! Diagnostic overlays drawn on the input frame.
+//! Diagnostic overlays drawn on the input frame: the silhouette's outline, the DTM's
+//! triangles, its vertices (measured green, predicted orange), the stick figure and its
+//! root.
 
 use image::{Rgb, RgbImage};
 
 use super::Frame;
+use crate::geom::Point;
 
 fn put(img: &mut RgbImage, x: i32, y: i32, c: Rgb<u8>) {
     if x >= 0 && y >= 0 && (x as u32) < img.width() && (y as u32) < img.height() {
@@ -10,16 +13,64 @@ fn put(img: &mut RgbImage, x: i32, y: i32, c: Rgb<u8>) {
     }
 }
 
-/// The input with the silhouette's outline (and, when present, the DTM) drawn on it.
-pub fn draw_overlay(f: &Frame) -> RgbImage {
-    let mut img = (*f.image).clone();
-    if let Some(s) = &f.silhouette {
-        let c = Rgb([0, 255, 0]);
-        for p in &s.contour {
-            for (dx, dy) in [(0, 0), (1, 0), (0, 1)] {
-                put(&mut img, p[0] + dx, p[1] + dy, c);
+/// Draws a line segment (DDA), clipped to the image.
+pub fn line(img: &mut RgbImage, a: Point, b: Point, c: Rgb<u8>) {
+    let n = (b.x - a.x).abs().max((b.y - a.y).abs()).ceil().clamp(1.0, 20_000.0) as i32;
+    for i in 0..=n {
+        let t = f64::from(i) / f64::from(n);
+        put(img, (a.x + (b.x - a.x) * t).round() as i32, (a.y + (b.y - a.y) * t).round() as i32, c);
+    }
+}
+
+/// Draws a filled disc.
+pub fn disc(img: &mut RgbImage, p: Point, r: i32, c: Rgb<u8>) {
+    let (cx, cy) = (p.x.round() as i32, p.y.round() as i32);
+    for dy in -r..=r {
+        for dx in -r..=r {
+            if dx * dx + dy * dy <= r * r {
+                put(img, cx + dx, cy + dy, c);
             }
         }
     }
+}
+
+/// The input with the silhouette (and the DTM, when present) drawn on it.
+pub fn draw_overlay(f: &Frame) -> RgbImage {
+    let mut img = (*f.image).clone();
+    draw_overlay_into(f, &mut img);
     img
+}
+
+/// Draws the overlay onto `img` (the frame's own image or a copy of it).
+pub fn draw_overlay_into(f: &Frame, img: &mut RgbImage) {
+    if let Some(s) = &f.silhouette {
+        let c = Rgb([0, 255, 0]);
+        for p in &s.contour {
+            put(img, p[0], p[1], c);
+        }
+    }
+    let Some(d) = &f.dtm else { return };
+    for t in &d.triangles {
+        if let Some([a, b, c]) = d.triangle_points(t) {
+            let col = Rgb([255, 255, 0]);
+            line(img, a, b, col);
+            line(img, b, c, col);
+            line(img, c, a, col);
+        }
+    }
+    for &(i, j) in &d.graph.edges {
+        if let (Some(a), Some(b)) = (d.graph.nodes.get(i), d.graph.nodes.get(j)) {
+            line(img, *a, *b, Rgb([0, 200, 255]));
+        }
+    }
+    for n in &d.graph.nodes {
+        disc(img, *n, 1, Rgb([0, 200, 255]));
+    }
+    if let Some(r) = d.graph.root.and_then(|r| d.graph.nodes.get(r)) {
+        disc(img, *r, 4, Rgb([255, 0, 255]));
+    }
+    for v in &d.vertices {
+        let c = if v.measured { Rgb([0, 255, 0]) } else { Rgb([255, 140, 0]) };
+        disc(img, v.pos, 2, c);
+    }
 }

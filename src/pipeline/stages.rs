@@ -9,6 +9,7 @@ use image::GrayImage;
 use super::{draw_overlay, Frame, SinkContent};
 use crate::media::{self, FrameSource, FrameWriter, InputConfig, MediaError, Picture, StreamInfo};
 use crate::runtime::{BoxError, Output, Sink, Source, Stage};
+use crate::dtm::{DtmConfig, DtmTracker};
 use crate::segment::{BackgroundConfig, Segmenter, SilhouetteConfig};
 
 /// A media source as a runtime source.
@@ -52,6 +53,7 @@ impl Source<Frame> for FileSource {
             image: Arc::new(img),
             foreground: None,
             silhouette: None,
+            dtm: None,
         }))
     }
 
@@ -84,6 +86,65 @@ impl Stage<Frame> for BackgroundStage {
         f.foreground = Some(Arc::new(seg.foreground));
         f.silhouette = seg.silhouette.map(Arc::new);
         out.push(f);
+        Ok(())
+    }
+}
+
+/// Critical points, the DTM, tracking and update (stage `dtm`).
+pub struct DtmStage {
+    tracker: DtmTracker,
+}
+
+impl DtmStage {
+    /// A stage with these parameters.
+    pub fn new(cfg: &DtmConfig) -> Self {
+        Self { tracker: DtmTracker::new(cfg) }
+    }
+}
+
+impl Stage<Frame> for DtmStage {
+    fn process(&mut self, mut f: Frame, out: &mut Output<'_, Frame>) -> Result<(), BoxError> {
+        let dtm = self.tracker.update(f.silhouette.as_deref());
+        f.dtm = Some(Arc::new(dtm.clone()));
+        out.push(f);
+        Ok(())
+    }
+}
+
+/// Writes the DTM of every frame as one JSON object per line.
+pub struct DtmLogSink {
+    path: std::path::PathBuf,
+    out: std::io::BufWriter<std::fs::File>,
+    line: String,
+}
+
+impl DtmLogSink {
+    /// Creates (truncates) the log file.
+    pub fn create(path: &str) -> Result<Self, MediaError> {
+        let p = std::path::PathBuf::from(path);
+        if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|source| MediaError::Create { path: dir.to_path_buf(), source })?;
+        }
+        let f = std::fs::File::create(&p).map_err(|source| MediaError::Create { path: p.clone(), source })?;
+        Ok(Self { path: p, out: std::io::BufWriter::new(f), line: String::new() })
+    }
+}
+
+impl Sink<Frame> for DtmLogSink {
+    fn consume(&mut self, f: &Frame) -> Result<(), BoxError> {
+        use std::io::Write;
+        self.line.clear();
+        super::log::dtm_line(f, &mut self.line);
+        self.line.push('\n');
+        self.out
+            .write_all(self.line.as_bytes())
+            .map_err(|source| MediaError::Create { path: self.path.clone(), source })?;
+        Ok(())
+    }
+
+    fn finish(&mut self) -> Result<(), BoxError> {
+        use std::io::Write;
+        self.out.flush().map_err(|source| MediaError::Create { path: self.path.clone(), source })?;
         Ok(())
     }
 }
@@ -121,6 +182,7 @@ impl Sink<Frame> for WriterSink {
                 let img = draw_overlay(f);
                 self.writer.write(&f.timing, Picture::Rgb(&img))?
             }
+            SinkContent::DtmLog => return Err("the DTM log is not a picture sink".into()),
         }
         Ok(())
     }

@@ -1,0 +1,53 @@
+//! The DTM log (`--dtm-log FILE.jsonl`): one JSON object per input frame.
+//!
+//! `{"frame", "pts" (seconds), "state", "vertices": [{"id", "x", "y", "critical_value",
+//! "measured"}], "triangles": [[id, id, id], …], "root": index into triangles or null,
+//! "born": [ids], "died": [ids]}` — image pixel coordinates, x right, y down, origin at
+//! the top-left pixel's centre.
+
+use serde::Serialize;
+
+use super::Frame;
+use crate::dtm::TrackState;
+
+#[derive(Serialize)]
+struct V {
+    id: u32,
+    x: f64,
+    y: f64,
+    critical_value: f64,
+    measured: bool,
+}
+
+#[derive(Serialize)]
+struct Line<'a> {
+    frame: u64,
+    pts: f64,
+    state: TrackState,
+    vertices: Vec<V>,
+    triangles: Vec<[u32; 3]>,
+    root: Option<usize>,
+    born: &'a [u32],
+    died: &'a [u32],
+}
+
+/// Appends the frame's log line (without the newline) to `out`.
+pub fn dtm_line(f: &Frame, out: &mut String) {
+    let empty = crate::dtm::DtmFrame::default();
+    let d = f.dtm.as_deref().unwrap_or(&empty);
+    let line = Line {
+        frame: f.timing.index,
+        pts: f.timing.seconds(),
+        state: d.state,
+        vertices: d
+            .vertices
+            .iter()
+            .map(|v| V { id: v.id, x: v.pos.x, y: v.pos.y, critical_value: v.critical_value, measured: v.measured })
+            .collect(),
+        triangles: d.triangles.iter().map(|t| t.v).collect(),
+        root: d.graph.root,
+        born: &d.born,
+        died: &d.died,
+    };
+    out.push_str(&serde_json::to_string(&line).expect("plain data serialises"));
+}
