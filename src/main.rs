@@ -23,7 +23,9 @@ struct Cli {
 enum Command {
     /// Run source → background model → DTM → sinks on a performer clip.
     Analyze(AnalyzeArgs),
-    /// Render the built-in scene and analyze it.
+    /// Animate a subject still with a performer clip: the main job.
+    Transcode(TranscodeArgs),
+    /// Render the built-in performer clip and subject still, and transcode them.
     Demo(DemoArgs),
     /// Run a pipeline description (pipelines/*.toml).
     Run(RunArgs),
@@ -70,6 +72,44 @@ struct AnalyzeArgs {
     /// Write the DTM of every frame as JSON lines.
     #[arg(long, value_name = "FILE.jsonl")]
     dtm_log: Option<String>,
+    #[command(flatten)]
+    config: ConfigArgs,
+    #[command(flatten)]
+    run: RunOpts,
+}
+
+#[derive(Args, Debug)]
+struct TranscodeArgs {
+    /// The performer: a video file or an image pattern (dir/%05d.png, 0-based).
+    #[arg(long, value_name = "VIDEO|PATTERN")]
+    performer: String,
+    /// The subject still (PNG or JPEG); its alpha is the silhouette unless --subject-mask is given.
+    #[arg(long, value_name = "IMAGE")]
+    subject: PathBuf,
+    /// The animated subject: a video file (.mp4, .mov, .mkv) or a PNG pattern.
+    #[arg(long, value_name = "VIDEO|PATTERN")]
+    output: String,
+    /// A mask beside a plain subject image (white = subject).
+    #[arg(long, value_name = "IMAGE")]
+    subject_mask: Option<PathBuf>,
+    /// A background plate to show the subject over.
+    #[arg(long, value_name = "IMAGE")]
+    background: Option<PathBuf>,
+    /// Write the subject's warped matte per output frame (8-bit PNG pattern, 255 = subject).
+    #[arg(long, value_name = "PATTERN")]
+    subject_masks: Option<String>,
+    /// Write the performer's silhouette per input frame (8-bit PNG pattern, 255 = performer).
+    #[arg(long, value_name = "PATTERN")]
+    performer_masks: Option<String>,
+    /// Write the performer with the silhouette and the DTM drawn on it.
+    #[arg(long, value_name = "VIDEO|PATTERN")]
+    overlay: Option<String>,
+    /// Write the DTM of every frame as JSON lines (with the subject's vertices).
+    #[arg(long, value_name = "FILE.jsonl")]
+    dtm_log: Option<String>,
+    /// Write performer | DTM | result side by side.
+    #[arg(long, value_name = "VIDEO|PATTERN")]
+    side_by_side: Option<String>,
     #[command(flatten)]
     config: ConfigArgs,
     #[command(flatten)]
@@ -146,6 +186,7 @@ fn main() -> ExitCode {
     };
     let r = match cli.command {
         Command::Analyze(a) => analyze(a),
+        Command::Transcode(a) => transcode(a),
         Command::Demo(a) => demo(a),
         Command::Run(a) => run_file(a),
         Command::Validate(a) => validate(a),
@@ -254,31 +295,61 @@ fn analyze(a: AnalyzeArgs) -> Result<(), Failure> {
     execute(&spec, &cfg, &a.run)
 }
 
+fn transcode(a: TranscodeArgs) -> Result<(), Failure> {
+    let cfg = load_config(&a.config, None)?;
+    let subject = pipeline::SubjectSpec {
+        image: a.subject.to_string_lossy().into_owned(),
+        mask: a.subject_mask.map(|p| p.to_string_lossy().into_owned()),
+        background: a.background.map(|p| p.to_string_lossy().into_owned()),
+    };
+    let outs = pipeline::TranscodeOutputs {
+        output: a.output,
+        subject_masks: a.subject_masks,
+        performer_masks: a.performer_masks,
+        overlay: a.overlay,
+        dtm_log: a.dtm_log,
+        side_by_side: a.side_by_side,
+    };
+    let spec = pipeline::transcode_spec(&a.performer, subject, &outs);
+    execute(&spec, &cfg, &a.run)
+}
+
 fn demo(a: DemoArgs) -> Result<(), Failure> {
     let cfg = load_config(&a.config, None)?;
-    std::fs::create_dir_all(&a.output_dir)
-        .with_context(|| format!("cannot create the output directory {}", a.output_dir.display()))?;
-    let clip = a.output_dir.join("performer.mkv");
+    let dir = &a.output_dir;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create the output directory {}", dir.display()))?;
+    let clip = dir.join("performer.mkv");
+    let still = dir.join("subject.png");
     if !a.run.quiet {
-        eprintln!("rendering the built-in scene to {}", clip.display());
+        eprintln!("rendering the built-in performer clip to {} and the subject still to {}", clip.display(), still.display());
     }
-    render_demo_clip(&clip, &cfg).map_err(Failure::Runtime)?;
-    let spec = pipeline::analyze_spec(
-        &clip.to_string_lossy(),
-        Some(&a.output_dir.join("masks/%05d.png").to_string_lossy()),
-        Some(&a.output_dir.join("overlay.mp4").to_string_lossy()),
-        Some(&a.output_dir.join("dtm.jsonl").to_string_lossy()),
-    );
+    render_demo_inputs(&clip, &still, &cfg).map_err(Failure::Runtime)?;
+    let path = |name: &str| dir.join(name).to_string_lossy().into_owned();
+    let outs = pipeline::TranscodeOutputs {
+        output: path("result.mp4"),
+        subject_masks: None,
+        performer_masks: Some(path("performer-masks/%05d.png")),
+        overlay: Some(path("overlay.mp4")),
+        dtm_log: Some(path("dtm.jsonl")),
+        side_by_side: Some(path("side-by-side.mp4")),
+    };
+    let subject = pipeline::SubjectSpec { image: path("subject.png"), mask: None, background: None };
+    let spec = pipeline::transcode_spec(&clip.to_string_lossy(), subject, &outs);
     execute(&spec, &cfg, &a.run)?;
     if !a.run.quiet {
-        eprintln!("wrote {}", a.output_dir.display());
+        eprintln!("wrote {}: result.mp4, side-by-side.mp4, overlay.mp4, dtm.jsonl, performer-masks/", dir.display());
     }
     Ok(())
 }
 
-fn render_demo_clip(path: &Path, cfg: &Config) -> Result<()> {
+fn render_demo_inputs(path: &Path, still_path: &Path, cfg: &Config) -> Result<()> {
     use dtm_retarget::media::{open_writer, Picture, Rational, Timing};
-    use dtm_retarget::scene::{Scene, SceneConfig};
+    use dtm_retarget::scene::{place_standing, subject_still, FigureSpec, Scene, SceneConfig};
+    let spec = FigureSpec::subject();
+    let pose = place_standing(&spec, 480, 540, 0.8);
+    subject_still(&spec, &pose, 480, 540, 11)
+        .save(still_path)
+        .with_context(|| format!("cannot write {}", still_path.display()))?;
     let scene = Scene::new(SceneConfig::demo());
     let sc = scene.config().clone();
     let fps = Rational::new((sc.fps * 1000.0).round() as i32, 1000);

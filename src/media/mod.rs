@@ -305,12 +305,33 @@ impl Validate for EncoderConfig {
     }
 }
 
+/// What the animated subject is shown over.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum BackgroundMode {
+    /// The whole still is warped, its background anchored in place.
+    #[default]
+    Still,
+    /// A solid colour (`output.background_rgb`).
+    Color,
+}
+
 /// Output composition (`[output]`).
-#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct OutputConfig {
     /// PNG-sequence outputs carry the subject's matte as alpha.
     pub alpha: bool,
+    /// What the subject is shown over (a `--background` plate image overrides this).
+    pub background: BackgroundMode,
+    /// The colour for `background = "color"`, RGB 0–255.
+    pub background_rgb: [u8; 3],
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        Self { alpha: false, background: BackgroundMode::Still, background_rgb: [0, 177, 64] }
+    }
 }
 
 impl Validate for OutputConfig {

@@ -29,6 +29,15 @@ struct Line<'a> {
     root: Option<usize>,
     born: &'a [u32],
     died: &'a [u32],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    subject_vertices: Option<Vec<SV>>,
+}
+
+#[derive(Serialize)]
+struct SV {
+    id: u32,
+    x: f64,
+    y: f64,
 }
 
 /// Appends the frame's log line (without the newline) to `out`.
@@ -48,6 +57,13 @@ pub fn dtm_line(f: &Frame, out: &mut String) {
         root: d.graph.root,
         born: &d.born,
         died: &d.died,
+        // Present in transcode runs: the subject's vertices now (empty before the reference frame).
+        subject_vertices: f.output.as_ref().map(|_| {
+            f.subject_pose
+                .as_deref()
+                .map(|p| p.ids.iter().zip(&p.now).map(|(&id, q)| SV { id, x: q.x, y: q.y }).collect())
+                .unwrap_or_default()
+        }),
     };
     out.push_str(&serde_json::to_string(&line).expect("plain data serialises"));
 }

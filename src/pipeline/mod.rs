@@ -10,23 +10,26 @@
 mod log;
 mod overlay;
 mod stages;
+mod subject;
 
 use std::path::PathBuf;
 use std::sync::atomic::AtomicU64;
 use std::sync::Arc;
 use std::time::Instant;
 
-use image::{GrayImage, RgbImage};
+use image::{GrayImage, RgbImage, RgbaImage};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{Config, ConfigIssue};
 use crate::media::{self, MediaError, Timing};
 use crate::runtime::{Item, LinkSpec, Pipeline};
 use crate::dtm::DtmFrame;
+use crate::retarget::SubjectPose;
 use crate::segment::Silhouette;
 
 pub use overlay::draw_overlay;
-pub use stages::{BackgroundStage, DtmLogSink, DtmStage, FileSource, WriterSink};
+pub use subject::{load_subject, Subject, SubjectError};
+pub use stages::{BackgroundStage, DtmLogSink, DtmStage, FileSource, RetargetStage, WarpStage, WriterSink};
 
 /// One frame travelling through the pipeline, with everything computed so far.
 #[derive(Clone, Debug)]
@@ -43,6 +46,11 @@ pub struct Frame {
     pub silhouette: Option<Arc<Silhouette>>,
     /// The performer's DTM, once the dtm stage has run.
     pub dtm: Option<Arc<DtmFrame>>,
+    /// The subject's DTM now (None: show the still unchanged), once the retarget stage has run.
+    pub subject_pose: Option<Arc<SubjectPose>>,
+    /// The result: RGB composited over the chosen background, alpha = the subject's
+    /// warped matte; once the warp stage has run.
+    pub output: Option<Arc<RgbaImage>>,
 }
 
 impl Item for Frame {
@@ -62,6 +70,10 @@ pub enum StageKind {
     Background,
     /// Critical points, the DTM, tracking and update (paper 2.2–3.2).
     Dtm,
+    /// Correspondence with the subject and motion retargeting (paper 4.1).
+    Retarget,
+    /// Backward RBF texture mapping and compositing (paper 4.2).
+    Warp,
 }
 
 impl StageKind {
@@ -70,6 +82,8 @@ impl StageKind {
         match self {
             StageKind::Background => None,
             StageKind::Dtm => Some(StageKind::Background),
+            StageKind::Retarget => Some(StageKind::Dtm),
+            StageKind::Warp => Some(StageKind::Retarget),
         }
     }
 
@@ -78,6 +92,8 @@ impl StageKind {
         match self {
             StageKind::Background => "background",
             StageKind::Dtm => "dtm",
+            StageKind::Retarget => "retarget",
+            StageKind::Warp => "warp",
         }
     }
 }
@@ -94,6 +110,12 @@ pub enum SinkContent {
     Overlay,
     /// One JSON object per frame describing the DTM (`.jsonl`).
     DtmLog,
+    /// The animated subject.
+    Output,
+    /// The subject's warped matte as an 8-bit mask (255 = subject).
+    SubjectMasks,
+    /// Performer | DTM overlay | result, side by side.
+    SideBySide,
 }
 
 impl SinkContent {
@@ -104,6 +126,9 @@ impl SinkContent {
             SinkContent::PerformerMasks => "performer_masks",
             SinkContent::Overlay => "overlay",
             SinkContent::DtmLog => "dtm_log",
+            SinkContent::Output => "output",
+            SinkContent::SubjectMasks => "subject_masks",
+            SinkContent::SideBySide => "side_by_side",
         }
     }
     /// The first stage this content needs.
@@ -112,6 +137,7 @@ impl SinkContent {
             SinkContent::Input => None,
             SinkContent::PerformerMasks | SinkContent::Overlay => Some(StageKind::Background),
             SinkContent::DtmLog => Some(StageKind::Dtm),
+            SinkContent::Output | SinkContent::SubjectMasks | SinkContent::SideBySide => Some(StageKind::Warp),
         }
     }
 }
@@ -122,6 +148,20 @@ impl SinkContent {
 pub struct SourceSpec {
     /// A video file, or an image-sequence pattern such as `dir/%05d.png`.
     pub path: String,
+}
+
+/// The subject of a retargeting pipeline.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SubjectSpec {
+    /// The still (PNG or JPEG); its alpha is the silhouette unless `mask` is given.
+    pub image: String,
+    /// A mask beside a plain image (white = subject).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mask: Option<String>,
+    /// A background plate to show the subject over.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub background: Option<String>,
 }
 
 /// An algorithm stage of a pipeline.
@@ -157,6 +197,9 @@ pub struct PipelineSpec {
     pub name: String,
     /// Where frames come from.
     pub source: SourceSpec,
+    /// The subject (needed by the `retarget` and `warp` stages).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub subject: Option<SubjectSpec>,
     /// Algorithm stages, in order.
     #[serde(default)]
     pub stages: Vec<StageSpec>,
@@ -177,6 +220,18 @@ pub enum BuildError {
     /// The source could not be opened.
     #[error("cannot open the input")]
     Source(#[source] MediaError),
+    /// The subject cannot be used.
+    #[error("unusable subject")]
+    Subject(#[source] SubjectError),
+    /// The background plate cannot be read.
+    #[error("{path}: cannot read the background image")]
+    Background {
+        /// The file.
+        path: String,
+        /// The cause.
+        #[source]
+        source: image::ImageError,
+    },
     /// An output could not be created.
     #[error("cannot create output `{sink}`")]
     Sink {
@@ -203,6 +258,10 @@ impl PipelineSpec {
         let mut v = Vec::new();
         if self.source.path.trim().is_empty() {
             v.push(issue("source.path", "\"\"", "a video file or an image pattern"));
+        }
+        let wants_subject = self.stages.iter().any(|s| matches!(s.kind, StageKind::Retarget | StageKind::Warp));
+        if wants_subject && self.subject.as_ref().is_none_or(|s| s.image.trim().is_empty()) {
+            v.push(issue("subject.image", "(none)", "a subject image for the retarget and warp stages"));
         }
         for (i, st) in self.stages.iter().enumerate() {
             if let Some(need) = st.kind.needs() {
@@ -275,6 +334,20 @@ pub fn build(spec: &PipelineSpec, cfg: &Config) -> Result<(Pipeline<Frame>, Buil
     if !problems.is_empty() {
         return Err(BuildError::Invalid(problems));
     }
+    let subject = match &spec.subject {
+        Some(sub) if spec.stages.iter().any(|s| matches!(s.kind, StageKind::Retarget | StageKind::Warp)) => {
+            let s = load_subject(std::path::Path::new(&sub.image), sub.mask.as_deref().map(std::path::Path::new), &cfg.silhouette)
+                .map_err(BuildError::Subject)?;
+            Some(Arc::new(s))
+        }
+        _ => None,
+    };
+    let plate = match spec.subject.as_ref().and_then(|s| s.background.as_ref()) {
+        Some(path) => Some(
+            image::open(path).map_err(|source| BuildError::Background { path: path.clone(), source })?.into_rgb8(),
+        ),
+        None => None,
+    };
     let source = FileSource::open(&spec.source.path, &cfg.input).map_err(BuildError::Source)?;
     let info = source.info().clone();
     let built = BuildInfo { stream: info.clone(), skipped: source.skipped_counter() };
@@ -288,6 +361,14 @@ pub fn build(spec: &PipelineSpec, cfg: &Config) -> Result<(Pipeline<Frame>, Buil
             }
             StageKind::Dtm => {
                 p.stage(st.kind.name(), Box::new(DtmStage::new(&cfg.dtm)), link);
+            }
+            StageKind::Retarget => {
+                let sub = subject.clone().expect("checked: a subject");
+                p.stage(st.kind.name(), Box::new(RetargetStage::new(&cfg.retarget, sub)), link);
+            }
+            StageKind::Warp => {
+                let sub = subject.clone().expect("checked: a subject");
+                p.stage(st.kind.name(), Box::new(WarpStage::new(&cfg.warp, &cfg.output, sub, plate.clone())), link);
             }
         }
     }
@@ -304,7 +385,8 @@ pub fn build(spec: &PipelineSpec, cfg: &Config) -> Result<(Pipeline<Frame>, Buil
         let n = used.entry(base).or_insert(0);
         *n += 1;
         let name = if *n == 1 { base.to_string() } else { format!("{base}#{n}") };
-        p.sink(&name, Box::new(WriterSink::new(s.content, writer)), s.link.unwrap_or(default_link));
+        let alpha = cfg.output.alpha && s.path.to_ascii_lowercase().ends_with(".png");
+        p.sink(&name, Box::new(WriterSink::new(s.content, writer, alpha)), s.link.unwrap_or(default_link));
     }
     Ok((p, built))
 }
@@ -324,6 +406,7 @@ pub fn analyze_spec(performer: &str, masks: Option<&str>, overlay: Option<&str>,
     PipelineSpec {
         name: "analyze".into(),
         source: SourceSpec { path: performer.into() },
+        subject: None,
         stages: vec![
             StageSpec { kind: StageKind::Background, link: None },
             StageSpec { kind: StageKind::Dtm, link: None },
@@ -331,6 +414,40 @@ pub fn analyze_spec(performer: &str, masks: Option<&str>, overlay: Option<&str>,
         sinks,
         config: toml::Table::new(),
     }
+}
+
+/// What `dtm-retarget transcode` writes.
+#[derive(Clone, Debug, Default)]
+pub struct TranscodeOutputs {
+    /// The animated subject (video file or PNG pattern).
+    pub output: String,
+    /// The subject's warped matte per frame (PNG pattern).
+    pub subject_masks: Option<String>,
+    /// The performer's silhouette per frame (PNG pattern).
+    pub performer_masks: Option<String>,
+    /// The performer with the silhouette and DTM drawn on it.
+    pub overlay: Option<String>,
+    /// The DTM log.
+    pub dtm_log: Option<String>,
+    /// Performer | DTM | result.
+    pub side_by_side: Option<String>,
+}
+
+/// The pipeline of `dtm-retarget transcode`.
+pub fn transcode_spec(performer: &str, subject: SubjectSpec, out: &TranscodeOutputs) -> PipelineSpec {
+    let mut spec = analyze_spec(performer, out.performer_masks.as_deref(), out.overlay.as_deref(), out.dtm_log.as_deref());
+    spec.name = "transcode".into();
+    spec.subject = Some(subject);
+    spec.stages.push(StageSpec { kind: StageKind::Retarget, link: None });
+    spec.stages.push(StageSpec { kind: StageKind::Warp, link: None });
+    spec.sinks.insert(0, SinkSpec { content: SinkContent::Output, path: out.output.clone(), link: None });
+    if let Some(m) = &out.subject_masks {
+        spec.sinks.push(SinkSpec { content: SinkContent::SubjectMasks, path: m.clone(), link: None });
+    }
+    if let Some(m) = &out.side_by_side {
+        spec.sinks.push(SinkSpec { content: SinkContent::SideBySide, path: m.clone(), link: None });
+    }
+    spec
 }
 
 /// Paths named by a spec's outputs (to check they differ from the input, etc.).

@@ -74,3 +74,32 @@ pub fn draw_overlay_into(f: &Frame, img: &mut RgbImage) {
         disc(img, v.pos, 2, c);
     }
 }
+
+/// Performer | DTM overlay | result, each at the performer's height (the result scaled
+/// to it), with an even total width.
+pub fn side_by_side(f: &Frame) -> Option<RgbImage> {
+    let out = f.output.as_deref()?;
+    let h = f.image.height().max(2) & !1;
+    let scale = |img: &RgbImage| -> RgbImage {
+        if img.height() == h {
+            return img.clone();
+        }
+        let w = ((u64::from(img.width()) * u64::from(h)) / u64::from(img.height().max(1))).max(1) as u32;
+        image::imageops::resize(img, w, h, image::imageops::FilterType::Triangle)
+    };
+    let performer = scale(&f.image);
+    let overlay = scale(&draw_overlay(f));
+    let result = RgbImage::from_fn(out.width(), out.height(), |x, y| {
+        let p = out.get_pixel(x, y).0;
+        Rgb([p[0], p[1], p[2]])
+    });
+    let result = if result.height() == h { result } else { scale(&result) };
+    let total = performer.width() + overlay.width() + result.width();
+    let mut canvas = RgbImage::new((total + 1) & !1, h);
+    let mut x = 0;
+    for part in [&performer, &overlay, &result] {
+        image::imageops::replace(&mut canvas, part, i64::from(x), 0);
+        x += part.width();
+    }
+    Some(canvas)
+}

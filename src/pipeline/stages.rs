@@ -9,7 +9,12 @@ use image::GrayImage;
 use super::{draw_overlay, Frame, SinkContent};
 use crate::media::{self, FrameSource, FrameWriter, InputConfig, MediaError, Picture, StreamInfo};
 use crate::runtime::{BoxError, Output, Sink, Source, Stage};
-use crate::dtm::{DtmConfig, DtmTracker};
+use crate::dtm::{DtmConfig, DtmTracker, TrackState};
+use crate::media::{BackgroundMode, OutputConfig};
+use crate::retarget::{RetargetConfig, Retargeter, SubjectPose};
+use crate::warp::{WarpConfig, Warper};
+use super::Subject;
+use image::{RgbImage, RgbaImage};
 use crate::segment::{BackgroundConfig, Segmenter, SilhouetteConfig};
 
 /// A media source as a runtime source.
@@ -54,6 +59,8 @@ impl Source<Frame> for FileSource {
             foreground: None,
             silhouette: None,
             dtm: None,
+            subject_pose: None,
+            output: None,
         }))
     }
 
@@ -111,6 +118,148 @@ impl Stage<Frame> for DtmStage {
     }
 }
 
+/// Correspondence and motion retargeting (stage `retarget`).
+///
+/// Before the reference frame the subject is shown unchanged (no pose); at the reference
+/// frame the subject's DTM is built; while the performer is lost the last pose is held.
+pub struct RetargetStage {
+    cfg: RetargetConfig,
+    subject: Arc<Subject>,
+    retargeter: Option<Retargeter>,
+    last: Option<Arc<SubjectPose>>,
+    warned_flips: bool,
+}
+
+impl RetargetStage {
+    /// A stage retargeting onto `subject`.
+    pub fn new(cfg: &RetargetConfig, subject: Arc<Subject>) -> Self {
+        Self { cfg: cfg.clone(), subject, retargeter: None, last: None, warned_flips: false }
+    }
+}
+
+impl Stage<Frame> for RetargetStage {
+    fn process(&mut self, mut f: Frame, out: &mut Output<'_, Frame>) -> Result<(), BoxError> {
+        if let (Some(d), Some(sil)) = (f.dtm.as_deref(), f.silhouette.as_deref()) {
+            if d.is_reference {
+                let r = Retargeter::new(&self.cfg, d, sil, &self.subject.silhouette)?;
+                for w in &r.subject().warnings {
+                    eprintln!("warning: frame {}: {w}", f.timing.index);
+                }
+                self.retargeter = Some(r);
+                self.last = None;
+            }
+        }
+        match (f.dtm.as_deref(), self.retargeter.as_mut()) {
+            (Some(d), Some(r)) if d.state == TrackState::Tracking => {
+                let pose = r.update(d);
+                if pose.flipped > 0 && !self.warned_flips {
+                    self.warned_flips = true;
+                    eprintln!(
+                        "warning: frame {}: the motion folds {} subject triangle(s); the performer's and the subject's shapes may be too different (see --overlay)",
+                        f.timing.index, pose.flipped
+                    );
+                }
+                if !pose.ids.is_empty() {
+                    self.last = Some(Arc::new(pose.clone()));
+                }
+            }
+            _ => {} // searching before the reference: no pose; lost: hold the last pose
+        }
+        f.subject_pose = self.last.clone();
+        out.push(f);
+        Ok(())
+    }
+}
+
+/// Backward texture mapping and compositing (stage `warp`).
+pub struct WarpStage {
+    warper: Warper,
+    subject: Arc<Subject>,
+    out_cfg: OutputConfig,
+    plate: Option<RgbImage>,
+    scratch: RgbaImage,
+    /// The unchanged still, composited: shown before the reference frame.
+    still: Option<Arc<RgbaImage>>,
+    last: Option<Arc<RgbaImage>>,
+}
+
+impl WarpStage {
+    /// A stage warping `subject`; the output has the still's size.
+    pub fn new(cfg: &WarpConfig, out_cfg: &OutputConfig, subject: Arc<Subject>, plate: Option<RgbImage>) -> Self {
+        let (w, h) = subject.image.dimensions();
+        let plate = plate.map(|p| {
+            if p.dimensions() == (w, h) {
+                p
+            } else {
+                image::imageops::resize(&p, w, h, image::imageops::FilterType::Triangle)
+            }
+        });
+        Self {
+            warper: Warper::new(cfg, w, h),
+            subject,
+            out_cfg: out_cfg.clone(),
+            plate,
+            scratch: RgbaImage::new(w, h),
+            still: None,
+            last: None,
+        }
+    }
+
+    /// Composites `img` (alpha = matte) over the chosen background, in place.
+    fn composite(&self, img: &mut RgbaImage) {
+        let bg: Option<&[u8]> = self.plate.as_ref().map(|p| p.as_raw().as_slice());
+        let color = self.out_cfg.background_rgb;
+        if bg.is_none() && self.out_cfg.background == BackgroundMode::Still {
+            return;
+        }
+        for (i, px) in img.pixels_mut().enumerate() {
+            let a = u32::from(px.0[3]);
+            let under = match bg {
+                Some(b) => [b[i * 3], b[i * 3 + 1], b[i * 3 + 2]],
+                None => color,
+            };
+            for c in 0..3 {
+                px.0[c] = ((u32::from(px.0[c]) * a + u32::from(under[c]) * (255 - a) + 127) / 255) as u8;
+            }
+        }
+    }
+}
+
+impl Stage<Frame> for WarpStage {
+    fn process(&mut self, mut f: Frame, out: &mut Output<'_, Frame>) -> Result<(), BoxError> {
+        let result = match f.subject_pose.as_deref() {
+            Some(p) if !p.ids.is_empty() => {
+                match self.warper.warp_into(&self.subject.image, &p.now, &p.still, &p.triangles, &mut self.scratch) {
+                    Ok(()) => {
+                        let mut img = self.scratch.clone();
+                        self.composite(&mut img);
+                        let img = Arc::new(img);
+                        self.last = Some(img.clone());
+                        img
+                    }
+                    // A degenerate fit: hold the last good output.
+                    Err(_) => self.last.clone().unwrap_or_else(|| self.still_output()),
+                }
+            }
+            _ => self.still_output(),
+        };
+        f.output = Some(result);
+        out.push(f);
+        Ok(())
+    }
+}
+
+impl WarpStage {
+    fn still_output(&mut self) -> Arc<RgbaImage> {
+        if self.still.is_none() {
+            let mut img = self.subject.image.clone();
+            self.composite(&mut img);
+            self.still = Some(Arc::new(img));
+        }
+        self.still.clone().expect("just set")
+    }
+}
+
 /// Writes the DTM of every frame as one JSON object per line.
 pub struct DtmLogSink {
     path: std::path::PathBuf,
@@ -153,14 +302,20 @@ impl Sink<Frame> for DtmLogSink {
 pub struct WriterSink {
     content: SinkContent,
     writer: Box<dyn FrameWriter>,
+    alpha: bool,
     scratch_mask: Option<GrayImage>,
+    scratch_rgb: Option<RgbImage>,
 }
 
 impl WriterSink {
-    /// A sink writing `content` with `writer`.
-    pub fn new(content: SinkContent, writer: Box<dyn FrameWriter>) -> Self {
-        Self { content, writer, scratch_mask: None }
+    /// A sink writing `content` with `writer`; `alpha`: keep the matte as alpha (PNG).
+    pub fn new(content: SinkContent, writer: Box<dyn FrameWriter>, alpha: bool) -> Self {
+        Self { content, writer, alpha, scratch_mask: None, scratch_rgb: None }
     }
+}
+
+fn missing(what: &str) -> BoxError {
+    format!("no {what} on this frame (the pipeline lacks the stage that makes it)").into()
 }
 
 impl Sink<Frame> for WriterSink {
@@ -183,6 +338,36 @@ impl Sink<Frame> for WriterSink {
                 self.writer.write(&f.timing, Picture::Rgb(&img))?
             }
             SinkContent::DtmLog => return Err("the DTM log is not a picture sink".into()),
+            SinkContent::Output => {
+                let o = f.output.as_deref().ok_or_else(|| missing("output"))?;
+                if self.alpha {
+                    self.writer.write(&f.timing, Picture::Rgba(o))?
+                } else {
+                    let rgb = self.scratch_rgb.get_or_insert_with(|| RgbImage::new(o.width(), o.height()));
+                    if rgb.dimensions() != o.dimensions() {
+                        *rgb = RgbImage::new(o.width(), o.height());
+                    }
+                    for (d, s) in rgb.pixels_mut().zip(o.pixels()) {
+                        d.0 = [s.0[0], s.0[1], s.0[2]];
+                    }
+                    self.writer.write(&f.timing, Picture::Rgb(rgb))?
+                }
+            }
+            SinkContent::SubjectMasks => {
+                let o = f.output.as_deref().ok_or_else(|| missing("output"))?;
+                let m = self.scratch_mask.get_or_insert_with(|| GrayImage::new(o.width(), o.height()));
+                if m.dimensions() != o.dimensions() {
+                    *m = GrayImage::new(o.width(), o.height());
+                }
+                for (d, s) in m.pixels_mut().zip(o.pixels()) {
+                    d.0[0] = if s.0[3] >= 128 { 255 } else { 0 };
+                }
+                self.writer.write(&f.timing, Picture::Gray(m))?
+            }
+            SinkContent::SideBySide => {
+                let img = super::overlay::side_by_side(f).ok_or_else(|| missing("output"))?;
+                self.writer.write(&f.timing, Picture::Rgb(&img))?
+            }
         }
         Ok(())
     }

@@ -39,7 +39,7 @@ pub struct StageStats {
     pub frames_out: u64,
     /// Items dropped by the stage's input link.
     pub dropped: u64,
-    /// Mean processing time per item.
+    /// Mean processing time per item (time spent waiting for room downstream excluded).
     pub mean_ms: f64,
     /// Median processing time per item.
     pub p50_ms: f64,

@@ -78,6 +78,8 @@ pub struct Output<'a, T> {
     links: &'a [LinkSender<T>],
     emitted: u64,
     gone: bool,
+    /// Time spent waiting for room downstream (not counted as processing time).
+    blocked: Duration,
 }
 
 impl<T: Clone> Output<'_, T> {
@@ -87,6 +89,7 @@ impl<T: Clone> Output<'_, T> {
         if n == 0 {
             return;
         }
+        let t0 = Instant::now();
         for l in &self.links[..n - 1] {
             if l.send(item.clone()).is_err() {
                 self.gone = true;
@@ -95,6 +98,7 @@ impl<T: Clone> Output<'_, T> {
         if self.links[n - 1].send(item).is_err() {
             self.gone = true;
         }
+        self.blocked += t0.elapsed();
         self.emitted += 1;
     }
 }
@@ -409,7 +413,7 @@ impl<T: Item + Clone> Pipeline<T> {
             let name = source_name.clone();
             match thread::Builder::new().name(format!("src-{name}")).spawn(move || {
                 let mut t = Timings { ms: Vec::new(), frames_in: 0, frames_out: 0 };
-                let mut out = Output { links: &out_links, emitted: 0, gone: false };
+                let mut out = Output { links: &out_links, emitted: 0, gone: false, blocked: Duration::ZERO };
                 loop {
                     if stop.is_stopped() || shared2.failed.load(Ordering::SeqCst) || out.gone {
                         break;
@@ -452,13 +456,17 @@ impl<T: Item + Clone> Pipeline<T> {
             let name2 = name.clone();
             match thread::Builder::new().name(format!("stage-{name}")).spawn(move || {
                 let mut t = Timings { ms: Vec::new(), frames_in: 0, frames_out: 0 };
-                let mut out = Output { links: &out_links, emitted: 0, gone: false };
+                let mut out = Output { links: &out_links, emitted: 0, gone: false, blocked: Duration::ZERO };
                 let mut ok = true;
                 while let Some(item) = rx.recv() {
                     t.frames_in += 1;
                     let t0 = Instant::now();
+                    let blocked0 = out.blocked;
                     match catch_unwind(AssertUnwindSafe(|| stage.process(item, &mut out))) {
-                        Ok(Ok(())) => t.ms.push(t0.elapsed().as_secs_f64() * 1e3),
+                        Ok(Ok(())) => {
+                            let busy = t0.elapsed().saturating_sub(out.blocked - blocked0);
+                            t.ms.push(busy.as_secs_f64() * 1e3)
+                        }
                         Ok(Err(e)) => {
                             shared2.fail(RuntimeError::Stage { stage: name2.clone(), source: e });
                             ok = false;
