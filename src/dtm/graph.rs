@@ -1,0 +1,142 @@
+//! The stick figure of 4.1: nodes at triangle centroids, edges between triangles that
+//! share an edge; the root is the node of maximum degree, ties broken by the largest
+//! area, with hysteresis over time.
+
+use super::{StickFigure, Triangle, Vertex};
+use crate::geom::{pt, Point};
+
+/// Builds the stick figure of `triangles` over `vertices` into `out`.
+///
+/// `prev_root` is the previous root's triangle (its vertex ids): it stays the root
+/// while it exists, has the maximum degree, and its area is at least
+/// `(1 − margin) ×` the largest area among the maximum-degree triangles. Returns the
+/// new root's triangle ids (to pass as `prev_root` next time).
+pub fn stick_figure(
+    vertices: &[Vertex],
+    triangles: &[Triangle],
+    prev_root: Option<[u32; 3]>,
+    margin: f64,
+    out: &mut StickFigure,
+) -> Option<[u32; 3]> {
+    let mut scratch = Vec::new();
+    stick_figure_with(vertices, triangles, prev_root, margin, out, &mut scratch)
+}
+
+fn sorted(v: [u32; 3]) -> [u32; 3] {
+    let mut s = v;
+    s.sort_unstable();
+    s
+}
+
+pub(crate) fn stick_figure_with(
+    vertices: &[Vertex],
+    triangles: &[Triangle],
+    prev_root: Option<[u32; 3]>,
+    margin: f64,
+    out: &mut StickFigure,
+    keys: &mut Vec<(u32, u32, usize)>,
+) -> Option<[u32; 3]> {
+    out.nodes.clear();
+    out.edges.clear();
+    out.root = None;
+    let pos = |id: u32| {
+        vertices
+            .iter()
+            .find(|v| v.id == id)
+            .map(|v| v.pos)
+            .unwrap_or(pt(0.0, 0.0))
+    };
+    keys.clear();
+    for (k, t) in triangles.iter().enumerate() {
+        let p: [Point; 3] = [pos(t.v[0]), pos(t.v[1]), pos(t.v[2])];
+        out.nodes.push(pt(
+            (p[0].x + p[1].x + p[2].x) / 3.0,
+            (p[0].y + p[1].y + p[2].y) / 3.0,
+        ));
+        for e in 0..3 {
+            let (a, b) = (t.v[e], t.v[(e + 1) % 3]);
+            keys.push((a.min(b), a.max(b), k));
+        }
+    }
+    keys.sort_unstable();
+    let mut degree = vec![0usize; triangles.len()];
+    for w in keys.windows(2) {
+        if w[0].0 == w[1].0 && w[0].1 == w[1].1 && w[0].2 != w[1].2 {
+            let (i, j) = (w[0].2.min(w[1].2), w[0].2.max(w[1].2));
+            out.edges.push((i, j));
+            degree[i] += 1;
+            degree[j] += 1;
+        }
+    }
+    out.edges.sort_unstable();
+    out.edges.dedup();
+    if triangles.is_empty() {
+        return None;
+    }
+    let maxdeg = degree.iter().copied().max().unwrap_or(0);
+    let mut best = None::<usize>;
+    for k in 0..triangles.len() {
+        if degree[k] == maxdeg && best.map_or(true, |b| triangles[k].area > triangles[b].area) {
+            best = Some(k);
+        }
+    }
+    let best = best?;
+    let mut root = best;
+    if let Some(pr) = prev_root {
+        if let Some(k) = triangles.iter().position(|t| sorted(t.v) == pr) {
+            if degree[k] == maxdeg && triangles[k].area >= (1.0 - margin) * triangles[best].area {
+                root = k;
+            }
+        }
+    }
+    out.root = Some(root);
+    Some(sorted(triangles[root].v))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geom::Affine;
+
+    fn tri(v: [u32; 3], area: f64) -> Triangle {
+        Triangle {
+            v,
+            area,
+            motion_prev: Affine::identity(),
+            motion_ref: Affine::identity(),
+        }
+    }
+
+    #[test]
+    fn fan_root_and_hysteresis() {
+        let vs: Vec<Vertex> = (0..6)
+            .map(|i| Vertex {
+                id: i,
+                pos: pt(i as f64, (i * i) as f64),
+                critical_value: 1.0,
+                measured: true,
+            })
+            .collect();
+        // Strip 0-1-2, 1-2-3, 2-3-4, 3-4-5: the two middle ones have degree 2.
+        let tris = vec![
+            tri([0, 1, 2], 1.0),
+            tri([1, 2, 3], 5.0),
+            tri([2, 3, 4], 4.5),
+            tri([3, 4, 5], 9.0),
+        ];
+        let mut g = StickFigure::default();
+        let r = stick_figure(&vs, &tris, None, 0.2, &mut g);
+        assert_eq!(g.edges, vec![(0, 1), (1, 2), (2, 3)]);
+        assert_eq!(g.root, Some(1));
+        assert_eq!(r, Some([1, 2, 3]));
+        // The previous root [2,3,4] is within 20 % of the best: kept.
+        let r = stick_figure(&vs, &tris, Some([2, 3, 4]), 0.2, &mut g);
+        assert_eq!(g.root, Some(2));
+        assert_eq!(r, Some([2, 3, 4]));
+        // Outside the margin: switch.
+        stick_figure(&vs, &tris, Some([2, 3, 4]), 0.05, &mut g);
+        assert_eq!(g.root, Some(1));
+        stick_figure(&vs, &[], None, 0.2, &mut g);
+        assert_eq!(g.root, None);
+    }
+}

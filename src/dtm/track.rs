@@ -1,0 +1,928 @@
+//! DTM-based tracking (paper 3.1), the update by critical value (3.2), the reference
+//! pose and the `searching` / `tracking` / `lost` states.
+//!
+//! Per frame, while tracking:
+//! 1. critical points of the new contour (all pseudo critical points are the
+//!    measurement candidates);
+//! 2. each vertex is predicted by the mean of the last affine motions of the
+//!    triangles that share it;
+//! 3. measurements: all (vertex, candidate) pairs inside the search window are ranked
+//!    by Eq. 2 and assigned greedily, so that no candidate is claimed twice; a vertex
+//!    without a candidate keeps its prediction moved onto the nearest contour point
+//!    (`measured = false`);
+//! 4. the vertices' contour indices must stay in cyclic order (otherwise the polygon
+//!    folds): the longest cyclically increasing subsequence is kept, the others are
+//!    put back on the contour between their neighbours (or dropped if there is no room);
+//! 5. update: the critical values are recomputed over the union of the tracked
+//!    vertices and the unclaimed critical points, in contour order, and the
+//!    Visvalingam–Whyatt decimation removes the insignificant ones, with hysteresis
+//!    (`death_factor`, `birth_factor`); births and deaths are recorded;
+//! 6. the triangles are kept if the polygon is still simple and no triangle flipped;
+//!    otherwise (and after births/deaths) the polygon is made simple and
+//!    re-triangulated. Vertex identities persist through re-triangulation.
+
+use super::critical::{boundary_point, centroid, contour_area, refine_spans, Decimator};
+use super::graph::stick_figure_with;
+use super::triangulate::{find_intersection, simplify_ring, triangulate_into};
+use super::{
+    critical_points_into, CriticalPoints, CriticalScratch, DtmConfig, DtmFrame, TrackState,
+    Triangle, Vertex,
+};
+use crate::geom::{cross, pt, triangle_area, Affine, Point};
+use crate::segment::Silhouette;
+
+const NONE: usize = usize::MAX;
+
+/// Whether staying on the contour competes with the candidates in Eq. 2.
+const STAY_OPTION: bool = false;
+
+#[derive(Clone, Copy, Debug)]
+struct TVert {
+    id: u32,
+    pos: Point,
+    /// Position in the previous frame (or pulled back for a vertex born this frame).
+    prev: Point,
+    /// Position in the reference frame (or pulled back).
+    refp: Point,
+    value: f64,
+    measured: bool,
+    /// Contour index in the current frame.
+    cidx: usize,
+    alive: bool,
+    /// Scratch: prediction and claimed candidate.
+    pred: Point,
+    claim: usize,
+}
+
+/// Follows the performer's DTM frame after frame (see the module docs).
+#[derive(Debug)]
+pub struct DtmTracker {
+    cfg: DtmConfig,
+    state: TrackState,
+    frame: DtmFrame,
+    reference: Option<DtmFrame>,
+    ring: Vec<TVert>,
+    tris: Vec<[usize; 3]>,
+    next_id: u32,
+    stable: u32,
+    last_bbox: Option<[u32; 4]>,
+    recapture: bool,
+    predict_ok: bool,
+    root_key: Option<[u32; 3]>,
+    // Scratch.
+    cs: CriticalScratch,
+    cp: CriticalPoints,
+    tri_motion: Vec<Affine>,
+    acc: Vec<(Point, u32)>,
+    pairs: Vec<(f64, usize, usize)>,
+    taken: Vec<bool>,
+    keys: Vec<usize>,
+    tails: Vec<usize>,
+    back: Vec<usize>,
+    keep: Vec<bool>,
+    best_keep: Vec<bool>,
+    entries: Vec<(usize, usize, bool)>,
+    dpts: Vec<Point>,
+    dthr: Vec<f64>,
+    dec: Decimator,
+    new_ring: Vec<TVert>,
+    remap: Vec<usize>,
+    sring: Vec<usize>,
+    pts: Vec<Point>,
+    tri_buf: Vec<[usize; 3]>,
+    graph_keys: Vec<(u32, u32, usize)>,
+    spans: Vec<(usize, usize)>,
+}
+
+fn bbox_iou(a: [u32; 4], b: [u32; 4]) -> f64 {
+    let ix0 = a[0].max(b[0]) as f64;
+    let iy0 = a[1].max(b[1]) as f64;
+    let ix1 = a[2].min(b[2]) as f64;
+    let iy1 = a[3].min(b[3]) as f64;
+    let area = |r: [u32; 4]| {
+        (r[2] as f64 - r[0] as f64 + 1.0).max(0.0) * (r[3] as f64 - r[1] as f64 + 1.0).max(0.0)
+    };
+    let inter = (ix1 - ix0 + 1.0).max(0.0) * (iy1 - iy0 + 1.0).max(0.0);
+    let uni = area(a) + area(b) - inter;
+    if uni > 0.0 {
+        inter / uni
+    } else {
+        0.0
+    }
+}
+
+fn nearest_contour(contour: &[[i32; 2]], p: &Point) -> usize {
+    let mut best = (f64::INFINITY, 0);
+    for (i, c) in contour.iter().enumerate() {
+        let d = (c[0] as f64 - p.x).powi(2) + (c[1] as f64 - p.y).powi(2);
+        if d < best.0 {
+            best = (d, i);
+        }
+    }
+    best.1
+}
+
+fn finite(p: &Point) -> bool {
+    p.x.is_finite() && p.y.is_finite()
+}
+
+impl DtmTracker {
+    /// A tracker in the `searching` state.
+    pub fn new(cfg: &DtmConfig) -> Self {
+        Self {
+            cfg: cfg.clone(),
+            state: TrackState::Searching,
+            frame: DtmFrame::default(),
+            reference: None,
+            ring: Vec::new(),
+            tris: Vec::new(),
+            next_id: 0,
+            stable: 0,
+            last_bbox: None,
+            recapture: false,
+            predict_ok: false,
+            root_key: None,
+            cs: CriticalScratch::default(),
+            cp: CriticalPoints::default(),
+            tri_motion: Vec::new(),
+            acc: Vec::new(),
+            pairs: Vec::new(),
+            taken: Vec::new(),
+            keys: Vec::new(),
+            tails: Vec::new(),
+            back: Vec::new(),
+            keep: Vec::new(),
+            best_keep: Vec::new(),
+            entries: Vec::new(),
+            dpts: Vec::new(),
+            dthr: Vec::new(),
+            dec: Decimator::default(),
+            new_ring: Vec::new(),
+            remap: Vec::new(),
+            sring: Vec::new(),
+            pts: Vec::new(),
+            tri_buf: Vec::new(),
+            graph_keys: Vec::new(),
+            spans: Vec::new(),
+        }
+    }
+
+    /// The configuration in use.
+    pub fn config(&self) -> &DtmConfig {
+        &self.cfg
+    }
+
+    /// Replaces the configuration; takes effect at the next frame.
+    pub fn set_config(&mut self, cfg: &DtmConfig) {
+        self.cfg = cfg.clone();
+    }
+
+    /// The current state.
+    pub fn state(&self) -> TrackState {
+        self.state
+    }
+
+    /// The last frame returned by [`update`](Self::update).
+    pub fn frame(&self) -> &DtmFrame {
+        &self.frame
+    }
+
+    /// The critical points of the last silhouette processed.
+    pub fn critical(&self) -> &CriticalPoints {
+        &self.cp
+    }
+
+    /// The reference DTM (its frame as it was when taken), once there is one.
+    pub fn reference(&self) -> Option<&DtmFrame> {
+        self.reference.as_ref()
+    }
+
+    /// The reference-frame position of a current vertex (for vertices born after the
+    /// reference frame: pulled back through the motion of the triangle they appeared in).
+    pub fn reference_position(&self, id: u32) -> Option<Point> {
+        self.ring.iter().find(|v| v.id == id).map(|v| v.refp)
+    }
+
+    /// Re-takes the reference: the next tracked frame becomes the reference frame
+    /// (`is_reference`), its DTM the reference DTM, and `motion_ref` restarts from the
+    /// identity there.
+    pub fn recapture_reference(&mut self) {
+        self.recapture = true;
+    }
+
+    /// Forgets everything: back to `searching`, no reference.
+    pub fn reset(&mut self) {
+        let cfg = self.cfg.clone();
+        let next_id = self.next_id;
+        *self = Self::new(&cfg);
+        self.next_id = next_id;
+    }
+
+    fn usable(&self, s: &Silhouette) -> bool {
+        let frame_area = s.mask.width() as f64 * s.mask.height() as f64;
+        s.contour.len() >= 4
+            && s.area > 0
+            && s.area as f64 >= self.cfg.min_area_frac_frame * frame_area
+    }
+
+    /// Processes one frame's silhouette (`None`: no performer) and returns its DTM.
+    pub fn update(&mut self, silhouette: Option<&Silhouette>) -> &DtmFrame {
+        self.frame.born.clear();
+        self.frame.died.clear();
+        self.frame.is_reference = false;
+        let sil = silhouette.filter(|s| self.usable(s));
+        match (self.state, sil) {
+            (TrackState::Searching, None) => {
+                self.stable = 0;
+                self.last_bbox = None;
+                self.emit_searching();
+            }
+            (TrackState::Searching, Some(s)) => {
+                let stable = self
+                    .last_bbox
+                    .is_some_and(|b| bbox_iou(b, s.bbox) >= self.cfg.stable_bbox_iou);
+                self.stable = if stable { self.stable + 1 } else { 1 };
+                self.last_bbox = Some(s.bbox);
+                if self.stable >= self.cfg.stable_frames && self.initialise(s) {
+                    self.state = TrackState::Tracking;
+                    self.recapture = true;
+                    self.emit(TrackState::Tracking);
+                } else {
+                    self.emit_searching();
+                }
+            }
+            (TrackState::Tracking, Some(s)) => self.track(s, false),
+            (TrackState::Lost, Some(s)) => self.track(s, true),
+            (_, None) => self.hold(),
+        }
+        if self.recapture && self.state == TrackState::Tracking {
+            self.recapture = false;
+            self.take_reference();
+        }
+        &self.frame
+    }
+
+    fn take_reference(&mut self) {
+        for v in &mut self.ring {
+            v.refp = v.pos;
+        }
+        for t in &mut self.frame.triangles {
+            t.motion_ref = Affine::identity();
+        }
+        self.frame.is_reference = true;
+        self.reference = Some(self.frame.clone());
+    }
+
+    fn emit_searching(&mut self) {
+        self.frame.clear();
+        self.frame.state = TrackState::Searching;
+        self.ring.clear();
+        self.tris.clear();
+        self.root_key = None;
+    }
+
+    fn hold(&mut self) {
+        self.state = TrackState::Lost;
+        self.frame.state = TrackState::Lost;
+        self.predict_ok = false;
+        for v in &mut self.ring {
+            v.prev = v.pos;
+            v.measured = false;
+        }
+        for v in &mut self.frame.vertices {
+            v.measured = false;
+        }
+        for t in &mut self.frame.triangles {
+            t.motion_prev = Affine::identity();
+        }
+    }
+
+    /// Builds a fresh DTM from the silhouette's critical points; false if it has no
+    /// usable polygon.
+    fn initialise(&mut self, s: &Silhouette) -> bool {
+        critical_points_into(&s.contour, &self.cfg, &mut self.cs, &mut self.cp);
+        self.ring.clear();
+        self.tris.clear();
+        self.pts.clear();
+        for &k in &self.cp.critical {
+            let c = self.cp.pseudo[k];
+            self.pts.push(c.pos);
+            self.ring.push(TVert {
+                id: 0,
+                pos: c.pos,
+                prev: c.pos,
+                refp: c.pos,
+                value: c.critical_value,
+                measured: true,
+                cidx: c.contour_index,
+                alive: true,
+                pred: c.pos,
+                claim: NONE,
+            });
+        }
+        self.sring.clear();
+        self.sring.extend(0..self.ring.len());
+        let ok = simplify_ring(&self.pts, &mut self.sring, &|_| 1.0);
+        if !ok {
+            self.ring.clear();
+            return false;
+        }
+        let kept: Vec<TVert> = self.sring.iter().map(|&k| self.ring[k]).collect();
+        self.ring.clear();
+        self.ring.extend(kept);
+        self.pts.clear();
+        self.pts.extend(self.ring.iter().map(|v| v.pos));
+        if triangulate_into(&self.pts, &mut self.tris).is_err() || self.tris.is_empty() {
+            self.ring.clear();
+            self.tris.clear();
+            return false;
+        }
+        for v in &mut self.ring {
+            v.id = self.next_id;
+            self.next_id = self.next_id.wrapping_add(1);
+            self.frame.born.push(v.id);
+        }
+        self.predict_ok = false;
+        self.root_key = None;
+        true
+    }
+
+    /// Starts over from the current silhouette: every old vertex dies.
+    fn reinitialise(&mut self, s: &Silhouette) {
+        // The ids of the vertices that were alive at the start of this frame and not
+        // yet reported.
+        for v in &self.ring {
+            if !self.frame.died.contains(&v.id) {
+                self.frame.died.push(v.id);
+            }
+        }
+        let born_before = std::mem::take(&mut self.frame.born);
+        self.frame.died.retain(|id| !born_before.contains(id));
+        if self.initialise(s) {
+            self.state = TrackState::Tracking;
+            self.emit(TrackState::Tracking);
+        } else {
+            self.frame.clear();
+            self.state = TrackState::Searching;
+            self.frame.state = TrackState::Searching;
+            self.stable = 0;
+            self.last_bbox = None;
+        }
+    }
+
+    fn track(&mut self, s: &Silhouette, reacquire: bool) {
+        let contour = &s.contour;
+        let n = contour.len();
+        critical_points_into(contour, &self.cfg, &mut self.cs, &mut self.cp);
+        if self.ring.len() < 3 || self.tris.is_empty() {
+            self.reinitialise(s);
+            return;
+        }
+        let thr = self.cp.threshold.max(1e-9);
+        let size = contour_area(contour).sqrt();
+        let m = self.ring.len();
+
+        // 1. Prediction.
+        if reacquire {
+            let (gh, ah) = ring_centroid_area(&self.ring);
+            let gn = centroid(contour);
+            let an = contour_area(contour);
+            let k = if ah > 1.0 {
+                (an / ah).sqrt().clamp(0.25, 4.0)
+            } else {
+                1.0
+            };
+            for v in &mut self.ring {
+                v.pred = pt(gn.x + k * (v.pos.x - gh.x), gn.y + k * (v.pos.y - gh.y));
+            }
+        } else if self.predict_ok && self.tri_motion.len() == self.tris.len() {
+            self.acc.clear();
+            self.acc.resize(m, (pt(0.0, 0.0), 0));
+            for (t, a) in self.tris.iter().zip(&self.tri_motion) {
+                for &i in t {
+                    let q = a.apply(&self.ring[i].pos);
+                    self.acc[i].0.x += q.x;
+                    self.acc[i].0.y += q.y;
+                    self.acc[i].1 += 1;
+                }
+            }
+            let lim = self.cfg.search_radius_frac_size * size;
+            for (v, (sum, cnt)) in self.ring.iter_mut().zip(&self.acc) {
+                let mut p = if *cnt > 0 {
+                    pt(sum.x / *cnt as f64, sum.y / *cnt as f64)
+                } else {
+                    v.pos
+                };
+                // A wild extrapolation (a degenerate triangle) falls back to the last position.
+                if !finite(&p) || (p - v.pos).norm() > lim {
+                    p = v.pos;
+                }
+                v.pred = p;
+            }
+        } else {
+            for v in &mut self.ring {
+                v.pred = v.pos;
+            }
+        }
+        for v in &mut self.ring {
+            v.prev = v.pos;
+            v.claim = NONE;
+            v.alive = true;
+        }
+
+        // 2. Measurements by Eq. 2, assigned greedily without double claims.
+        let frac = if reacquire {
+            self.cfg.reacquire_radius_frac_size
+        } else {
+            self.cfg.search_radius_frac_size
+        };
+        let radius = frac * size;
+        let r2 = radius * radius;
+        self.pairs.clear();
+        for (i, v) in self.ring.iter().enumerate() {
+            for (k, c) in self.cp.pseudo.iter().enumerate() {
+                let d2 = (c.pos - v.pred).norm_squared();
+                if d2 <= r2 {
+                    let rel = (c.critical_value / thr).max(1e-6);
+                    let e = d2.sqrt() * (1.0 + self.cfg.lambda / rel);
+                    self.pairs.push((e, i, k));
+                }
+            }
+        }
+        self.pairs
+            .sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+        self.taken.clear();
+        self.taken.resize(self.cp.pseudo.len(), false);
+        // The alternative to a measurement: the prediction moved onto the contour, at
+        // the cost Eq. 2 would give a candidate there with the vertex's own value.
+        self.acc.clear();
+        for v in &self.ring {
+            if reacquire {
+                self.acc.push((pt(f64::INFINITY, 0.0), NONE as u32));
+                continue;
+            }
+            let ci = nearest_contour(contour, &v.pred);
+            let q = boundary_point(contour, ci, self.cfg.boundary_offset_px);
+            let rel = (v.value / thr).max(1e-6);
+            let e = (q - v.pred).norm() * (1.0 + self.cfg.lambda / rel);
+            self.acc.push((pt(e, ci as f64), 0));
+        }
+        for &(e, i, k) in &self.pairs {
+            if self.ring[i].claim == NONE
+                && !self.taken[k]
+                && (!STAY_OPTION || e <= self.acc[i].0.x)
+            {
+                self.ring[i].claim = k;
+                self.taken[k] = true;
+            }
+        }
+        for (i, v) in self.ring.iter_mut().enumerate() {
+            if v.claim != NONE {
+                let c = self.cp.pseudo[v.claim];
+                v.pos = c.pos;
+                v.cidx = c.contour_index;
+                v.measured = true;
+            } else if reacquire {
+                v.alive = false;
+            } else {
+                v.cidx = self.acc[i].0.y as usize;
+                v.pos = boundary_point(contour, v.cidx, self.cfg.boundary_offset_px);
+                v.measured = false;
+            }
+        }
+
+        // 3. Cyclic order of the contour indices.
+        self.fix_order(contour);
+        // 4. Update by critical value (3.2): union of tracked and unclaimed critical points.
+        self.entries.clear();
+        for (i, v) in self.ring.iter().enumerate() {
+            if v.alive {
+                self.entries.push((v.cidx, i, true));
+            }
+        }
+        for &k in &self.cp.critical {
+            if !self.taken[k] {
+                self.entries
+                    .push((self.cp.pseudo[k].contour_index, k, false));
+            }
+        }
+        self.entries
+            .sort_unstable_by(|a, b| a.0.cmp(&b.0).then(b.2.cmp(&a.2)));
+        self.dpts.clear();
+        self.dthr.clear();
+        for &(_, k, old) in &self.entries {
+            if old {
+                self.dpts.push(self.ring[k].pos);
+                self.dthr.push((self.cfg.death_factor * thr).max(1e-12));
+            } else {
+                self.dpts.push(self.cp.pseudo[k].pos);
+                self.dthr.push(self.cfg.birth_factor * thr);
+            }
+        }
+        // Phase 1: only the new candidates can go (a candidate next to a tracked vertex
+        // is the same feature, not a new one); phase 2: everything, with hysteresis.
+        let death = (self.cfg.death_factor * thr).max(1e-12);
+        for (t, e) in self.dthr.iter_mut().zip(&self.entries) {
+            if e.2 {
+                *t = 0.0;
+            }
+        }
+        self.dec.concave.clear();
+        self.dec
+            .concave
+            .extend(self.entries.iter().map(|_| self.cfg.max_concave_px));
+        self.dec.run(&self.dpts, &self.dthr, usize::MAX);
+        for ((t, e), c) in self
+            .dthr
+            .iter_mut()
+            .zip(&self.entries)
+            .zip(self.dec.concave.iter_mut())
+        {
+            if e.2 {
+                *t = death;
+                *c = self.cfg.max_concave_px * self.cfg.death_factor;
+            }
+        }
+        self.dec
+            .resume(&self.dpts, &self.dthr, self.cfg.max_vertices.max(3));
+        let mut changed = false;
+        self.remap.clear();
+        self.remap.resize(m, NONE);
+        self.new_ring.clear();
+        for (e, &(cidx, k, old)) in self.entries.iter().enumerate() {
+            let alive = self.dec.alive.get(e).copied().unwrap_or(true);
+            if old {
+                if alive {
+                    self.remap[k] = self.new_ring.len();
+                    let mut v = self.ring[k];
+                    v.value = self.dec.value.get(e).copied().unwrap_or(v.value);
+                    self.new_ring.push(v);
+                }
+            } else if alive {
+                let c = self.cp.pseudo[k];
+                let (prev, refp) = self.pull_back(&c.pos);
+                let id = self.next_id;
+                self.next_id = self.next_id.wrapping_add(1);
+                self.frame.born.push(id);
+                changed = true;
+                self.new_ring.push(TVert {
+                    id,
+                    pos: c.pos,
+                    prev: if reacquire { c.pos } else { prev },
+                    refp,
+                    value: self.dec.value.get(e).copied().unwrap_or(c.critical_value),
+                    measured: true,
+                    cidx,
+                    alive: true,
+                    pred: c.pos,
+                    claim: k,
+                });
+            }
+        }
+        for (i, v) in self.ring.iter().enumerate() {
+            if self.remap[i] == NONE {
+                self.frame.died.push(v.id);
+                changed = true;
+            }
+        }
+        // Features the pseudo critical points missed: the farthest contour point of a
+        // DTM edge's span whose triangle exceeds the birth threshold is born too.
+        self.keys.clear();
+        self.keys.extend(self.new_ring.iter().map(|v| v.cidx));
+        refine_spans(
+            contour,
+            &self.keys,
+            self.cfg.birth_factor * thr,
+            self.cfg.max_concave_px,
+            self.cfg.max_vertices.max(3),
+            &mut self.tails,
+            &mut self.spans,
+        );
+        if !self.tails.is_empty() {
+            for j in 0..self.tails.len() {
+                let cidx = self.tails[j];
+                let pos = boundary_point(contour, cidx, self.cfg.boundary_offset_px);
+                let (prev, refp) = self.pull_back(&pos);
+                let id = self.next_id;
+                self.next_id = self.next_id.wrapping_add(1);
+                self.frame.born.push(id);
+                self.new_ring.push(TVert {
+                    id,
+                    pos,
+                    prev: if reacquire { pos } else { prev },
+                    refp,
+                    value: 0.0,
+                    measured: true,
+                    cidx,
+                    alive: true,
+                    pred: pos,
+                    claim: NONE,
+                });
+            }
+            self.new_ring.sort_by_key(|v| v.cidx);
+            let k = self.new_ring.len();
+            for j in 0..k {
+                let a = self.new_ring[(j + k - 1) % k].pos;
+                let c = self.new_ring[(j + 1) % k].pos;
+                let b = &mut self.new_ring[j];
+                b.value = 0.5 * cross(&a, &b.pos, &c).abs();
+            }
+            changed = true;
+        }
+
+        // 5. Keep the triangles if still valid, else re-triangulate.
+        if !changed {
+            for t in &mut self.tris {
+                for i in t.iter_mut() {
+                    *i = self.remap[*i];
+                }
+            }
+        }
+        std::mem::swap(&mut self.ring, &mut self.new_ring);
+        self.pts.clear();
+        self.pts.extend(self.ring.iter().map(|v| v.pos));
+        self.sring.clear();
+        self.sring.extend(0..self.ring.len());
+        let mut valid =
+            !changed && !reacquire && find_intersection(&self.pts, &self.sring).is_none();
+        if valid {
+            let tiny = 1e-9 * size * size;
+            valid = self
+                .tris
+                .iter()
+                .all(|t| cross(&self.pts[t[0]], &self.pts[t[1]], &self.pts[t[2]]) > tiny);
+        }
+        if !valid && !self.retriangulate() {
+            self.reinitialise(s);
+            return;
+        }
+        if reacquire {
+            self.state = TrackState::Tracking;
+        }
+        self.emit(TrackState::Tracking);
+        self.predict_ok = !reacquire;
+        let _ = n;
+    }
+
+    /// Makes the ring simple (dropping vertices: deaths) and re-triangulates it.
+    fn retriangulate(&mut self) -> bool {
+        self.sring.clear();
+        self.sring.extend(0..self.ring.len());
+        let weights: Vec<f64> = self
+            .ring
+            .iter()
+            .map(|v| if v.measured { 1.0 } else { 0.5 })
+            .collect();
+        if !simplify_ring(&self.pts, &mut self.sring, &|k| weights[k]) {
+            return false;
+        }
+        if self.sring.len() != self.ring.len() {
+            self.keep.clear();
+            self.keep.resize(self.ring.len(), false);
+            for &k in &self.sring {
+                self.keep[k] = true;
+            }
+            for (k, v) in self.ring.iter().enumerate() {
+                if !self.keep[k] {
+                    if let Some(pos) = self.frame.born.iter().position(|&b| b == v.id) {
+                        self.frame.born.remove(pos);
+                    } else {
+                        self.frame.died.push(v.id);
+                    }
+                }
+            }
+            let mut j = 0;
+            let keep = &self.keep;
+            self.ring.retain(|_| {
+                j += 1;
+                keep[j - 1]
+            });
+            self.pts.clear();
+            self.pts.extend(self.ring.iter().map(|v| v.pos));
+        }
+        if triangulate_into(&self.pts, &mut self.tri_buf).is_err() || self.tri_buf.is_empty() {
+            return false;
+        }
+        std::mem::swap(&mut self.tris, &mut self.tri_buf);
+        true
+    }
+
+    /// Positions of a vertex born at `p` in the previous and the reference frame, by
+    /// pulling it back through the motions of the (old) triangle nearest to it.
+    fn pull_back(&self, p: &Point) -> (Point, Point) {
+        let mut best = (f64::INFINITY, NONE);
+        for (k, t) in self.tris.iter().enumerate() {
+            let [a, b, c] = [
+                self.ring[t[0]].pos,
+                self.ring[t[1]].pos,
+                self.ring[t[2]].pos,
+            ];
+            let g = pt((a.x + b.x + c.x) / 3.0, (a.y + b.y + c.y) / 3.0);
+            let d = (g - p).norm_squared();
+            if d < best.0 {
+                best = (d, k);
+            }
+        }
+        if best.1 == NONE {
+            return (*p, *p);
+        }
+        let t = self.tris[best.1];
+        let cur = [
+            self.ring[t[0]].pos,
+            self.ring[t[1]].pos,
+            self.ring[t[2]].pos,
+        ];
+        let prev = [
+            self.ring[t[0]].prev,
+            self.ring[t[1]].prev,
+            self.ring[t[2]].prev,
+        ];
+        let refp = [
+            self.ring[t[0]].refp,
+            self.ring[t[1]].refp,
+            self.ring[t[2]].refp,
+        ];
+        let back = |src: &[Point; 3]| {
+            Affine::from_triangles(&cur, src)
+                .map(|m| m.apply(p))
+                .filter(finite)
+                .unwrap_or(*p)
+        };
+        (back(&prev), back(&refp))
+    }
+
+    /// Keeps the longest cyclically increasing run of contour indices (over three
+    /// anchors); the other live vertices are moved onto the contour between their
+    /// kept neighbours, or dropped when there is no room.
+    fn fix_order(&mut self, contour: &[[i32; 2]]) {
+        let n = contour.len();
+        let m = self.ring.len();
+        let mut best_len = 0;
+        self.best_keep.clear();
+        self.best_keep.resize(m, false);
+        let live: Vec<usize> = (0..m).filter(|&i| self.ring[i].alive).collect();
+        let l = live.len();
+        if l == 0 {
+            return;
+        }
+        let mut anchors = [0, l / 3, 2 * l / 3];
+        anchors.sort_unstable();
+        for (ai, &a) in anchors.iter().enumerate() {
+            if ai > 0 && anchors[ai - 1] == a {
+                continue;
+            }
+            let c0 = self.ring[live[a]].cidx;
+            self.keys.clear();
+            for k in 0..l {
+                let c = self.ring[live[(a + k) % l]].cidx;
+                self.keys.push((c + n - c0 % n) % n);
+            }
+            // Longest strictly increasing subsequence (patience), starting at key 0.
+            self.tails.clear();
+            self.back.clear();
+            self.back.resize(l, NONE);
+            for k in 0..l {
+                let key = self.keys[k];
+                if k > 0 && key == 0 {
+                    continue;
+                }
+                let pos = self.tails.partition_point(|&t| self.keys[t] < key);
+                if pos > 0 {
+                    self.back[k] = self.tails[pos - 1];
+                }
+                if pos == self.tails.len() {
+                    self.tails.push(k);
+                } else {
+                    self.tails[pos] = k;
+                }
+            }
+            if self.tails.len() > best_len {
+                best_len = self.tails.len();
+                self.keep.clear();
+                self.keep.resize(m, false);
+                let mut k = *self.tails.last().unwrap_or(&0);
+                loop {
+                    self.keep[live[(a + k) % l]] = true;
+                    if self.back[k] == NONE {
+                        break;
+                    }
+                    k = self.back[k];
+                }
+                std::mem::swap(&mut self.keep, &mut self.best_keep);
+            }
+        }
+        if best_len == l {
+            return;
+        }
+        // Re-place the others between their kept neighbours.
+        for i in 0..m {
+            if !self.ring[i].alive || self.best_keep[i] {
+                continue;
+            }
+            let mut p = (i + m - 1) % m;
+            while !self.best_keep[p] && p != i {
+                p = (p + m - 1) % m;
+            }
+            let mut q = (i + 1) % m;
+            while !self.best_keep[q] && q != i {
+                q = (q + 1) % m;
+            }
+            if p == i || q == i {
+                self.ring[i].alive = false;
+                continue;
+            }
+            let (cp, cq) = (self.ring[p].cidx, self.ring[q].cidx);
+            let gap = (cq + n - cp) % n;
+            if gap >= 2 {
+                let mid = (cp + gap / 2) % n;
+                let v = &mut self.ring[i];
+                if v.claim != NONE {
+                    self.taken[v.claim] = false;
+                    v.claim = NONE;
+                }
+                v.cidx = mid;
+                v.pos = boundary_point(contour, mid, self.cfg.boundary_offset_px);
+                v.measured = false;
+                self.best_keep[i] = true;
+            } else {
+                let v = &mut self.ring[i];
+                if v.claim != NONE {
+                    self.taken[v.claim] = false;
+                    v.claim = NONE;
+                }
+                v.alive = false;
+            }
+        }
+    }
+
+    /// Writes the output frame from the ring and the triangles.
+    fn emit(&mut self, state: TrackState) {
+        self.state = state;
+        let f = &mut self.frame;
+        f.state = state;
+        f.vertices.clear();
+        f.vertices.extend(self.ring.iter().map(|v| Vertex {
+            id: v.id,
+            pos: v.pos,
+            critical_value: v.value,
+            measured: v.measured,
+        }));
+        f.triangles.clear();
+        self.tri_motion.clear();
+        for t in &self.tris {
+            let cur = [
+                self.ring[t[0]].pos,
+                self.ring[t[1]].pos,
+                self.ring[t[2]].pos,
+            ];
+            let prev = [
+                self.ring[t[0]].prev,
+                self.ring[t[1]].prev,
+                self.ring[t[2]].prev,
+            ];
+            let refp = [
+                self.ring[t[0]].refp,
+                self.ring[t[1]].refp,
+                self.ring[t[2]].refp,
+            ];
+            let mp = Affine::from_triangles(&prev, &cur).unwrap_or_default();
+            let mr = Affine::from_triangles(&refp, &cur).unwrap_or_default();
+            self.tri_motion.push(mp);
+            f.triangles.push(Triangle {
+                v: [self.ring[t[0]].id, self.ring[t[1]].id, self.ring[t[2]].id],
+                area: triangle_area(&cur[0], &cur[1], &cur[2]),
+                motion_prev: mp,
+                motion_ref: mr,
+            });
+        }
+        self.root_key = stick_figure_with(
+            &f.vertices,
+            &f.triangles,
+            self.root_key,
+            self.cfg.root_area_margin,
+            &mut f.graph,
+            &mut self.graph_keys,
+        );
+    }
+}
+
+fn ring_centroid_area(ring: &[TVert]) -> (Point, f64) {
+    let m = ring.len();
+    let (mut a2, mut cx, mut cy) = (0.0, 0.0, 0.0);
+    for i in 0..m {
+        let (p, q) = (ring[i].pos, ring[(i + 1) % m].pos);
+        let c = p.x * q.y - q.x * p.y;
+        a2 += c;
+        cx += (p.x + q.x) * c;
+        cy += (p.y + q.y) * c;
+    }
+    if a2.abs() > 1e-9 {
+        (pt(cx / (3.0 * a2), cy / (3.0 * a2)), 0.5 * a2.abs())
+    } else {
+        let n = m.max(1) as f64;
+        let (sx, sy) = ring
+            .iter()
+            .fold((0.0, 0.0), |a, v| (a.0 + v.pos.x, a.1 + v.pos.y));
+        (pt(sx / n, sy / n), 0.0)
+    }
+}
