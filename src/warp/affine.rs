@@ -1,0 +1,148 @@
+//! Piecewise-affine backward map: each output triangle by its own affine map onto the
+//! corresponding still triangle, rasterised row by row with edge functions.
+//!
+//! A pixel belongs to a triangle when its centre lies inside or on an edge (within
+//! 1e-7 px). Pixels on an edge shared by two triangles are written by both, with equal
+//! values (adjacent affine maps agree on their common edge), so the patches tile without
+//! gaps. Where output triangles overlap (a fold of the mesh), the later triangle in the
+//! list wins. Degenerate (zero-area) output triangles are skipped.
+
+// `!(a <= b)` is deliberate: it is also true for NaN, which must be rejected.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+use super::grid::{to_fix64, FIX};
+use crate::geom::{cross, Affine, Point};
+
+/// Tolerance of the inside test, in pixels.
+const EPS: f64 = 1e-7;
+
+/// One output triangle, ready for rasterisation.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct TriRaster {
+    /// First and last output row whose centre may be inside.
+    y0: usize,
+    y1: usize,
+    /// Edge functions `a x + b y + c`, signed distances, ≥ 0 inside; then `1 / a`
+    /// (0 when the edge is horizontal).
+    edges: [[f64; 4]; 3],
+    /// The affine map in fixed-point units: `u = m0 x + m1 y + m2`, `v = m3 x + m4 y + m5`.
+    m: [f64; 6],
+}
+
+/// Rasterisation data of `tris` (indices into `dst`/`src`, already checked) for a
+/// `width × height` output; appended to `out` (cleared first).
+pub(crate) fn build(
+    tris: &[[usize; 3]],
+    dst: &[Point],
+    src: &[Point],
+    width: u32,
+    height: u32,
+    out: &mut Vec<TriRaster>,
+) {
+    out.clear();
+    if width == 0 || height == 0 {
+        return;
+    }
+    for t in tris {
+        let d = [dst[t[0]], dst[t[1]], dst[t[2]]];
+        let s = [src[t[0]], src[t[1]], src[t[2]]];
+        let area2 = cross(&d[0], &d[1], &d[2]);
+        if !(area2.abs() > 1e-9) {
+            continue;
+        }
+        let Some(map) = Affine::from_triangles(&d, &s) else {
+            continue;
+        };
+        let sign = area2.signum();
+        let mut edges = [[0.0; 4]; 3];
+        for (e, (p, q)) in edges
+            .iter_mut()
+            .zip([(d[0], d[1]), (d[1], d[2]), (d[2], d[0])])
+        {
+            // cross(p, q, x) = a x + b y + c, same sign as area2 inside.
+            let (ex, ey) = (q.x - p.x, q.y - p.y);
+            let len = (ex * ex + ey * ey).sqrt();
+            let k = sign / len;
+            let a = -ey * k;
+            let inv_a = if a.abs() > 1e-12 { 1.0 / a } else { 0.0 };
+            *e = [a, ex * k, (ey * p.x - ex * p.y) * k, inv_a];
+        }
+        let ymin = d.iter().map(|p| p.y).fold(f64::INFINITY, f64::min);
+        let ymax = d.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max);
+        let y0 = (ymin - EPS).ceil().max(0.0);
+        let y1 = (ymax + EPS).floor().min(height as f64 - 1.0);
+        if !(y0 <= y1) {
+            continue;
+        }
+        let m = [
+            map.a[(0, 0)] * FIX,
+            map.a[(0, 1)] * FIX,
+            map.t[0] * FIX,
+            map.a[(1, 0)] * FIX,
+            map.a[(1, 1)] * FIX,
+            map.t[1] * FIX,
+        ];
+        if m.iter().all(|v| v.is_finite()) {
+            out.push(TriRaster {
+                y0: y0 as usize,
+                y1: y1 as usize,
+                edges,
+                m,
+            });
+        }
+    }
+}
+
+/// Overwrites, in output row `y`, the map of every pixel inside a triangle.
+pub(crate) fn fill_row(
+    tris: &[TriRaster],
+    y: usize,
+    row_u: &mut [i32],
+    row_v: &mut [i32],
+    simd: bool,
+) {
+    super::grid::multiversion!(
+        simd,
+        fill_row_avx2,
+        (tris: &[TriRaster], y: usize, row_u: &mut [i32], row_v: &mut [i32]),
+        fill_row_kernel(tris, y, row_u, row_v)
+    );
+}
+
+#[inline(always)]
+fn fill_row_kernel(tris: &[TriRaster], y: usize, row_u: &mut [i32], row_v: &mut [i32]) {
+    let w = row_u.len().min(row_v.len());
+    if w == 0 {
+        return;
+    }
+    let yf = y as f64;
+    for t in tris {
+        if y < t.y0 || y > t.y1 {
+            continue;
+        }
+        let (mut xl, mut xr) = (0.0f64, (w - 1) as f64);
+        for e in &t.edges {
+            // Need a x ≥ r.
+            let r = -(e[1] * yf + e[2]) - EPS;
+            if e[0] > 1e-12 {
+                xl = xl.max(r * e[3]);
+            } else if e[0] < -1e-12 {
+                xr = xr.min(r * e[3]);
+            } else if r > 0.0 {
+                xr = -1.0;
+            }
+        }
+        let (xl, xr) = (xl.ceil(), xr.floor());
+        if !(xl <= xr) {
+            continue;
+        }
+        let (x0, x1) = (xl as usize, xr as usize);
+        let bu = t.m[1] * yf + t.m[2];
+        let bv = t.m[4] * yf + t.m[5];
+        for (x, (u, v)) in (x0..=x1).zip(row_u[x0..=x1].iter_mut().zip(row_v[x0..=x1].iter_mut())) {
+            let xf = x as f64;
+            *u = to_fix64(t.m[0] * xf + bu);
+            *v = to_fix64(t.m[3] * xf + bv);
+        }
+    }
+}
