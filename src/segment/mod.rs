@@ -4,31 +4,215 @@
 //!
 //! INTERFACE CONTRACT (used by the pipeline stage `background` and by `dtm`):
 //! - [`Segmenter::new`]`(&BackgroundConfig, &SilhouetteConfig, width, height)`
-//! - [`Segmenter::process`]`(&mut self, &RgbImage) -> Segmentation` (one call per frame)
+//! - [`Segmenter::process`]`(&mut self, &RgbImage) -> Segmentation` (one call per frame),
+//!   and the allocation-free [`Segmenter::process_into`].
 //! - [`Segmenter::relearn`]`(&mut self)`: forget the background, learn it again.
-//! - [`Silhouette::from_mask`]`(&GrayImage, &SilhouetteConfig) -> Option<Silhouette>`
+//! - [`Silhouette::from_mask`]`(&GrayImage, &SilhouetteConfig) -> Option<Silhouette>`,
+//!   and the allocation-free [`Silhouette::from_mask_into`] with a [`SilhouetteScratch`].
+//!
+//! Layout: [`background`] (the mixture model), [`cleanup`] (bit-packed morphology),
+//! [`label`] (run-length labelling, hole filling), [`contour`] (Moore tracing).
+//!
+//! ```
+//! use dtm_retarget::segment::{Silhouette, SilhouetteConfig};
+//! use image::GrayImage;
+//!
+//! let mut mask = GrayImage::new(40, 30);
+//! for y in 5..25 {
+//!     for x in 10..30 {
+//!         mask.put_pixel(x, y, image::Luma([255]));
+//!     }
+//! }
+//! let s = Silhouette::from_mask(&mask, &SilhouetteConfig::default()).unwrap();
+//! assert_eq!(s.area, 400);
+//! assert_eq!(s.bbox, [10, 5, 29, 24]);
+//! assert_eq!(s.contour[0], [10, 5]); // topmost, then leftmost
+//! assert_eq!(s.contour[1], [11, 5]); // clockwise on screen: east first
+//! ```
+
+pub mod background;
+pub mod cleanup;
+pub mod contour;
+pub mod label;
 
 use image::{GrayImage, RgbImage};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{Checker, Validate};
 
-/// Parameters of the background model (`[background]`).
-#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub use background::{BackgroundModel, BackgroundStats};
+use cleanup::{BitMask, MorphScratch};
+use label::FillScratch;
+
+/// Parameters of the background model (`[background]`). See `config/default.toml` for
+/// the meaning, unit and valid range of each key.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
-pub struct BackgroundConfig {}
+pub struct BackgroundConfig {
+    /// Frames used to learn the empty scene before anything is reported.
+    pub learn_frames: u32,
+    /// Online learning rate per frame (1 / history).
+    pub learning_rate: f64,
+    /// Factor on the learning rate for pixels under the previous frame's silhouette.
+    pub silhouette_learning_factor: f64,
+    /// Gaussian components per pixel.
+    pub components: u32,
+    /// Squared Mahalanobis distance under which a colour is background.
+    pub var_threshold_sigma2: f64,
+    /// Squared Mahalanobis distance under which a colour updates a component.
+    pub var_threshold_gen_sigma2: f64,
+    /// Cumulative weight of the components that make up the background.
+    pub background_ratio: f64,
+    /// Variance of a new component, in (grey levels)².
+    pub var_init_levels2: f64,
+    /// Smallest variance, in (grey levels)².
+    pub var_min_levels2: f64,
+    /// Largest variance, in (grey levels)².
+    pub var_max_levels2: f64,
+    /// Shadow test: smallest brightness ratio of a shadow to its background (1 = off).
+    pub shadow_min_brightness: f64,
+    /// Shadow test: largest squared colour distortion, in variances.
+    pub shadow_distortion_sigma2: f64,
+    /// Largest global gain change compensated, as a ratio (1 = no compensation).
+    pub gain_max_ratio: f64,
+    /// Sampling step of the gain estimate, in pixels (both directions).
+    pub gain_sample_step_px: u32,
+}
+
+impl Default for BackgroundConfig {
+    fn default() -> Self {
+        Self {
+            learn_frames: 30,
+            learning_rate: 0.002,
+            silhouette_learning_factor: 0.05,
+            components: 3,
+            var_threshold_sigma2: 16.0,
+            var_threshold_gen_sigma2: 9.0,
+            background_ratio: 0.9,
+            var_init_levels2: 15.0,
+            var_min_levels2: 4.0,
+            var_max_levels2: 75.0,
+            shadow_min_brightness: 0.5,
+            shadow_distortion_sigma2: 4.0,
+            gain_max_ratio: 1.5,
+            gain_sample_step_px: 4,
+        }
+    }
+}
 
 impl Validate for BackgroundConfig {
-    fn validate(&self, _section: &str, _c: &mut Checker) {}
+    fn validate(&self, section: &str, c: &mut Checker) {
+        let k = |key: &str| format!("{section}.{key}");
+        c.range(&k("learn_frames"), self.learn_frames, 1, 100_000);
+        c.range(&k("learning_rate"), self.learning_rate, 0.0001, 0.5);
+        c.range(
+            &k("silhouette_learning_factor"),
+            self.silhouette_learning_factor,
+            0.0,
+            1.0,
+        );
+        c.range(
+            &k("components"),
+            self.components,
+            2,
+            background::MAX_COMPONENTS as u32,
+        );
+        c.range(
+            &k("var_threshold_sigma2"),
+            self.var_threshold_sigma2,
+            1.0,
+            100.0,
+        );
+        c.range(
+            &k("var_threshold_gen_sigma2"),
+            self.var_threshold_gen_sigma2,
+            1.0,
+            100.0,
+        );
+        c.range(&k("background_ratio"), self.background_ratio, 0.5, 1.0);
+        c.range(&k("var_init_levels2"), self.var_init_levels2, 1.0, 250.0);
+        c.range(&k("var_min_levels2"), self.var_min_levels2, 0.5, 250.0);
+        c.range(&k("var_max_levels2"), self.var_max_levels2, 1.0, 250.0);
+        c.range(
+            &k("shadow_min_brightness"),
+            self.shadow_min_brightness,
+            0.05,
+            1.0,
+        );
+        c.range(
+            &k("shadow_distortion_sigma2"),
+            self.shadow_distortion_sigma2,
+            0.1,
+            100.0,
+        );
+        c.range(&k("gain_max_ratio"), self.gain_max_ratio, 1.0, 4.0);
+        c.range(&k("gain_sample_step_px"), self.gain_sample_step_px, 1, 64);
+        if !(self.var_min_levels2 <= self.var_init_levels2
+            && self.var_init_levels2 <= self.var_max_levels2)
+        {
+            c.issue(
+                &k("var_init_levels2"),
+                self.var_init_levels2,
+                format!(
+                    "var_min_levels2 ({}) <= var_init_levels2 <= var_max_levels2 ({})",
+                    self.var_min_levels2, self.var_max_levels2
+                ),
+            );
+        }
+    }
 }
 
 /// Parameters of mask clean-up and contour extraction (`[silhouette]`).
-#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
-pub struct SilhouetteConfig {}
+pub struct SilhouetteConfig {
+    /// Radius of the square opening (removes specks), in pixels; 0 = none.
+    pub open_radius_px: u32,
+    /// Radius of the square closing (fills gaps), in pixels; 0 = none.
+    pub close_radius_px: u32,
+    /// Smallest silhouette, as a fraction of the frame's area.
+    pub min_area_fraction: f64,
+}
+
+impl Default for SilhouetteConfig {
+    fn default() -> Self {
+        Self {
+            open_radius_px: 1,
+            close_radius_px: 2,
+            min_area_fraction: 0.005,
+        }
+    }
+}
 
 impl Validate for SilhouetteConfig {
-    fn validate(&self, _section: &str, _c: &mut Checker) {}
+    fn validate(&self, section: &str, c: &mut Checker) {
+        c.range(
+            &format!("{section}.open_radius_px"),
+            self.open_radius_px,
+            0,
+            16,
+        );
+        c.range(
+            &format!("{section}.close_radius_px"),
+            self.close_radius_px,
+            0,
+            16,
+        );
+        c.range(
+            &format!("{section}.min_area_fraction"),
+            self.min_area_fraction,
+            0.0,
+            1.0,
+        );
+    }
+}
+
+impl SilhouetteConfig {
+    /// The smallest accepted area in pixels for a frame of `width × height` (at least 1).
+    pub fn min_area_px(&self, width: u32, height: u32) -> u32 {
+        let a = (self.min_area_fraction.clamp(0.0, 1.0) * width as f64 * height as f64).ceil();
+        (a as u32).max(1)
+    }
 }
 
 /// The performer's silhouette in one frame: one simple region without holes.
@@ -47,6 +231,106 @@ pub struct Silhouette {
     pub bbox: [u32; 4],
 }
 
+impl Default for Silhouette {
+    fn default() -> Self {
+        Self {
+            mask: GrayImage::new(0, 0),
+            contour: Vec::new(),
+            area: 0,
+            bbox: [0; 4],
+        }
+    }
+}
+
+/// Reusable buffers for [`Silhouette::from_mask_into`]: after the first frame of a
+/// given size, extraction allocates nothing.
+#[derive(Clone, Debug, Default)]
+pub struct SilhouetteScratch {
+    bits: BitMask,
+    filled: BitMask,
+    morph: MorphScratch,
+    fill: FillScratch,
+}
+
+impl SilhouetteScratch {
+    /// Empty scratch (buffers grow on first use).
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The last filled silhouette, bit-packed (clear when none was found).
+    pub fn filled(&self) -> &BitMask {
+        &self.filled
+    }
+
+    /// The working mask, bit-packed: input of [`SilhouetteScratch::extract`].
+    pub fn bits_mut(&mut self) -> &mut BitMask {
+        &mut self.bits
+    }
+
+    /// Clean-up, largest component, holes, contour, from the mask in
+    /// [`SilhouetteScratch::bits_mut`] (consumed). Returns whether a silhouette was
+    /// found; when it was, `out` holds it.
+    pub fn extract(&mut self, cfg: &SilhouetteConfig, out: &mut Silhouette) -> bool {
+        let (w, h) = (self.bits.width(), self.bits.height());
+        cleanup::open_close(
+            &mut self.bits,
+            cfg.open_radius_px,
+            cfg.close_radius_px,
+            &mut self.morph,
+        );
+        let min_area = cfg.min_area_px(w, h);
+        let Some(region) =
+            label::largest_filled(&self.bits, min_area, &mut self.filled, &mut self.fill)
+        else {
+            return false;
+        };
+        if out.mask.width() != w || out.mask.height() != h {
+            out.mask = GrayImage::new(w, h);
+        } else {
+            out.mask.fill(0);
+        }
+        let buf: &mut [u8] = &mut out.mask;
+        for r in &self.fill.filled_runs {
+            let s = r.y as usize * w as usize;
+            buf[s + r.x0 as usize..s + r.x1 as usize].fill(255);
+        }
+        contour::trace(
+            &self.filled,
+            [region.start[0] as i32, region.start[1] as i32],
+            &mut out.contour,
+        );
+        out.area = region.area;
+        out.bbox = region.bbox;
+        true
+    }
+}
+
+impl Silhouette {
+    /// Cleans `mask` up (non-zero = foreground): opening then closing, the largest
+    /// 8-connected component, its holes filled, its outer contour traced. `None` when
+    /// nothing reaches `cfg.min_area_fraction` of the frame.
+    pub fn from_mask(mask: &GrayImage, cfg: &SilhouetteConfig) -> Option<Silhouette> {
+        let mut s = SilhouetteScratch::new();
+        let mut out = Silhouette::default();
+        Self::from_mask_into(mask, cfg, &mut s, &mut out).then_some(out)
+    }
+
+    /// As [`Silhouette::from_mask`], reusing `scratch` and `out`'s buffers. Returns
+    /// whether a silhouette was found (then `out` holds it; otherwise `out` is stale).
+    pub fn from_mask_into(
+        mask: &GrayImage,
+        cfg: &SilhouetteConfig,
+        scratch: &mut SilhouetteScratch,
+        out: &mut Silhouette,
+    ) -> bool {
+        scratch
+            .bits
+            .from_gray_into(mask.as_raw(), mask.width(), mask.height());
+        scratch.extract(cfg, out)
+    }
+}
+
 /// One frame's segmentation.
 #[derive(Clone, Debug)]
 pub struct Segmentation {
@@ -58,33 +342,109 @@ pub struct Segmentation {
     pub learning: bool,
 }
 
-/// Background model + silhouette extraction, frame after frame.
-#[derive(Debug)]
-pub struct Segmenter {
-    width: u32,
-    height: u32,
-}
-
-impl Segmenter {
-    /// A segmenter for frames of `width × height`.
-    pub fn new(_bg: &BackgroundConfig, _sil: &SilhouetteConfig, width: u32, height: u32) -> Self {
-        Self { width, height }
-    }
-
-    /// Frame size this segmenter expects.
-    pub fn size(&self) -> (u32, u32) {
-        (self.width, self.height)
-    }
-
-    /// Processes one frame (placeholder until the model lands).
-    pub fn process(&mut self, frame: &RgbImage) -> Segmentation {
-        Segmentation {
-            foreground: GrayImage::new(frame.width(), frame.height()),
+impl Default for Segmentation {
+    fn default() -> Self {
+        Self {
+            foreground: GrayImage::new(0, 0),
             silhouette: None,
             learning: true,
         }
     }
+}
+
+/// Background model + silhouette extraction, frame after frame.
+///
+/// ```
+/// use dtm_retarget::segment::{BackgroundConfig, Segmentation, Segmenter, SilhouetteConfig};
+/// use image::{Rgb, RgbImage};
+///
+/// let bg = BackgroundConfig { learn_frames: 3, ..Default::default() };
+/// let mut seg = Segmenter::new(&bg, &SilhouetteConfig::default(), 64, 48);
+/// let empty = RgbImage::from_fn(64, 48, |x, y| Rgb([(x * 3) as u8, (y * 4) as u8, 90]));
+/// let mut out = Segmentation::default();
+/// for _ in 0..3 {
+///     seg.process_into(&empty, &mut out);
+///     assert!(out.learning && out.silhouette.is_none());
+/// }
+/// let mut frame = empty.clone();
+/// for y in 10..40 {
+///     for x in 20..35 {
+///         frame.put_pixel(x, y, Rgb([250, 30, 200]));
+///     }
+/// }
+/// seg.process_into(&frame, &mut out);
+/// let s = out.silhouette.as_ref().expect("the performer is found");
+/// assert_eq!((s.area, s.bbox), (15 * 30, [20, 10, 34, 39]));
+/// ```
+#[derive(Clone, Debug)]
+pub struct Segmenter {
+    sil: SilhouetteConfig,
+    model: BackgroundModel,
+    scratch: SilhouetteScratch,
+    /// A silhouette buffer kept for reuse while none is reported.
+    spare: Option<Silhouette>,
+}
+
+impl Segmenter {
+    /// A segmenter for frames of `width × height`. Frames of another size are accepted
+    /// too: the model is then re-initialised and learns again.
+    pub fn new(bg: &BackgroundConfig, sil: &SilhouetteConfig, width: u32, height: u32) -> Self {
+        Self {
+            sil: sil.clone(),
+            model: BackgroundModel::new(bg, width, height),
+            scratch: SilhouetteScratch::new(),
+            spare: None,
+        }
+    }
+
+    /// Frame size this segmenter expects.
+    pub fn size(&self) -> (u32, u32) {
+        self.model.size()
+    }
+
+    /// The background model (statistics, the learnt background image).
+    pub fn model(&self) -> &BackgroundModel {
+        &self.model
+    }
+
+    /// Processes one frame into a new [`Segmentation`] (allocates its buffers; use
+    /// [`Segmenter::process_into`] on the per-frame path).
+    pub fn process(&mut self, frame: &RgbImage) -> Segmentation {
+        let mut out = Segmentation::default();
+        self.process_into(frame, &mut out);
+        out
+    }
+
+    /// Processes one frame, reusing `out`'s buffers: after the first frame of a given
+    /// size nothing is allocated. Pixels under the previous silhouette learn slowly,
+    /// so a performer who stands still is not absorbed into the background.
+    pub fn process_into(&mut self, frame: &RgbImage, out: &mut Segmentation) {
+        let prev = &self.scratch.filled;
+        let exclude =
+            (prev.width() == frame.width() && prev.height() == frame.height()).then_some(prev);
+        let learning =
+            self.model
+                .update(frame, exclude, &mut out.foreground, &mut self.scratch.bits);
+        out.learning = learning;
+        let mut sil = out
+            .silhouette
+            .take()
+            .or_else(|| self.spare.take())
+            .unwrap_or_default();
+        if !learning && self.scratch.extract(&self.sil, &mut sil) {
+            out.silhouette = Some(sil);
+        } else {
+            self.scratch.filled.resize(frame.width(), frame.height());
+            self.spare = Some(sil);
+        }
+    }
 
     /// Forgets the background and learns it again from the next frames.
-    pub fn relearn(&mut self) {}
+    pub fn relearn(&mut self) {
+        self.model.relearn();
+        self.scratch.filled.clear();
+    }
 }
+
+#[cfg(test)]
+mod tests;

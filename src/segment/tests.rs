@@ -1,0 +1,307 @@
+//! Tests of silhouette extraction (contour convention, holes, components, edge cases).
+
+use super::*;
+use image::Luma;
+use proptest::prelude::*;
+
+fn gray(rows: &[&str]) -> GrayImage {
+    let h = rows.len() as u32;
+    let w = rows.first().map_or(0, |r| r.len()) as u32;
+    let mut m = GrayImage::new(w, h);
+    for (y, r) in rows.iter().enumerate() {
+        for (x, c) in r.chars().enumerate() {
+            if c == '#' {
+                m.put_pixel(x as u32, y as u32, Luma([255]));
+            }
+        }
+    }
+    m
+}
+
+/// No clean-up, no minimum area: the plain region logic.
+fn raw() -> SilhouetteConfig {
+    SilhouetteConfig {
+        open_radius_px: 0,
+        close_radius_px: 0,
+        min_area_fraction: 0.0,
+    }
+}
+
+fn check_contour(s: &Silhouette) {
+    let (w, h) = (s.mask.width() as i32, s.mask.height() as i32);
+    let inside = |x: i32, y: i32| {
+        x >= 0 && y >= 0 && x < w && y < h && s.mask.get_pixel(x as u32, y as u32)[0] == 255
+    };
+    assert!(!s.contour.is_empty());
+    // Starts at the topmost, then leftmost pixel.
+    let top = (0..h).find(|&y| (0..w).any(|x| inside(x, y))).unwrap();
+    let left = (0..w).find(|&x| inside(x, top)).unwrap();
+    assert_eq!(s.contour[0], [left, top]);
+    let n = s.contour.len();
+    for i in 0..n {
+        let [x, y] = s.contour[i];
+        assert!(inside(x, y), "contour pixel {x},{y} outside the region");
+        let on_boundary = [(1, 0), (-1, 0), (0, 1), (0, -1)]
+            .iter()
+            .any(|&(dx, dy)| !inside(x + dx, y + dy));
+        assert!(on_boundary, "contour pixel {x},{y} is not on the boundary");
+        if n > 1 {
+            let [nx, ny] = s.contour[(i + 1) % n];
+            let (dx, dy) = ((nx - x).abs(), (ny - y).abs());
+            assert!(
+                dx <= 1 && dy <= 1 && (dx, dy) != (0, 0),
+                "not 8-connected at {i}"
+            );
+        }
+    }
+    // Every boundary pixel (4-adjacent to background) is on the contour.
+    let set: std::collections::HashSet<[i32; 2]> = s.contour.iter().copied().collect();
+    for y in 0..h {
+        for x in 0..w {
+            if inside(x, y)
+                && [(1, 0), (-1, 0), (0, 1), (0, -1)]
+                    .iter()
+                    .any(|&(dx, dy)| !inside(x + dx, y + dy))
+            {
+                assert!(set.contains(&[x, y]), "boundary pixel {x},{y} missing");
+            }
+        }
+    }
+    // Clockwise on screen (y down): positive shoelace area in screen coordinates.
+    if n >= 3 {
+        let a2: i64 = (0..n)
+            .map(|i| {
+                let [x0, y0] = s.contour[i];
+                let [x1, y1] = s.contour[(i + 1) % n];
+                x0 as i64 * y1 as i64 - x1 as i64 * y0 as i64
+            })
+            .sum();
+        assert!(a2 >= 0, "contour is counter-clockwise on screen");
+    }
+}
+
+#[test]
+fn square_contour_convention() {
+    let m = gray(&[".....", ".###.", ".###.", ".###.", "....."]);
+    let s = Silhouette::from_mask(&m, &raw()).unwrap();
+    assert_eq!(
+        s.contour,
+        vec![
+            [1, 1],
+            [2, 1],
+            [3, 1],
+            [3, 2],
+            [3, 3],
+            [2, 3],
+            [1, 3],
+            [1, 2]
+        ]
+    );
+    assert_eq!(s.area, 9);
+    assert_eq!(s.bbox, [1, 1, 3, 3]);
+    check_contour(&s);
+}
+
+#[test]
+fn holes_are_filled() {
+    let m = gray(&["######", "#....#", "#.##.#", "#....#", "######"]);
+    let s = Silhouette::from_mask(&m, &raw()).unwrap();
+    assert_eq!(s.area, 30);
+    assert!(s.mask.pixels().all(|p| p[0] == 255));
+    assert_eq!(s.contour.len(), 18);
+    check_contour(&s);
+}
+
+#[test]
+fn largest_component_is_chosen() {
+    let m = gray(&["##....", "##....", "...###", "...###", "...###"]);
+    let s = Silhouette::from_mask(&m, &raw()).unwrap();
+    assert_eq!(s.area, 9);
+    assert_eq!(s.bbox, [3, 2, 5, 4]);
+    assert_eq!(s.mask.get_pixel(0, 0)[0], 0);
+    check_contour(&s);
+}
+
+#[test]
+fn diagonal_pixels_are_one_component() {
+    let m = gray(&["#...", ".#..", "..##"]);
+    let s = Silhouette::from_mask(&m, &raw()).unwrap();
+    assert_eq!(s.area, 4);
+    assert_eq!(
+        s.contour,
+        vec![[0, 0], [1, 1], [2, 2], [3, 2], [2, 2], [1, 1]]
+    );
+}
+
+#[test]
+fn min_area_rejects_small_regions() {
+    let m = gray(&["##........", "##........", "..........", ".........."]);
+    let cfg = SilhouetteConfig {
+        min_area_fraction: 0.1,
+        ..raw()
+    };
+    assert_eq!(cfg.min_area_px(10, 4), 4);
+    assert!(Silhouette::from_mask(&m, &cfg).is_some());
+    let cfg = SilhouetteConfig {
+        min_area_fraction: 0.11,
+        ..raw()
+    };
+    assert!(Silhouette::from_mask(&m, &cfg).is_none());
+}
+
+#[test]
+fn one_pixel_mask() {
+    let m = gray(&["#"]);
+    let s = Silhouette::from_mask(&m, &raw()).unwrap();
+    assert_eq!(
+        (s.area, s.bbox, s.contour.clone()),
+        (1, [0, 0, 0, 0], vec![[0, 0]])
+    );
+    let m = gray(&["."]);
+    assert!(Silhouette::from_mask(&m, &raw()).is_none());
+    // A lone pixel does not survive the default opening.
+    let m = gray(&["...", ".#.", "..."]);
+    assert!(Silhouette::from_mask(
+        &m,
+        &SilhouetteConfig {
+            min_area_fraction: 0.0,
+            ..Default::default()
+        }
+    )
+    .is_none());
+}
+
+#[test]
+fn empty_and_degenerate_sizes() {
+    for (w, h) in [(0, 0), (0, 3), (3, 0)] {
+        assert!(
+            Silhouette::from_mask(&GrayImage::new(w, h), &SilhouetteConfig::default()).is_none()
+        );
+    }
+}
+
+#[test]
+fn full_frame_mask() {
+    let (w, h) = (67, 41);
+    let m = GrayImage::from_pixel(w, h, Luma([255]));
+    let s = Silhouette::from_mask(&m, &SilhouetteConfig::default()).unwrap();
+    assert_eq!(s.area, w * h);
+    assert_eq!(s.bbox, [0, 0, w - 1, h - 1]);
+    assert_eq!(s.contour.len() as u32, 2 * (w + h) - 4);
+    assert_eq!(s.contour[1], [1, 0]);
+    check_contour(&s);
+}
+
+#[test]
+fn mask_touching_the_border() {
+    let mut m = GrayImage::new(30, 20);
+    for y in 0..20 {
+        for x in 0..12 {
+            m.put_pixel(x, y, Luma([255]));
+        }
+    }
+    let s = Silhouette::from_mask(&m, &SilhouetteConfig::default()).unwrap();
+    assert_eq!(s.area, 240);
+    assert_eq!(s.bbox, [0, 0, 11, 19]);
+    check_contour(&s);
+}
+
+#[test]
+fn closing_bridges_gaps_and_opening_removes_specks() {
+    let mut m = GrayImage::new(60, 40);
+    for y in 5..35 {
+        for x in 10..50 {
+            if x != 30 {
+                m.put_pixel(x, y, Luma([255]));
+            }
+        }
+    }
+    m.put_pixel(2, 2, Luma([255]));
+    let s = Silhouette::from_mask(&m, &SilhouetteConfig::default()).unwrap();
+    assert_eq!(s.area, 40 * 30);
+    assert_eq!(s.mask.get_pixel(2, 2)[0], 0);
+    check_contour(&s);
+}
+
+#[test]
+fn scratch_reuse_gives_same_result_across_sizes() {
+    let mut scratch = SilhouetteScratch::new();
+    let mut out = Silhouette::default();
+    let a = gray(&["....", ".##.", ".##.", "...."]);
+    let b = gray(&["######", "#....#", "######"]);
+    for m in [&a, &b, &a] {
+        assert!(Silhouette::from_mask_into(
+            m,
+            &raw(),
+            &mut scratch,
+            &mut out
+        ));
+        assert_eq!(out, Silhouette::from_mask(m, &raw()).unwrap());
+    }
+}
+
+fn random_mask(w: u32, h: u32, seed: u64, blobs: usize) -> GrayImage {
+    let mut st = seed | 1;
+    let mut next = move || {
+        st ^= st << 13;
+        st ^= st >> 7;
+        st ^= st << 17;
+        st
+    };
+    let mut m = GrayImage::new(w, h);
+    for _ in 0..blobs {
+        let cx = (next() % w as u64) as i64;
+        let cy = (next() % h as u64) as i64;
+        let r = (next() % 6) as i64;
+        for y in cy - r..=cy + r {
+            for x in cx - r..=cx + r {
+                if x >= 0
+                    && y >= 0
+                    && x < w as i64
+                    && y < h as i64
+                    && (x - cx).pow(2) + (y - cy).pow(2) <= r * r
+                {
+                    m.put_pixel(x as u32, y as u32, Luma([255]));
+                }
+            }
+        }
+    }
+    for _ in 0..(w * h / 8) {
+        let i = (next() % (w as u64 * h as u64)) as u32;
+        let p = m.get_pixel_mut(i % w, i / w);
+        p[0] = 255 - p[0];
+    }
+    m
+}
+
+proptest! {
+    #[test]
+    fn random_masks_give_valid_contours(
+        w in 1u32..60, h in 1u32..50, seed in any::<u64>(), blobs in 0usize..12,
+        ro in 0u32..3, rc in 0u32..3,
+    ) {
+        let m = random_mask(w, h, seed, blobs);
+        let cfg = SilhouetteConfig { open_radius_px: ro, close_radius_px: rc, min_area_fraction: 0.0 };
+        if let Some(s) = Silhouette::from_mask(&m, &cfg) {
+            check_contour(&s);
+            let count = s.mask.pixels().filter(|p| p[0] == 255).count() as u32;
+            prop_assert_eq!(count, s.area);
+            // The filled mask is one 8-connected region whose background is all
+            // 4-connected to the border: the reference finds the same region again.
+            let v: Vec<bool> = s.mask.pixels().map(|p| p[0] == 255).collect();
+            let again = label::reference::largest_filled(&v, w as usize, h as usize).unwrap();
+            prop_assert_eq!(again, v);
+        }
+    }
+
+    #[test]
+    fn optimised_extraction_matches_reference(w in 1u32..70, h in 1u32..40, seed in any::<u64>(), blobs in 0usize..10) {
+        let m = random_mask(w, h, seed, blobs);
+        let cfg = SilhouetteConfig { open_radius_px: 1, close_radius_px: 1, min_area_fraction: 0.0 };
+        let v: Vec<bool> = m.pixels().map(|p| p[0] != 0).collect();
+        let cleaned = cleanup::reference::open_close(&v, w as usize, h as usize, 1, 1);
+        let want = label::reference::largest_filled(&cleaned, w as usize, h as usize);
+        let got = Silhouette::from_mask(&m, &cfg).map(|s| s.mask.pixels().map(|p| p[0] == 255).collect::<Vec<_>>());
+        prop_assert_eq!(got, want);
+    }
+}
