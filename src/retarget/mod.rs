@@ -1,15 +1,274 @@
 //! Correspondence with the subject and motion retargeting (paper 4.1).
-//! Plain library: no threads, no I/O.
+//! Plain library: no threads, no I/O, no panics on any input.
+//!
+//! Two steps:
+//!
+//! 1. **Correspondence** ([`correspond`]; the paper did it by hand). The performer's
+//!    reference DTM is carried over onto the subject's silhouette in the still: both
+//!    contours are resampled by arc length, normalised for position (centroid) and
+//!    scale (body height), and aligned by an order-preserving dynamic-programming
+//!    alignment (cyclic DTW in a Sakoe–Chiba band) over the normalised position and the
+//!    tangent direction, with the cyclic start found by trying offsets around two
+//!    anchors (the topmost point, and the point straight above the centroid). Each
+//!    reference vertex goes to the matching point of the subject's contour (refined to
+//!    sub-sample precision, with the performer's outward boundary offset); the
+//!    triangles are reused as they are. Flipped or degenerate subject triangles are
+//!    repaired by sliding their vertices along the contour between their neighbours;
+//!    what cannot be repaired, and shapes that are too different, are reported in
+//!    [`SubjectDtm::warnings`] (the result is still usable; the caller should tell the
+//!    user and draw an overlay).
+//!
+//! 2. **Motion** ([`Retargeter::update`], once per frame). The performer's DTM motion
+//!    from the reference frame is split as in 4.1 on the stick-figure graph: the whole
+//!    body's translation `T` from the root node, each node's rotation `θᵢ` and scale
+//!    `sᵢ` from the change of its vector to the root, and the remainder
+//!    `Lᵢ = (sᵢR(θᵢ))⁻¹Aᵢ` as each triangle's local affine motion (`Aᵢ` = the linear part
+//!    of triangle *i*'s reference → now map). On the subject the translation is scaled
+//!    by the size ratio `k` (subject height / performer height), rotations are kept,
+//!    scales are kept as ratios, and the local affine acts in the triangle's own frame
+//!    (about its own centroid, with the axes of the corresponding performer triangle
+//!    carried over by the rotation-free performer → subject similarity, so `Lᵢ` is
+//!    unchanged). The subject's vertices are the least-squares combination of all the
+//!    triangles' estimates: the positions whose every triangle edge best matches
+//!    `sᵢR(θᵢ)Lᵢ` applied to the same edge in the still, with the root node held at its
+//!    still position + `k·T` (a sparse SPD system, factorised once per triangulation).
+//!    An affine motion of the whole performer is therefore reproduced exactly: the
+//!    subject moves by the conjugated map `p ↦ c′ + kT + A(p − c′)` (`c′` = the
+//!    subject's root node). Optional causal smoothing (one-euro filter) acts on the
+//!    decomposed parameters.
+//!
+//! Vertices born during tracking get a reference position by pulling them back through
+//! the nearest triangle's motion, then a still position by the same barycentric
+//! coordinates in the corresponding reference triangle of the subject, snapped to the
+//! subject's contour between their neighbours; vertices that die are forgotten on both
+//! sides.
+//!
+//! # Example
+//! ```
+//! use dtm_retarget::dtm::{DtmConfig, DtmTracker};
+//! use dtm_retarget::retarget::{RetargetConfig, Retargeter};
+//! use dtm_retarget::segment::{Silhouette, SilhouetteConfig};
+//! use image::{GrayImage, Luma};
+//!
+//! // A "figure": a cross (body and arms), as a mask.
+//! fn cross_mask(w: u32, h: u32, cx: i64, cy: i64, s: i64) -> GrayImage {
+//!     GrayImage::from_fn(w, h, |x, y| {
+//!         let (dx, dy) = ((x as i64 - cx).abs(), y as i64 - cy);
+//!         let body = dx <= 2 * s && (-6 * s..=6 * s).contains(&dy);
+//!         let arms = dx <= 6 * s && (-4 * s..=-2 * s).contains(&dy);
+//!         Luma([if body || arms { 255 } else { 0 }])
+//!     })
+//! }
+//! let scfg = SilhouetteConfig::default();
+//! let performer = Silhouette::from_mask(&cross_mask(160, 120, 60, 60, 6), &scfg).unwrap();
+//! // The subject: larger and elsewhere in its own image.
+//! let subject = Silhouette::from_mask(&cross_mask(200, 160, 110, 80, 8), &scfg).unwrap();
+//!
+//! let mut tracker = DtmTracker::new(&DtmConfig::default());
+//! for _ in 0..5 {
+//!     tracker.update(Some(&performer));
+//! }
+//! let reference = tracker.reference().expect("a reference DTM").clone();
+//! let mut rt = Retargeter::new(&RetargetConfig::default(), &reference, &performer, &subject).unwrap();
+//! assert!(rt.subject().warnings.is_empty(), "{:?}", rt.subject().warnings);
+//! assert!((rt.subject().size_ratio - 97.0 / 73.0).abs() < 1e-9);
+//!
+//! // The performer does not move: the subject stays exactly where it is in the still.
+//! let pose = rt.update(tracker.frame());
+//! assert_eq!(pose.now, pose.still);
+//! assert_eq!(pose.flipped, 0);
+//! ```
+
+mod contour;
+mod correspond;
+mod filter;
+mod motion;
+
+#[cfg(test)]
+mod tests;
+
+use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
 use crate::config::{Checker, Validate};
+use crate::geom::Point;
 
-/// Parameters of retargeting (`[retarget]` in `config/default.toml`).
-#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub use correspond::correspond;
+pub use motion::{Retargeter, SubjectPose};
+
+/// How the size ratio `k` (subject / performer), which scales the translation, is
+/// measured on the two reference silhouettes.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum SizeMeasure {
+    /// Bounding-box height (`"height"`).
+    #[default]
+    Height,
+    /// Square root of the area (`"sqrt_area"`).
+    SqrtArea,
+}
+
+/// Causal temporal smoothing of the decomposed motion parameters.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Smoothing {
+    /// No smoothing (`"none"`): the performer's motion is reproduced as measured.
+    #[default]
+    None,
+    /// One-euro filter (Casiez et al. 2012) on each parameter (`"one_euro"`): strong
+    /// smoothing when still, little lag when moving fast.
+    OneEuro,
+}
+
+/// Parameters of correspondence and retargeting (`[retarget]` in
+/// `config/default.toml`, where each key's meaning, unit and range are given).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
-pub struct RetargetConfig {}
+pub struct RetargetConfig {
+    /// Samples per contour for the alignment (both contours).
+    pub samples: usize,
+    /// Sakoe–Chiba band of the alignment: `|i − j| ≤ band_frac × samples`.
+    pub band_frac: f64,
+    /// Cyclic start offsets tried around each anchor, as a fraction of the samples.
+    pub start_search_frac: f64,
+    /// Reversed tangents cost as much as a position mismatch of this many body heights.
+    pub tangent_equiv_frac_height: f64,
+    /// Half-window of the tangent estimate, as a fraction of the body height.
+    pub tangent_window_frac_height: f64,
+    /// Warn when the aligned contours differ by more than this on average (body
+    /// heights, after normalisation).
+    pub max_shape_distance_frac_height: f64,
+    /// A subject triangle is degenerate when its area is below this fraction of the
+    /// corresponding performer triangle's area × k² (flipped: negative).
+    pub min_area_ratio: f64,
+    /// Rounds of the repair of flipped / degenerate subject triangles (0 = no repair).
+    pub repair_rounds: u32,
+    /// How the size ratio is measured.
+    pub size_measure: SizeMeasure,
+    /// Temporal smoothing of the decomposed parameters.
+    pub smoothing: Smoothing,
+    /// One-euro minimum cut-off frequency, in cycles per frame (Nyquist = 0.5).
+    pub smoothing_min_cutoff_per_frame: f64,
+    /// One-euro speed coefficient: the cut-off grows by this × the parameter's speed
+    /// (per frame; translations in body heights, angles in radians, scales as logs).
+    pub smoothing_beta: f64,
+    /// One-euro cut-off of the speed estimate, in cycles per frame.
+    pub smoothing_derivative_cutoff_per_frame: f64,
+}
+
+impl Default for RetargetConfig {
+    fn default() -> Self {
+        Self {
+            samples: 512,
+            band_frac: 0.15,
+            start_search_frac: 0.04,
+            tangent_equiv_frac_height: 0.1,
+            tangent_window_frac_height: 0.015,
+            max_shape_distance_frac_height: 0.06,
+            min_area_ratio: 0.1,
+            repair_rounds: 8,
+            size_measure: SizeMeasure::Height,
+            smoothing: Smoothing::None,
+            smoothing_min_cutoff_per_frame: 0.1,
+            smoothing_beta: 20.0,
+            smoothing_derivative_cutoff_per_frame: 0.1,
+        }
+    }
+}
 
 impl Validate for RetargetConfig {
-    fn validate(&self, _section: &str, _c: &mut Checker) {}
+    fn validate(&self, section: &str, c: &mut Checker) {
+        let k = |key: &str| format!("{section}.{key}");
+        c.range(&k("samples"), self.samples, 32, 2048);
+        c.range(&k("band_frac"), self.band_frac, 0.01, 0.5);
+        c.range(&k("start_search_frac"), self.start_search_frac, 0.0, 0.5);
+        c.range(
+            &k("tangent_equiv_frac_height"),
+            self.tangent_equiv_frac_height,
+            0.0,
+            1.0,
+        );
+        c.range(
+            &k("tangent_window_frac_height"),
+            self.tangent_window_frac_height,
+            0.001,
+            0.2,
+        );
+        c.range(
+            &k("max_shape_distance_frac_height"),
+            self.max_shape_distance_frac_height,
+            0.0,
+            1.0,
+        );
+        c.range(&k("min_area_ratio"), self.min_area_ratio, 0.0, 1.0);
+        c.range(&k("repair_rounds"), self.repair_rounds, 0, 100);
+        c.range(
+            &k("smoothing_min_cutoff_per_frame"),
+            self.smoothing_min_cutoff_per_frame,
+            0.0001,
+            0.5,
+        );
+        c.range(&k("smoothing_beta"), self.smoothing_beta, 0.0, 1e4);
+        c.range(
+            &k("smoothing_derivative_cutoff_per_frame"),
+            self.smoothing_derivative_cutoff_per_frame,
+            0.0001,
+            0.5,
+        );
+        // `size_measure` and `smoothing` are enums: serde already rejects anything else.
+    }
+}
+
+/// Errors of correspondence. Bad input gives an error, never a panic.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum RetargetError {
+    /// The reference DTM has fewer than three vertices or no triangle.
+    #[error("the performer's reference DTM is empty ({vertices} vertices, {triangles} triangles)")]
+    EmptyDtm {
+        /// Vertices in the DTM.
+        vertices: usize,
+        /// Triangles in the DTM.
+        triangles: usize,
+    },
+    /// A triangle refers to a vertex id that the DTM does not have.
+    #[error("a reference triangle refers to vertex {0}, which the DTM does not have")]
+    MissingVertex(u32),
+    /// A vertex position is NaN or infinite.
+    #[error("the reference DTM has a non-finite vertex position (vertex {0})")]
+    NonFinite(u32),
+    /// A silhouette has no usable contour.
+    #[error("the {which} silhouette is degenerate: {reason}")]
+    DegenerateSilhouette {
+        /// `"performer"` or `"subject"`.
+        which: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
+}
+
+/// The subject's DTM in the still: the performer's reference DTM carried over by
+/// [`correspond`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SubjectDtm {
+    /// Still position of each reference vertex (by vertex id), pixels of the still.
+    pub positions: BTreeMap<u32, Point>,
+    /// The reference triangles (vertex ids, the same orientation as the performer's:
+    /// clockwise on screen, [`crate::geom::cross`] > 0 when not flipped).
+    pub triangles: Vec<[u32; 3]>,
+    /// Human-readable problems (shapes too different, triangles that stay flipped or
+    /// degenerate after repair, extreme size ratio, …). Empty when all is well.
+    pub warnings: Vec<String>,
+    /// Arc length along the subject's contour (from its first pixel, pixels) of each
+    /// vertex's foot point.
+    pub contour_arc: BTreeMap<u32, f64>,
+    /// The size ratio `k` (subject / performer) that scales translations.
+    pub size_ratio: f64,
+    /// Mean distance between the aligned, normalised contours, in body heights.
+    pub shape_distance: f64,
+    /// Outward offset of the vertices from the contour pixels' centres, measured on the
+    /// performer's DTM and applied to the subject's, pixels.
+    pub boundary_offset_px: f64,
+    /// Subject triangles (indices into `triangles`) still flipped or degenerate.
+    pub bad_triangles: Vec<usize>,
 }

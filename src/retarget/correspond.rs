@@ -1,0 +1,691 @@
+//! Correspondence: the performer's reference DTM carried over onto the subject's
+//! silhouette by an order-preserving alignment of the two contours (see the module
+//! docs of [`crate::retarget`]).
+
+use std::collections::{BTreeMap, HashMap};
+
+use nalgebra::Vector2;
+
+use super::contour::Curve;
+use super::{RetargetConfig, RetargetError, SizeMeasure, SubjectDtm};
+use crate::dtm::DtmFrame;
+use crate::geom::{cross, Point};
+use crate::segment::Silhouette;
+
+/// Builds the subject's DTM from the performer's reference DTM.
+///
+/// `reference` is the performer's reference DTM (its vertices lie on the contour of
+/// `performer`, the silhouette it was built from); `subject` is the subject's
+/// silhouette in the still (e.g. its alpha through [`Silhouette::from_mask`]). The
+/// subject should stand in a similar pose; its proportions, size and position may
+/// differ.
+///
+/// Returns the still position of every reference vertex and the reference triangles
+/// (see [`SubjectDtm`]). Problems that do not prevent a result — shapes too different,
+/// triangles that stay flipped or degenerate after the repair — are listed in
+/// [`SubjectDtm::warnings`].
+///
+/// # Errors
+/// [`RetargetError::EmptyDtm`], [`RetargetError::MissingVertex`],
+/// [`RetargetError::NonFinite`], [`RetargetError::DegenerateSilhouette`].
+pub fn correspond(
+    reference: &DtmFrame,
+    performer: &Silhouette,
+    subject: &Silhouette,
+    cfg: &RetargetConfig,
+) -> Result<SubjectDtm, RetargetError> {
+    Ok(correspond_full(reference, performer, subject, cfg)?.dtm)
+}
+
+/// The result of [`correspond`] plus what the retargeter needs later.
+pub(crate) struct Correspondence {
+    pub dtm: SubjectDtm,
+    pub subject: Curve,
+    pub performer_size: f64,
+}
+
+/// Checks a silhouette and builds its curve.
+pub(crate) fn curve_of(s: &Silhouette, which: &'static str) -> Result<Curve, RetargetError> {
+    let bad = |reason: String| RetargetError::DegenerateSilhouette { which, reason };
+    if s.contour.len() < 4 {
+        return Err(bad(format!(
+            "its contour has {} pixel(s), at least 4 are needed",
+            s.contour.len()
+        )));
+    }
+    let c = Curve::new(&s.contour).ok_or_else(|| bad("its contour is thinner than 2 px".into()))?;
+    if !(c.area >= 1.0) {
+        return Err(bad(format!("it encloses no area ({} px²)", c.area)));
+    }
+    Ok(c)
+}
+
+/// The size used for the ratio `k`.
+pub(crate) fn size_of(c: &Curve, s: &Silhouette, m: SizeMeasure) -> f64 {
+    match m {
+        SizeMeasure::Height => c.height,
+        SizeMeasure::SqrtArea => {
+            let a = if s.area > 0 { s.area as f64 } else { c.area };
+            a.sqrt().max(1.0)
+        }
+    }
+}
+
+/// Half-window of the local refinement of each vertex, in samples.
+const REFINE_SAMPLES: f64 = 4.0;
+
+/// Weight of the tangent term in the local refinement, relative to the alignment.
+const REFINE_TANGENT: f64 = 0.25;
+
+/// Per-sample shape features: normalised position and unit tangent.
+struct Features {
+    q: Vec<Vector2<f64>>,
+    t: Vec<Vector2<f64>>,
+    /// Arc length between samples.
+    step: f64,
+}
+
+fn features(c: &Curve, n: usize, h: f64) -> Features {
+    let step = c.total / n as f64;
+    let mut q = Vec::with_capacity(n);
+    let mut t = Vec::with_capacity(n);
+    for k in 0..n {
+        let s = k as f64 * step;
+        q.push((c.at(s) - c.centroid) / c.height);
+        t.push(c.tangent(s, h));
+    }
+    Features { q, t, step }
+}
+
+/// The alignment cost of two samples: squared position mismatch (body heights²) plus
+/// the tangent term.
+fn cost(
+    qa: &Vector2<f64>,
+    ta: &Vector2<f64>,
+    qb: &Vector2<f64>,
+    tb: &Vector2<f64>,
+    wt: f64,
+) -> f64 {
+    (qa - qb).norm_squared() + wt * 0.5 * (1.0 - ta.dot(tb))
+}
+
+/// Index of the sample where the ray straight up from the centroid leaves the shape
+/// (the farthest sample within ±10° of "up"; else the one nearest to "up").
+fn up_index(f: &Features) -> usize {
+    let mut best = (f64::NEG_INFINITY, 0usize);
+    let mut fallback = (f64::INFINITY, 0usize);
+    for (k, q) in f.q.iter().enumerate() {
+        let l = q.norm();
+        if l <= 1e-12 {
+            continue;
+        }
+        let ang = (q.x).atan2(-q.y).abs(); // 0 = straight up
+        if ang < 10f64.to_radians() && l > best.0 {
+            best = (l, k);
+        }
+        if ang < fallback.0 {
+            fallback = (ang, k);
+        }
+    }
+    if best.0.is_finite() {
+        best.1
+    } else {
+        fallback.1
+    }
+}
+
+/// Band-limited cyclic DTW over a precomputed `n × n` cost matrix (row = performer
+/// sample, column = subject sample), the subject shifted by `o`.
+struct Dtw<'a> {
+    cost: &'a [f32],
+    n: usize,
+    band: usize,
+}
+
+impl Dtw<'_> {
+    fn c(&self, i: usize, j: usize, o: usize) -> f64 {
+        self.cost[i * self.n + (j + o) % self.n] as f64
+    }
+
+    fn range(&self, i: usize) -> (usize, usize) {
+        (i.saturating_sub(self.band), (i + self.band).min(self.n - 1))
+    }
+
+    /// Total cost of the best path from (0, 0) to (n−1, n−1). With `keep_all`, `table`
+    /// holds the whole accumulated table (row-major, `2·band + 1` columns, column
+    /// `j − i + band`); otherwise two rolling rows.
+    fn run(&self, o: usize, table: &mut Vec<f64>, keep_all: bool) -> f64 {
+        let (n, b) = (self.n, self.band);
+        let w = 2 * b + 1;
+        let rows = if keep_all { n } else { 2 };
+        table.clear();
+        table.resize(rows * w, f64::INFINITY);
+        for i in 0..n {
+            let r = if keep_all { i } else { i % 2 };
+            let pr = if keep_all {
+                i.wrapping_sub(1)
+            } else {
+                (i + 1) % 2
+            };
+            let (lo, hi) = self.range(i);
+            for col in 0..w {
+                table[r * w + col] = f64::INFINITY;
+            }
+            for j in lo..=hi {
+                let col = j + b - i;
+                let c = self.c(i, j, o);
+                let mut best = if i == 0 && j == 0 { 0.0 } else { f64::INFINITY };
+                if j > lo {
+                    best = best.min(table[r * w + col - 1]);
+                }
+                if i > 0 {
+                    // (i−1, j): column j − (i−1) + b = col + 1; (i−1, j−1): col.
+                    if col + 1 < w {
+                        best = best.min(table[pr * w + col + 1]);
+                    }
+                    if j > 0 {
+                        best = best.min(table[pr * w + col]);
+                    }
+                }
+                table[r * w + col] = best + c;
+            }
+        }
+        let r = if keep_all { n - 1 } else { (n - 1) % 2 };
+        table[r * w + b]
+    }
+
+    /// The best path for offset `o`, from (0, 0) to (n−1, n−1).
+    fn path(&self, o: usize) -> Vec<(usize, usize)> {
+        let (n, b) = (self.n, self.band);
+        let w = 2 * b + 1;
+        let mut t = Vec::new();
+        self.run(o, &mut t, true);
+        let at = |i: usize, j: usize| -> f64 {
+            if j + b < i || j > i + b {
+                f64::INFINITY
+            } else {
+                t[i * w + j + b - i]
+            }
+        };
+        let (mut i, mut j) = (n - 1, n - 1);
+        let mut path = vec![(i, j)];
+        while i > 0 || j > 0 {
+            let mut best = (f64::INFINITY, i, j);
+            if i > 0 && j > 0 {
+                best = (at(i - 1, j - 1), i - 1, j - 1);
+            }
+            if i > 0 && at(i - 1, j) < best.0 {
+                best = (at(i - 1, j), i - 1, j);
+            }
+            if j > 0 && at(i, j - 1) < best.0 {
+                best = (at(i, j - 1), i, j - 1);
+            }
+            if !best.0.is_finite() {
+                // Cannot happen inside the band; step diagonally towards the origin.
+                best = (0.0, i.saturating_sub(1), j.saturating_sub(1));
+            }
+            i = best.1;
+            j = best.2;
+            path.push((i, j));
+        }
+        path.reverse();
+        path
+    }
+}
+
+/// The monotone map from performer arc length to subject arc length given by the
+/// alignment.
+struct ArcMap {
+    /// Mean matched (relative) subject sample of each performer sample, `n + 1`
+    /// entries (the last = `n + jmean[0]`, closing the loop).
+    jmean: Vec<f64>,
+    offset: usize,
+    step_p: f64,
+    step_s: f64,
+    n: usize,
+}
+
+impl ArcMap {
+    fn new(path: &[(usize, usize)], n: usize, offset: usize, step_p: f64, step_s: f64) -> Self {
+        let mut sum = vec![0.0; n];
+        let mut cnt = vec![0usize; n];
+        for &(i, j) in path {
+            sum[i] += j as f64;
+            cnt[i] += 1;
+        }
+        let mut jmean: Vec<f64> = (0..n)
+            .map(|i| {
+                if cnt[i] > 0 {
+                    sum[i] / cnt[i] as f64
+                } else {
+                    i as f64
+                }
+            })
+            .collect();
+        for i in 1..n {
+            if jmean[i] < jmean[i - 1] {
+                jmean[i] = jmean[i - 1];
+            }
+        }
+        jmean.push(n as f64 + jmean[0]);
+        Self {
+            jmean,
+            offset,
+            step_p,
+            step_s,
+            n,
+        }
+    }
+
+    /// Subject arc length (unwrapped, may exceed the perimeter) for a performer arc
+    /// length in `[0, perimeter)`.
+    fn map(&self, s_p: f64) -> f64 {
+        let u = (s_p / self.step_p).clamp(0.0, self.n as f64);
+        let i0 = (u.floor() as usize).min(self.n - 1);
+        let f = u - i0 as f64;
+        let jr = self.jmean[i0] * (1.0 - f) + self.jmean[i0 + 1] * f;
+        (jr + self.offset as f64) * self.step_s
+    }
+}
+
+/// Median of a list (0 for an empty one).
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_unstable_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+/// The full correspondence.
+pub(crate) fn correspond_full(
+    reference: &DtmFrame,
+    performer: &Silhouette,
+    subject: &Silhouette,
+    cfg: &RetargetConfig,
+) -> Result<Correspondence, RetargetError> {
+    // --- Inputs.
+    let m = reference.vertices.len();
+    if m < 3 || reference.triangles.is_empty() {
+        return Err(RetargetError::EmptyDtm {
+            vertices: m,
+            triangles: reference.triangles.len(),
+        });
+    }
+    let mut index: HashMap<u32, usize> = HashMap::with_capacity(m);
+    for (i, v) in reference.vertices.iter().enumerate() {
+        if !(v.pos.x.is_finite() && v.pos.y.is_finite()) {
+            return Err(RetargetError::NonFinite(v.id));
+        }
+        index.insert(v.id, i);
+    }
+    let mut tris: Vec<[usize; 3]> = Vec::with_capacity(reference.triangles.len());
+    for t in &reference.triangles {
+        let mut k = [0usize; 3];
+        for (slot, id) in k.iter_mut().zip(t.v) {
+            *slot = *index.get(&id).ok_or(RetargetError::MissingVertex(id))?;
+        }
+        tris.push(k);
+    }
+    let pc = curve_of(performer, "performer")?;
+    let sc = curve_of(subject, "subject")?;
+    let size_p = size_of(&pc, performer, cfg.size_measure);
+    let size_s = size_of(&sc, subject, cfg.size_measure);
+    let k = size_s / size_p;
+
+    // --- Alignment of the two contours.
+    let n = cfg
+        .samples
+        .clamp(32, 2048)
+        .min(pc.len().max(sc.len()).max(32) * 2);
+    let hp = (cfg.tangent_window_frac_height * pc.height).max(1.0);
+    let hs = (cfg.tangent_window_frac_height * sc.height).max(1.0);
+    let fp = features(&pc, n, hp);
+    let fs = features(&sc, n, hs);
+    let wt = cfg.tangent_equiv_frac_height * cfg.tangent_equiv_frac_height;
+    let mut cost_m = vec![0f32; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            cost_m[i * n + j] = cost(&fp.q[i], &fp.t[i], &fs.q[j], &fs.t[j], wt) as f32;
+        }
+    }
+    let band = ((cfg.band_frac * n as f64).round() as usize).clamp(1, n - 1);
+    let dtw = Dtw {
+        cost: &cost_m,
+        n,
+        band,
+    };
+    let search = (cfg.start_search_frac * n as f64).round() as i64;
+    let anchor_b = (up_index(&fs) + n - up_index(&fp)) % n;
+    let mut offsets: Vec<usize> = Vec::new();
+    for a in [0usize, anchor_b] {
+        for d in -search..=search {
+            offsets.push((a as i64 + d).rem_euclid(n as i64) as usize);
+        }
+    }
+    offsets.sort_unstable();
+    offsets.dedup();
+    let mut best = (f64::INFINITY, 0usize);
+    let mut rows = Vec::new();
+    for &o in &offsets {
+        let c = dtw.run(o, &mut rows, false);
+        if c < best.0 {
+            best = (c, o);
+        }
+    }
+    let offset = best.1;
+    let path = dtw.path(offset);
+    let shape_distance = path
+        .iter()
+        .map(|&(i, j)| (fp.q[i] - fs.q[(j + offset) % n]).norm())
+        .sum::<f64>()
+        / path.len().max(1) as f64;
+    let amap = ArcMap::new(&path, n, offset, fp.step, fs.step);
+
+    // --- Boundary offset of the performer's vertices.
+    let mut offs: Vec<f64> = reference
+        .vertices
+        .iter()
+        .map(|v| {
+            let i = pc.nearest_pixel(&v.pos);
+            (v.pos - pc.pts[i]).dot(&pc.normals[i])
+        })
+        .filter(|o| o.is_finite())
+        .collect();
+    let boundary_offset = median(&mut offs).clamp(-2.0, 2.0);
+
+    // --- Each vertex: performer arc → subject arc (DP), refined locally.
+    let mut dp_arcs = Vec::with_capacity(m);
+    let mut arcs = Vec::with_capacity(m);
+    for v in &reference.vertices {
+        let mut bi = (f64::INFINITY, 0usize);
+        for (i, (p, nrm)) in pc.pts.iter().zip(&pc.normals).enumerate() {
+            let d = (p + nrm * boundary_offset - v.pos).norm_squared();
+            if d < bi.0 {
+                bi = (d, i);
+            }
+        }
+        let sp = pc.cum[bi.1];
+        let qv = (pc.pts[bi.1] - pc.centroid) / pc.height;
+        let tv = pc.tangent(sp, hp);
+        let guess = amap.map(sp);
+        dp_arcs.push(guess);
+        // Local refinement within a few sample spacings.
+        let w = REFINE_SAMPLES * fs.step;
+        let steps = ((2.0 * w / 0.25).ceil() as usize).clamp(4, 4096);
+        let mut br = (f64::INFINITY, guess);
+        for s in 0..=steps {
+            let a = guess - w + 2.0 * w * s as f64 / steps as f64;
+            let q = (sc.at(a) - sc.centroid) / sc.height;
+            let c = cost(&qv, &tv, &q, &sc.tangent(a, hs), REFINE_TANGENT * wt)
+                + 1e-9 * (a - guess).abs();
+            if c < br.0 {
+                br = (c, a);
+            }
+        }
+        arcs.push(br.1);
+    }
+    // Strictly increasing along the ring (cyclically), starting from vertex 0.
+    let total = sc.total;
+    let gap = (0.25f64).min(total / (4.0 * m as f64));
+    let a0 = sc.wrap(arcs[0]);
+    let unwrap = |a: f64| a0 + sc.wrap(a - a0);
+    let mut out_arcs = vec![a0; m];
+    for i in 1..m {
+        let mut a = unwrap(arcs[i]);
+        if a <= out_arcs[i - 1] + gap * 0.5 || a >= a0 + total - gap * 0.5 {
+            a = unwrap(dp_arcs[i]);
+        }
+        if a <= out_arcs[i - 1] + gap * 0.5 || a >= a0 + total - gap * 0.5 {
+            a = out_arcs[i - 1] + gap;
+        }
+        out_arcs[i] = a;
+    }
+    let mut pos: Vec<Point> = out_arcs
+        .iter()
+        .map(|&a| sc.point(a, boundary_offset))
+        .collect();
+
+    // --- Flipped / degenerate triangles: slide vertices along the contour.
+    let expected: Vec<f64> = tris
+        .iter()
+        .map(|t| {
+            let p = [
+                reference.vertices[t[0]].pos,
+                reference.vertices[t[1]].pos,
+                reference.vertices[t[2]].pos,
+            ];
+            k * k * cross(&p[0], &p[1], &p[2])
+        })
+        .collect();
+    let movable = vec![true; m];
+    let rep = Repair {
+        curve: &sc,
+        offset: boundary_offset,
+        tris: &tris,
+        expected: &expected,
+        min_ratio: cfg.min_area_ratio,
+    };
+    let bad = rep.run(&mut out_arcs, &mut pos, &movable, cfg.repair_rounds);
+
+    // --- Warnings.
+    let mut warnings = Vec::new();
+    if shape_distance > cfg.max_shape_distance_frac_height {
+        warnings.push(format!(
+            "correspondence: the subject's outline differs from the performer's by {:.3} body heights on average \
+             (limit retarget.max_shape_distance_frac_height = {:.3}); the two poses may be too different",
+            shape_distance, cfg.max_shape_distance_frac_height
+        ));
+    }
+    if !bad.is_empty() {
+        let list: Vec<String> = bad
+            .iter()
+            .take(8)
+            .map(|&t| format!("{:?}", reference.triangles[t].v))
+            .collect();
+        warnings.push(format!(
+            "correspondence: {} of {} subject triangle(s) stay flipped or degenerate after repair (vertex ids {}{}); \
+             the shapes are too different there",
+            bad.len(),
+            tris.len(),
+            list.join(", "),
+            if bad.len() > 8 { ", …" } else { "" }
+        ));
+    }
+    if !(0.1..=10.0).contains(&k) {
+        warnings.push(format!(
+            "correspondence: extreme size ratio subject/performer = {k:.3}"
+        ));
+    }
+    for (which, s) in [("performer", performer), ("subject", subject)] {
+        let (w, h) = s.mask.dimensions();
+        if w > 0
+            && h > 0
+            && (s.bbox[0] == 0 || s.bbox[1] == 0 || s.bbox[2] + 1 >= w || s.bbox[3] + 1 >= h)
+        {
+            warnings.push(format!(
+                "correspondence: the {which} silhouette touches its image's border (cut off?)"
+            ));
+        }
+    }
+
+    let mut dtm = SubjectDtm {
+        positions: BTreeMap::new(),
+        triangles: reference.triangles.iter().map(|t| t.v).collect(),
+        warnings,
+        contour_arc: BTreeMap::new(),
+        size_ratio: k,
+        shape_distance,
+        boundary_offset_px: boundary_offset,
+        bad_triangles: bad,
+    };
+    for (i, v) in reference.vertices.iter().enumerate() {
+        dtm.positions.insert(v.id, pos[i]);
+        dtm.contour_arc.insert(v.id, sc.wrap(out_arcs[i]));
+    }
+    Ok(Correspondence {
+        dtm,
+        subject: sc,
+        performer_size: size_p,
+    })
+}
+
+/// Repair of flipped / degenerate triangles whose vertices lie on a contour, in ring
+/// order: each vertex of a bad triangle may slide along the contour strictly between
+/// its ring neighbours, to the place that maximises the smallest area ratio of its
+/// triangles.
+pub(crate) struct Repair<'a> {
+    pub curve: &'a Curve,
+    pub offset: f64,
+    /// Triangles, indices into the ring.
+    pub tris: &'a [[usize; 3]],
+    /// Expected [`cross`] of each triangle (k² × the performer's).
+    pub expected: &'a [f64],
+    pub min_ratio: f64,
+}
+
+impl Repair<'_> {
+    fn score(&self, t: usize, pos: &[Point]) -> f64 {
+        let [a, b, c] = self.tris[t];
+        let x = cross(&pos[a], &pos[b], &pos[c]);
+        let e = self.expected.get(t).copied().unwrap_or(0.0);
+        if e > 1e-12 && e.is_finite() {
+            x / e
+        } else if x > 0.0 {
+            f64::MAX
+        } else {
+            -1.0
+        }
+    }
+
+    /// Flipped, or degenerate: area ratio below `min_ratio` and thinner than a pixel
+    /// (a triangle that is nearly flat in the performer's DTM too may stay so).
+    fn is_bad(&self, t: usize, pos: &[Point]) -> bool {
+        let [a, b, c] = self.tris[t];
+        let x = cross(&pos[a], &pos[b], &pos[c]);
+        if !(x > 0.0) {
+            return true;
+        }
+        if self.score(t, pos) >= self.min_ratio {
+            return false;
+        }
+        let longest = (pos[a] - pos[b])
+            .norm()
+            .max((pos[b] - pos[c]).norm())
+            .max((pos[c] - pos[a]).norm());
+        x / longest.max(1e-12) < 1.0
+    }
+
+    /// The bad triangles (indices).
+    pub fn bad(&self, pos: &[Point]) -> Vec<usize> {
+        (0..self.tris.len())
+            .filter(|&t| self.is_bad(t, pos))
+            .collect()
+    }
+
+    /// Repairs in place (`arcs` unwrapped and increasing along the ring, `pos` their
+    /// points); returns the triangles that stay bad.
+    ///
+    /// Each bad triangle in turn gets the smallest move of one of its movable vertices
+    /// (along the contour strictly between the vertex's ring neighbours, and up to
+    /// half a pixel outwards or 1.5 px inwards off it) that makes all of that vertex's triangles good; when there is
+    /// none, the move that most improves the worst area ratio around it.
+    pub fn run(
+        &self,
+        arcs: &mut [f64],
+        pos: &mut [Point],
+        movable: &[bool],
+        rounds: u32,
+    ) -> Vec<usize> {
+        let m = arcs.len();
+        if m < 3 || pos.len() != m {
+            return self.bad(pos);
+        }
+        let mut incident: Vec<Vec<usize>> = vec![Vec::new(); m];
+        for (k, t) in self.tris.iter().enumerate() {
+            for &v in t {
+                if v < m && !incident[v].contains(&k) {
+                    incident[v].push(k);
+                }
+            }
+        }
+        let total = self.curve.total;
+        const CANDIDATES: usize = 48;
+        const NUDGES: [f64; 7] = [0.0, -0.25, 0.25, -0.5, 0.5, -1.0, -1.5];
+        for _ in 0..rounds {
+            let bad = self.bad(pos);
+            if bad.is_empty() {
+                return bad;
+            }
+            let mut changed = false;
+            for t in bad {
+                if !self.is_bad(t, pos) {
+                    continue;
+                }
+                // (displacement, vertex, arc, point) of the nearest full fix, and
+                // (gain, vertex, arc, point) of the best improvement.
+                let mut fix: Option<(f64, usize, f64, Point)> = None;
+                let mut gain: Option<(f64, usize, f64, Point)> = None;
+                for v in self.tris[t] {
+                    if v >= m || !movable.get(v).copied().unwrap_or(false) {
+                        continue;
+                    }
+                    let lo = if v == 0 {
+                        arcs[m - 1] - total
+                    } else {
+                        arcs[v - 1]
+                    };
+                    let hi = if v + 1 == m {
+                        arcs[0] + total
+                    } else {
+                        arcs[v + 1]
+                    };
+                    let span = hi - lo;
+                    if !(span > 0.0) {
+                        continue;
+                    }
+                    let margin = (0.5f64).min(span / 4.0);
+                    let worst = |pos: &[Point]| {
+                        incident[v]
+                            .iter()
+                            .map(|&k| self.score(k, pos))
+                            .fold(f64::INFINITY, f64::min)
+                    };
+                    let (old_a, old_p) = (arcs[v], pos[v]);
+                    let cur = worst(pos);
+                    for c in 0..=CANDIDATES + 1 {
+                        let a = if c > CANDIDATES {
+                            old_a
+                        } else {
+                            lo + margin + (span - 2.0 * margin) * c as f64 / CANDIDATES as f64
+                        };
+                        for nudge in NUDGES {
+                            let p = self.curve.point(a, self.offset + nudge);
+                            pos[v] = p;
+                            let d = (p - old_p).norm();
+                            if incident[v].iter().all(|&k| !self.is_bad(k, pos))
+                                && fix.is_none_or(|f| d < f.0)
+                            {
+                                fix = Some((d, v, a, p));
+                            }
+                            let g = worst(pos) - cur;
+                            if g > 1e-9 && gain.is_none_or(|b| g > b.0) {
+                                gain = Some((g, v, a, p));
+                            }
+                        }
+                    }
+                    pos[v] = old_p;
+                }
+                if let Some((_, v, a, p)) = fix.or(gain) {
+                    arcs[v] = a;
+                    pos[v] = p;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+        self.bad(pos)
+    }
+}

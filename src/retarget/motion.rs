@@ -1,0 +1,843 @@
+//! Motion retargeting (paper 4.1): the performer's DTM motion, decomposed on the
+//! stick-figure graph, applied to the subject's DTM (see the module docs of
+//! [`crate::retarget`]).
+
+use std::collections::HashMap;
+
+use nalgebra::{Cholesky, DMatrix, Dyn, Matrix2, Vector2};
+
+use super::contour::Curve;
+use super::correspond::{correspond_full, Repair};
+use super::filter::{OneEuro, OneEuroParams};
+use super::{RetargetConfig, RetargetError, Smoothing, SubjectDtm};
+use crate::dtm::DtmFrame;
+use crate::geom::{cross, pt, Affine, Point};
+use crate::segment::Silhouette;
+
+/// The subject's DTM in one frame: what the warp needs.
+///
+/// `now[i]` and `still[i]` are the positions of vertex `ids[i]` in the output frame and
+/// in the still (same coordinates when the output has the still's size, the default);
+/// `triangles` index into `ids`. Feed `now` as the warp's destination points and
+/// `still` as its source points.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SubjectPose {
+    /// Vertex ids, in the performer frame's vertex order (boundary order).
+    pub ids: Vec<u32>,
+    /// The subject's vertex positions now (output = still coordinates), pixels.
+    pub now: Vec<Point>,
+    /// The same vertices in the still (the subject's reference DTM), pixels.
+    pub still: Vec<Point>,
+    /// The frame's triangles, as indices into `ids`.
+    pub triangles: Vec<[usize; 3]>,
+    /// Number of triangles of `now` that are flipped or degenerate (`cross ≤ 0`): 0
+    /// normally; more means the motion folds the subject's DTM (draw an overlay).
+    pub flipped: usize,
+}
+
+impl SubjectPose {
+    fn clear(&mut self) {
+        self.ids.clear();
+        self.now.clear();
+        self.still.clear();
+        self.triangles.clear();
+        self.flipped = 0;
+    }
+}
+
+/// What is known of a live vertex.
+#[derive(Clone, Copy, Debug)]
+struct Live {
+    /// Performer position in the reference frame (pulled back for born vertices).
+    p0: Point,
+    /// Subject position in the still.
+    s0: Point,
+    /// Arc length of its foot point on the subject's contour.
+    arc: f64,
+}
+
+/// The reference correspondence as a piecewise-affine map from the performer's
+/// reference frame to the still (the reference triangles, kept after their vertices die).
+#[derive(Clone, Debug, Default)]
+struct RefMap {
+    perf: Vec<[Point; 3]>,
+    subj: Vec<[Point; 3]>,
+}
+
+fn barycentric(t: &[Point; 3], q: &Point) -> Option<[f64; 3]> {
+    let d = cross(&t[0], &t[1], &t[2]);
+    if !(d.abs() > 1e-12) {
+        return None;
+    }
+    let l0 = cross(q, &t[1], &t[2]) / d;
+    let l1 = cross(&t[0], q, &t[2]) / d;
+    Some([l0, l1, 1.0 - l0 - l1])
+}
+
+fn segment_distance(a: &Point, b: &Point, q: &Point) -> f64 {
+    let ab = b - a;
+    let l2 = ab.norm_squared();
+    let t = if l2 > 0.0 {
+        ((q - a).dot(&ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (a + ab * t - q).norm()
+}
+
+/// Distance from `q` to the triangle (0 inside).
+fn triangle_distance(t: &[Point; 3], q: &Point) -> f64 {
+    if let Some(b) = barycentric(t, q) {
+        if b.iter().all(|&x| x >= -1e-12) {
+            return 0.0;
+        }
+    }
+    segment_distance(&t[0], &t[1], q)
+        .min(segment_distance(&t[1], &t[2], q))
+        .min(segment_distance(&t[2], &t[0], q))
+}
+
+impl RefMap {
+    /// The still position of a performer reference-frame point: the same barycentric
+    /// coordinates in the subject triangle of the reference triangle that contains it
+    /// (or is nearest to it).
+    fn map(&self, q: &Point) -> Option<Point> {
+        let mut best: Option<(f64, usize, [f64; 3])> = None;
+        for (k, t) in self.perf.iter().enumerate() {
+            let Some(b) = barycentric(t, q) else { continue };
+            let d = triangle_distance(t, q);
+            if best.is_none_or(|(bd, _, _)| d < bd) {
+                best = Some((d, k, b));
+            }
+        }
+        let (_, k, b) = best?;
+        let s = &self.subj[k];
+        let p = pt(
+            b[0] * s[0].x + b[1] * s[1].x + b[2] * s[2].x,
+            b[0] * s[0].y + b[1] * s[1].y + b[2] * s[2].y,
+        );
+        (p.x.is_finite() && p.y.is_finite()).then_some(p)
+    }
+}
+
+/// A vertex is re-anchored when its reference position is this far (fraction of the
+/// performer's size) from the one its neighbours' motion gives.
+const OUTLIER_FRAC_SIZE: f64 = 0.03;
+/// Lower bound of that distance, pixels.
+const OUTLIER_MIN_PX: f64 = 3.0;
+
+/// Known vertices used to pull a born vertex back to the reference frame.
+const PULL_BACK_NEIGHBOURS: usize = 6;
+
+/// `p` pulled back by the affine map fitted to `(now, reference)` pairs; a translation
+/// when the fit is degenerate or implausible (det outside [1/16, 16]).
+fn pull_back(p: &Point, near: &[(f64, Point, Point)]) -> Option<Point> {
+    if near.is_empty() {
+        return None;
+    }
+    let now: Vec<Point> = near.iter().map(|x| x.1).collect();
+    let refp: Vec<Point> = near.iter().map(|x| x.2).collect();
+    if let Some(m) = Affine::fit(&now, &refp) {
+        let d = m.det();
+        let q = m.apply(p);
+        if d.is_finite() && (1.0 / 16.0..=16.0).contains(&d) && finite(&q) {
+            return Some(q);
+        }
+    }
+    let k = near.len().min(3) as f64;
+    let shift = near
+        .iter()
+        .take(3)
+        .fold(Vector2::zeros(), |a, x| a + (x.2 - x.1))
+        / k;
+    let q = p + shift;
+    finite(&q).then_some(q)
+}
+
+/// Filters of one triangle's decomposed parameters.
+#[derive(Clone, Copy, Debug, Default)]
+struct TriFilter {
+    theta: OneEuro,
+    log_scale: OneEuro,
+    local: [OneEuro; 4],
+}
+
+/// The factorised normal equations of one frame.
+struct Solver {
+    weight: f64,
+    chol: Option<Cholesky<f64, Dyn>>,
+}
+
+impl Solver {
+    /// `w[t]`: the weight of triangle `t`'s edges.
+    fn new(
+        n: usize,
+        tris: &[[usize; 3]],
+        w: &[f64],
+        anchors: &[[usize; 3]],
+        isolated: &[usize],
+    ) -> Self {
+        let mut m = DMatrix::<f64>::zeros(n, n);
+        for (t, &wt) in tris.iter().zip(w) {
+            for e in 0..3 {
+                let (a, b) = (t[e], t[(e + 1) % 3]);
+                m[(a, a)] += wt;
+                m[(b, b)] += wt;
+                m[(a, b)] -= wt;
+                m[(b, a)] -= wt;
+            }
+        }
+        let maxd = (0..n).map(|i| m[(i, i)]).fold(1.0, f64::max);
+        let weight = 10.0 * maxd;
+        for t in anchors {
+            for &i in t {
+                for &j in t {
+                    m[(i, j)] += weight / 9.0;
+                }
+            }
+        }
+        for &v in isolated {
+            m[(v, v)] = 1.0;
+        }
+        Self {
+            weight,
+            chol: Cholesky::new(m),
+        }
+    }
+}
+
+/// Shape quality of a triangle: `4√3 · area / Σ edge²`, 1 for an equilateral triangle,
+/// → 0 for a sliver, 0 when flipped.
+fn quality(p: &[Point; 3]) -> f64 {
+    let e2 =
+        (p[1] - p[0]).norm_squared() + (p[2] - p[1]).norm_squared() + (p[0] - p[2]).norm_squared();
+    if !(e2 > 0.0) {
+        return 0.0;
+    }
+    (2.0 * 3f64.sqrt() * cross(&p[0], &p[1], &p[2]) / e2).clamp(0.0, 1.0)
+}
+
+/// Smallest weight of a triangle in the least squares (relative to a perfect one).
+const MIN_TRIANGLE_WEIGHT: f64 = 1e-3;
+
+fn find(parent: &mut [usize], mut i: usize) -> usize {
+    while parent[i] != i {
+        parent[i] = parent[parent[i]];
+        i = parent[i];
+    }
+    i
+}
+
+fn centroid3(p: &[Point; 3]) -> Point {
+    pt(
+        (p[0].x + p[1].x + p[2].x) / 3.0,
+        (p[0].y + p[1].y + p[2].y) / 3.0,
+    )
+}
+
+fn rot(theta: f64) -> Matrix2<f64> {
+    let (s, c) = theta.sin_cos();
+    Matrix2::new(c, -s, s, c)
+}
+
+fn wrap_pi(a: f64) -> f64 {
+    let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    if w.is_finite() {
+        w
+    } else {
+        0.0
+    }
+}
+
+fn finite(p: &Point) -> bool {
+    p.x.is_finite() && p.y.is_finite()
+}
+
+fn finite_m(a: &Matrix2<f64>) -> bool {
+    a.iter().all(|v| v.is_finite())
+}
+
+/// Drives the subject's DTM with the performer's motion, frame after frame (see the
+/// module docs). Built once from the performer's reference DTM and the two silhouettes;
+/// [`Retargeter::update`] then takes each frame of the performer's DTM.
+pub struct Retargeter {
+    cfg: RetargetConfig,
+    subject: SubjectDtm,
+    curve: Curve,
+    offset: f64,
+    k: f64,
+    performer_size: f64,
+    refmap: RefMap,
+    live: HashMap<u32, Live>,
+    /// The previous frame (ids, performer positions now, reference positions,
+    /// triangles), for pulling back vertices born without known neighbours.
+    prev: Option<(Vec<u32>, Vec<Point>, Vec<Point>, Vec<[usize; 3]>)>,
+    filters: HashMap<[u32; 3], TriFilter>,
+    t_filter: [OneEuro; 2],
+    pose: SubjectPose,
+}
+
+impl std::fmt::Debug for Retargeter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Retargeter")
+            .field("size_ratio", &self.k)
+            .field("live_vertices", &self.live.len())
+            .field("warnings", &self.subject.warnings)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Retargeter {
+    /// Builds the subject's DTM ([`correspond`](super::correspond)) and a retargeter
+    /// for it. `reference` is the performer's reference DTM
+    /// ([`crate::dtm::DtmTracker::reference`]), `performer` the silhouette it was built
+    /// from, `subject` the subject's silhouette in the still.
+    ///
+    /// # Errors
+    /// As [`correspond`](super::correspond).
+    pub fn new(
+        cfg: &RetargetConfig,
+        reference: &DtmFrame,
+        performer: &Silhouette,
+        subject: &Silhouette,
+    ) -> Result<Self, RetargetError> {
+        let c = correspond_full(reference, performer, subject, cfg)?;
+        let mut live = HashMap::with_capacity(reference.vertices.len());
+        for v in &reference.vertices {
+            if let (Some(&s0), Some(&arc)) =
+                (c.dtm.positions.get(&v.id), c.dtm.contour_arc.get(&v.id))
+            {
+                live.insert(v.id, Live { p0: v.pos, s0, arc });
+            }
+        }
+        let mut refmap = RefMap::default();
+        for t in &reference.triangles {
+            let (Some(a), Some(b), Some(cc)) =
+                (live.get(&t.v[0]), live.get(&t.v[1]), live.get(&t.v[2]))
+            else {
+                continue;
+            };
+            refmap.perf.push([a.p0, b.p0, cc.p0]);
+            refmap.subj.push([a.s0, b.s0, cc.s0]);
+        }
+        Ok(Self {
+            cfg: cfg.clone(),
+            k: c.dtm.size_ratio,
+            offset: c.dtm.boundary_offset_px,
+            subject: c.dtm,
+            curve: c.subject,
+            performer_size: c.performer_size,
+            refmap,
+            live,
+            prev: None,
+            filters: HashMap::new(),
+            t_filter: [OneEuro::default(); 2],
+            pose: SubjectPose::default(),
+        })
+    }
+
+    /// The subject's DTM as built by the correspondence (the reference vertices; see
+    /// [`Retargeter::still_position`] for vertices born later).
+    pub fn subject(&self) -> &SubjectDtm {
+        &self.subject
+    }
+
+    /// The size ratio `k` (subject / performer) that scales translations.
+    pub fn size_ratio(&self) -> f64 {
+        self.k
+    }
+
+    /// The configuration in use.
+    pub fn config(&self) -> &RetargetConfig {
+        &self.cfg
+    }
+
+    /// The still position of a live vertex (reference or born), if known.
+    pub fn still_position(&self, id: u32) -> Option<Point> {
+        self.live.get(&id).map(|l| l.s0)
+    }
+
+    /// The pose returned by the last [`Retargeter::update`].
+    pub fn pose(&self) -> &SubjectPose {
+        &self.pose
+    }
+
+    /// Per frame: the performer's current DTM → the subject's vertex positions now, for
+    /// the same ids and triangles as `frame` (vertices with non-finite positions and
+    /// the triangles using them are left out). A frame without vertices (searching)
+    /// gives an empty pose. Never panics.
+    pub fn update(&mut self, frame: &DtmFrame) -> &SubjectPose {
+        self.pose.clear();
+        let mut ids = Vec::with_capacity(frame.vertices.len());
+        let mut pnow = Vec::with_capacity(frame.vertices.len());
+        for v in &frame.vertices {
+            if finite(&v.pos) && !ids.contains(&v.id) {
+                ids.push(v.id);
+                pnow.push(v.pos);
+            }
+        }
+        let n = ids.len();
+        if n == 0 {
+            self.live.clear();
+            self.prev = None;
+            return &self.pose;
+        }
+        let index: HashMap<u32, usize> = ids.iter().enumerate().map(|(i, &id)| (id, i)).collect();
+        let mut tris = Vec::with_capacity(frame.triangles.len());
+        let mut tri_src = Vec::with_capacity(frame.triangles.len());
+        for (k, t) in frame.triangles.iter().enumerate() {
+            if let (Some(&a), Some(&b), Some(&c)) =
+                (index.get(&t.v[0]), index.get(&t.v[1]), index.get(&t.v[2]))
+            {
+                if a != b && b != c && a != c {
+                    tris.push([a, b, c]);
+                    tri_src.push(k);
+                }
+            }
+        }
+
+        // 1. Vertices whose motion disagrees with their neighbours' (the tracker let
+        //    them slide along the contour) are re-anchored like born ones.
+        self.reanchor_outliers(&ids, &pnow);
+        // Vertices not seen before (born): reference position, still position.
+        if ids.iter().any(|id| !self.live.contains_key(id)) {
+            self.add_born(&ids, &pnow, &tris);
+        }
+        self.live.retain(|id, _| index.contains_key(id));
+        let lv: Vec<Live> = ids
+            .iter()
+            .zip(&pnow)
+            .map(|(id, p)| {
+                self.live.get(id).copied().unwrap_or(Live {
+                    p0: *p,
+                    s0: *p,
+                    arc: 0.0,
+                })
+            })
+            .collect();
+        let p0: Vec<Point> = lv.iter().map(|l| l.p0).collect();
+        let s0: Vec<Point> = lv.iter().map(|l| l.s0).collect();
+
+        // 2. Each triangle's linear motion from the reference frame.
+        let mut lin: Vec<Matrix2<f64>> = Vec::with_capacity(tris.len());
+        for (t, &src) in tris.iter().zip(&tri_src) {
+            let a = [p0[t[0]], p0[t[1]], p0[t[2]]];
+            let b = [pnow[t[0]], pnow[t[1]], pnow[t[2]]];
+            let m = if a == b {
+                Matrix2::identity()
+            } else {
+                match Affine::from_triangles(&a, &b) {
+                    Some(m) if finite_m(&m.a) => m.a,
+                    _ => {
+                        let f = frame.triangles[src].motion_ref.a;
+                        if finite_m(&f) {
+                            f
+                        } else {
+                            Matrix2::identity()
+                        }
+                    }
+                }
+            };
+            lin.push(m);
+        }
+
+        // 3. The root and the whole body's translation.
+        let area_now = |t: &[usize; 3]| cross(&pnow[t[0]], &pnow[t[1]], &pnow[t[2]]);
+        let root = frame
+            .graph
+            .root
+            .and_then(|r| tri_src.iter().position(|&s| s == r))
+            .or_else(|| {
+                (0..tris.len()).max_by(|&a, &b| area_now(&tris[a]).total_cmp(&area_now(&tris[b])))
+            });
+        let tri_pts = |v: &[Point], t: &[usize; 3]| [v[t[0]], v[t[1]], v[t[2]]];
+        let translation =
+            |t: &[usize; 3]| centroid3(&tri_pts(&pnow, t)) - centroid3(&tri_pts(&p0, t));
+        let mut tr = root
+            .map(|r| translation(&tris[r]))
+            .unwrap_or_else(Vector2::zeros);
+        if !(tr.x.is_finite() && tr.y.is_finite()) {
+            tr = Vector2::zeros();
+        }
+
+        // 4. Optional smoothing of the decomposed parameters.
+        if self.cfg.smoothing == Smoothing::OneEuro {
+            self.smooth(frame, &tri_src, &tris, &p0, &pnow, root, &mut lin, &mut tr);
+        }
+
+        // 5. Least squares: every edge of every triangle follows its triangle's linear
+        //    motion; the root node (one anchor per connected component) follows k·T.
+        let mut parent: Vec<usize> = (0..n).collect();
+        let mut used = vec![false; n];
+        for t in &tris {
+            for &v in t {
+                used[v] = true;
+            }
+            let (a, b, c) = (
+                find(&mut parent, t[0]),
+                find(&mut parent, t[1]),
+                find(&mut parent, t[2]),
+            );
+            parent[b] = a;
+            let c = find(&mut parent, c);
+            parent[c] = a;
+        }
+        let mut comp_anchor: HashMap<usize, usize> = HashMap::new();
+        for (k, t) in tris.iter().enumerate() {
+            let c = find(&mut parent, t[0]);
+            let cur = comp_anchor.get(&c).copied();
+            let better = match cur {
+                None => true,
+                Some(o) => Some(o) != root && (Some(k) == root || area_now(t) > area_now(&tris[o])),
+            };
+            if better {
+                comp_anchor.insert(c, k);
+            }
+        }
+        let mut anchor_tris: Vec<usize> = comp_anchor.values().copied().collect();
+        anchor_tris.sort_unstable();
+        let anchors: Vec<[usize; 3]> = anchor_tris.iter().map(|&k| tris[k]).collect();
+        let isolated: Vec<usize> = (0..n).filter(|&v| !used[v]).collect();
+        // Slivers have unreliable motions: each triangle's edges are weighted by its
+        // shape quality in the reference frame and now (any weights keep whole-body
+        // affine motions exact: the residual is then zero).
+        let weights: Vec<f64> = tris
+            .iter()
+            .map(|t| {
+                (quality(&tri_pts(&p0, t)) * quality(&tri_pts(&pnow, t))).max(MIN_TRIANGLE_WEIGHT)
+            })
+            .collect();
+        let solver = Solver::new(n, &tris, &weights, &anchors, &isolated);
+        let kt = tr * self.k;
+        let mut rhs = DMatrix::<f64>::zeros(n, 2);
+        for ((t, a), &wt) in tris.iter().zip(&lin).zip(&weights) {
+            let g = (a - Matrix2::identity()) * wt;
+            if g == Matrix2::zeros() {
+                continue;
+            }
+            for e in 0..3 {
+                let (i, j) = (t[e], t[(e + 1) % 3]);
+                let d = g * (s0[j] - s0[i]);
+                rhs[(j, 0)] += d.x;
+                rhs[(j, 1)] += d.y;
+                rhs[(i, 0)] -= d.x;
+                rhs[(i, 1)] -= d.y;
+            }
+        }
+        for &k in &anchor_tris {
+            let shift = if Some(k) == root {
+                kt
+            } else {
+                translation(&tris[k]) * self.k
+            };
+            if shift == Vector2::zeros() || !(shift.x.is_finite() && shift.y.is_finite()) {
+                continue;
+            }
+            for &v in &tris[k] {
+                rhs[(v, 0)] += solver.weight / 3.0 * shift.x;
+                rhs[(v, 1)] += solver.weight / 3.0 * shift.y;
+            }
+        }
+        for &v in &isolated {
+            rhs[(v, 0)] = kt.x;
+            rhs[(v, 1)] = kt.y;
+        }
+        let disp = solver.chol.as_ref().map(|c| c.solve(&rhs));
+        let root_affine = root
+            .map(|r| (lin[r], centroid3(&tri_pts(&s0, &tris[r]))))
+            .unwrap_or((Matrix2::identity(), pt(0.0, 0.0)));
+        for i in 0..n {
+            let d = match &disp {
+                Some(d) if d[(i, 0)].is_finite() && d[(i, 1)].is_finite() => {
+                    Vector2::new(d[(i, 0)], d[(i, 1)])
+                }
+                _ => {
+                    // Fallback (singular system): the root triangle's affine motion.
+                    let (a, c) = root_affine;
+                    kt + (a - Matrix2::identity()) * (s0[i] - c)
+                }
+            };
+            let mut q = s0[i] + d;
+            if !finite(&q) {
+                q = s0[i];
+            }
+            self.pose.now.push(q);
+        }
+        self.pose.ids = ids;
+        self.pose.still = s0;
+        self.pose.flipped = tris
+            .iter()
+            .filter(|t| {
+                !(cross(
+                    &self.pose.now[t[0]],
+                    &self.pose.now[t[1]],
+                    &self.pose.now[t[2]],
+                ) > 0.0)
+            })
+            .count();
+        self.pose.triangles = tris.clone();
+        self.prev = Some((self.pose.ids.clone(), pnow, p0, tris));
+        &self.pose
+    }
+
+    /// Decomposes each triangle's motion (4.1), filters the parameters, recomposes.
+    #[allow(clippy::too_many_arguments)]
+    fn smooth(
+        &mut self,
+        frame: &DtmFrame,
+        tri_src: &[usize],
+        tris: &[[usize; 3]],
+        p0: &[Point],
+        pnow: &[Point],
+        root: Option<usize>,
+        lin: &mut [Matrix2<f64>],
+        tr: &mut Vector2<f64>,
+    ) {
+        let p = OneEuroParams {
+            min_cutoff: self.cfg.smoothing_min_cutoff_per_frame,
+            beta: self.cfg.smoothing_beta,
+            d_cutoff: self.cfg.smoothing_derivative_cutoff_per_frame,
+        };
+        let size = self.performer_size.max(1.0);
+        let tx = self.t_filter[0].filter(tr.x / size, &p) * size;
+        let ty = self.t_filter[1].filter(tr.y / size, &p) * size;
+        *tr = Vector2::new(tx, ty);
+        let c = |v: &[Point], t: &[usize; 3]| centroid3(&[v[t[0]], v[t[1]], v[t[2]]]);
+        let (r0, rn) = match root {
+            Some(r) => (c(p0, &tris[r]), c(pnow, &tris[r])),
+            None => (pt(0.0, 0.0), pt(0.0, 0.0)),
+        };
+        let eps = 1e-6 * size;
+        let mut seen: Vec<[u32; 3]> = Vec::with_capacity(tris.len());
+        for (k, t) in tris.iter().enumerate() {
+            let a = lin[k];
+            let v0 = c(p0, t) - r0;
+            let v1 = c(pnow, t) - rn;
+            let (theta, scale) = if Some(k) != root && v0.norm() > eps && v1.norm() > eps {
+                (
+                    (v0.x * v1.y - v0.y * v1.x).atan2(v0.dot(&v1)),
+                    v1.norm() / v0.norm(),
+                )
+            } else {
+                let s = a.determinant().abs().sqrt();
+                (
+                    (a[(1, 0)] - a[(0, 1)]).atan2(a[(0, 0)] + a[(1, 1)]),
+                    if s > 1e-9 { s } else { 1.0 },
+                )
+            };
+            let local = rot(-theta) * a / scale;
+            let key = frame.triangles[tri_src[k]].v;
+            seen.push(key);
+            let f = self.filters.entry(key).or_default();
+            let prev_theta = f.theta.value();
+            let theta_in = if !f.theta.is_init() {
+                theta
+            } else {
+                prev_theta + wrap_pi(theta - prev_theta)
+            };
+            let th = f.theta.filter(theta_in, &p);
+            let ls = f.log_scale.filter(scale.ln(), &p);
+            let mut l = Matrix2::zeros();
+            for (i, fl) in f.local.iter_mut().enumerate() {
+                l[(i / 2, i % 2)] = fl.filter(local[(i / 2, i % 2)], &p);
+            }
+            let rec = rot(th) * l * ls.exp();
+            if finite_m(&rec) {
+                lin[k] = rec;
+            }
+        }
+        self.filters.retain(|key, _| seen.contains(key));
+    }
+
+    /// Forgets (so that [`Retargeter::add_born`] re-derives them) the vertices whose
+    /// reference position disagrees by more than [`OUTLIER_FRAC_SIZE`] × the
+    /// performer's size (at least [`OUTLIER_MIN_PX`]) with the one their nearest known
+    /// neighbours' local affine motion gives. Whole-body affine motions have no
+    /// outliers.
+    fn reanchor_outliers(&mut self, ids: &[u32], pnow: &[Point]) {
+        let known: Vec<usize> = (0..ids.len())
+            .filter(|&i| self.live.contains_key(&ids[i]))
+            .collect();
+        if known.len() < PULL_BACK_NEIGHBOURS + 2 {
+            return;
+        }
+        let thr = (OUTLIER_FRAC_SIZE * self.performer_size).max(OUTLIER_MIN_PX);
+        let mut out = Vec::new();
+        for &i in &known {
+            let mut near: Vec<(f64, Point, Point)> = known
+                .iter()
+                .filter(|&&j| j != i)
+                .map(|&j| {
+                    (
+                        (pnow[j] - pnow[i]).norm_squared(),
+                        pnow[j],
+                        self.live[&ids[j]].p0,
+                    )
+                })
+                .collect();
+            near.sort_by(|a, b| a.0.total_cmp(&b.0));
+            near.truncate(PULL_BACK_NEIGHBOURS);
+            if let Some(q) = pull_back(&pnow[i], &near) {
+                if (q - self.live[&ids[i]].p0).norm() > thr {
+                    out.push(ids[i]);
+                }
+            }
+        }
+        // Never more than a third at once (then the neighbours are not trustworthy).
+        if out.len() * 3 <= known.len() {
+            for id in out {
+                self.live.remove(&id);
+            }
+        }
+    }
+
+    /// Gives every vertex of the frame not seen before a reference position (pulled
+    /// back through the nearest known triangle's motion), a still position (the same
+    /// barycentric coordinates in the subject's reference triangle, snapped to the
+    /// subject's contour between its neighbours) and repairs its triangles.
+    fn add_born(&mut self, ids: &[u32], pnow: &[Point], tris: &[[usize; 3]]) {
+        let n = ids.len();
+        let known: Vec<bool> = ids.iter().map(|id| self.live.contains_key(id)).collect();
+        let mut p0s = vec![pt(0.0, 0.0); n];
+        let mut est = vec![pt(0.0, 0.0); n];
+        for u in (0..n).filter(|&u| !known[u]) {
+            let p = pnow[u];
+            // Pull back through the local affine motion of the nearest known vertices
+            // (a least-squares fit, robust to slivers); else the previous frame's.
+            let mut near: Vec<(f64, Point, Point)> = (0..n)
+                .filter(|&i| known[i])
+                .map(|i| ((pnow[i] - p).norm_squared(), pnow[i], self.live[&ids[i]].p0))
+                .collect();
+            if near.len() < 3 {
+                if let Some((_, pn, pp0, _)) = &self.prev {
+                    near = pn
+                        .iter()
+                        .zip(pp0)
+                        .map(|(a, b)| ((a - p).norm_squared(), *a, *b))
+                        .collect();
+                }
+            }
+            near.sort_by(|a, b| a.0.total_cmp(&b.0));
+            near.truncate(PULL_BACK_NEIGHBOURS);
+            let q = pull_back(&p, &near).unwrap_or(p);
+            p0s[u] = q;
+            est[u] = self.refmap.map(&q).unwrap_or_else(|| {
+                let c = self.curve.centroid;
+                pt(c.x + self.k * (q.x - c.x), c.y + self.k * (q.y - c.y))
+            });
+        }
+        // Snap to the subject's contour, in ring order between known neighbours.
+        let total = self.curve.total;
+        let mut arcs: Vec<f64> = (0..n)
+            .map(|i| {
+                if known[i] {
+                    self.live[&ids[i]].arc
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let first_known = (0..n).find(|&i| known[i]);
+        match first_known {
+            None => {
+                for u in 0..n {
+                    arcs[u] = self.curve.nearest(&est[u]).0;
+                }
+            }
+            Some(f) => {
+                let mut i = f;
+                loop {
+                    // Run of unknown vertices after known vertex i.
+                    let mut run = Vec::new();
+                    let mut j = (i + 1) % n;
+                    while !known[j] {
+                        run.push(j);
+                        j = (j + 1) % n;
+                    }
+                    if !run.is_empty() {
+                        let lo = arcs[i];
+                        let mut hi = lo + self.curve.wrap(arcs[j] - lo);
+                        if hi <= lo {
+                            hi = lo + total;
+                        }
+                        let gap = (0.25f64).min((hi - lo) / (2.0 * (run.len() + 1) as f64));
+                        let mut cur = lo;
+                        for (r, &u) in run.iter().enumerate() {
+                            let left = run.len() - r;
+                            let (a, b) = (cur + gap, hi - gap * left as f64);
+                            let s = if b > a {
+                                self.curve.nearest_in(&est[u], a, b, self.offset)
+                            } else {
+                                0.5 * (cur + hi)
+                            };
+                            arcs[u] = self.curve.wrap(s);
+                            cur = s;
+                        }
+                    }
+                    i = j;
+                    if i == f {
+                        break;
+                    }
+                }
+            }
+        }
+        let mut pos: Vec<Point> = (0..n)
+            .map(|i| {
+                if known[i] {
+                    self.live[&ids[i]].s0
+                } else {
+                    self.curve.point(arcs[i], self.offset)
+                }
+            })
+            .collect();
+        // Repair the triangles of the born vertices (unwrapped arcs along the ring).
+        let a0 = arcs[0];
+        let mut un: Vec<f64> = arcs.iter().map(|&a| a0 + self.curve.wrap(a - a0)).collect();
+        if un.windows(2).all(|w| w[0] <= w[1]) && self.cfg.repair_rounds > 0 {
+            let movable: Vec<bool> = known.iter().map(|k| !k).collect();
+            let k2 = self.k * self.k;
+            let expected: Vec<f64> = tris
+                .iter()
+                .map(|t| {
+                    let r = |i: usize| {
+                        if known[i] {
+                            self.live[&ids[i]].p0
+                        } else {
+                            p0s[i]
+                        }
+                    };
+                    k2 * cross(&r(t[0]), &r(t[1]), &r(t[2]))
+                })
+                .collect();
+            let rep = Repair {
+                curve: &self.curve,
+                offset: self.offset,
+                tris,
+                expected: &expected,
+                min_ratio: self.cfg.min_area_ratio,
+            };
+            let touches = |t: &[usize; 3]| t.iter().any(|&v| !known[v]);
+            let before: Vec<usize> = rep
+                .bad(&pos)
+                .into_iter()
+                .filter(|&t| touches(&tris[t]))
+                .collect();
+            if !before.is_empty() {
+                rep.run(&mut un, &mut pos, &movable, self.cfg.repair_rounds);
+                for i in 0..n {
+                    arcs[i] = self.curve.wrap(un[i]);
+                }
+            }
+        }
+        for u in (0..n).filter(|&u| !known[u]) {
+            self.live.insert(
+                ids[u],
+                Live {
+                    p0: p0s[u],
+                    s0: pos[u],
+                    arc: arcs[u],
+                },
+            );
+        }
+    }
+}

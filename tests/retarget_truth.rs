@@ -1,0 +1,391 @@
+//! Motion retargeting against the scene renderer's ground truth, end to end through the
+//! library: TRUE performer masks → `Silhouette::from_mask` → `DtmTracker` →
+//! `Retargeter` → `Warper` onto the subject's still. The truth of each frame is the
+//! subject's own figure driven by the performer's joint angles
+//! (`scene::retarget_pose`). Both warp methods are run and reported.
+//!
+//! Run with `cargo test --test retarget_truth -- --nocapture` to see the figures.
+
+use std::time::Instant;
+
+use dtm_retarget::dtm::{DtmConfig, DtmTracker};
+use dtm_retarget::retarget::{RetargetConfig, Retargeter, SubjectPose};
+use dtm_retarget::scene::{
+    figure_mask_into, place_standing, render_figure, retarget_pose, subject_still, FigureSpec,
+    Motion, Pose, Scene, SceneConfig,
+};
+use dtm_retarget::segment::{Silhouette, SilhouetteConfig};
+use dtm_retarget::warp::{WarpConfig, WarpMethod, Warper};
+use image::{GrayImage, Luma, RgbImage, RgbaImage};
+
+const W: u32 = 320;
+const H: u32 = 240;
+
+/// The subject's still: stocky figure, 60% of the frame height, shifted left.
+fn subject() -> (Pose, RgbaImage, Silhouette) {
+    let spec = FigureSpec::subject();
+    let mut pose = place_standing(&spec, W, H, 0.6);
+    pose.root.x -= 30.0;
+    pose.root.y -= 8.0;
+    let still = subject_still(&spec, &pose, W, H, 99);
+    let alpha = GrayImage::from_fn(W, H, |x, y| Luma([still.get_pixel(x, y).0[3]]));
+    let sil =
+        Silhouette::from_mask(&alpha, &SilhouetteConfig::default()).expect("subject silhouette");
+    (pose, still, sil)
+}
+
+/// One retargeted frame: the subject's pose and the truth.
+struct Step {
+    pose: SubjectPose,
+    truth: Pose,
+}
+
+struct Run {
+    steps: Vec<Step>,
+    retarget_ms: f64,
+    warnings: Vec<String>,
+}
+
+/// Tracks the performer's clip and retargets every frame from the reference on.
+fn run(motion: Motion, frames: u32, subj_ref: &Pose, subj_sil: &Silhouette) -> Run {
+    let mut cfg = SceneConfig::small_test();
+    cfg.width = W;
+    cfg.height = H;
+    cfg.motion = motion;
+    cfg.still_frames = None;
+    cfg.absent_frames = None;
+    cfg.empty_frames = 0;
+    let scene = Scene::new(cfg.clone());
+    let scfg = SilhouetteConfig::default();
+    let mut tracker = DtmTracker::new(&DtmConfig::default());
+    let mut rt: Option<(Retargeter, Pose)> = None;
+    let mut steps = Vec::new();
+    let mut mask = GrayImage::new(W, H);
+    let mut spent = 0.0;
+    let mut warnings = Vec::new();
+    for i in 0..frames {
+        let now = scene.pose_at(i).expect("performer in view");
+        figure_mask_into(&cfg.figure, &now, &mut mask);
+        let sil = Silhouette::from_mask(&mask, &scfg);
+        let f = tracker.update(sil.as_ref());
+        if f.is_reference && rt.is_none() {
+            let r = Retargeter::new(
+                &RetargetConfig::default(),
+                f,
+                sil.as_ref().unwrap(),
+                subj_sil,
+            )
+            .expect("correspondence");
+            warnings = r.subject().warnings.clone();
+            rt = Some((r, now));
+        }
+        let Some((r, perf_ref)) = rt.as_mut() else {
+            continue;
+        };
+        let t0 = Instant::now();
+        let pose = r.update(f).clone();
+        spent += t0.elapsed().as_secs_f64();
+        steps.push(Step {
+            pose,
+            truth: retarget_pose(perf_ref, &now, subj_ref),
+        });
+    }
+    let n = steps.len().max(1) as f64;
+    Run {
+        steps,
+        retarget_ms: 1e3 * spent / n,
+        warnings,
+    }
+}
+
+/// Box blur of radius `r` of the RGB channels.
+fn blur(img: &RgbImage, r: i64) -> Vec<[f64; 3]> {
+    let (w, h) = (img.width() as i64, img.height() as i64);
+    let mut integ = vec![[0.0f64; 3]; ((w + 1) * (h + 1)) as usize];
+    for y in 0..h {
+        for x in 0..w {
+            let p = img.get_pixel(x as u32, y as u32).0;
+            for c in 0..3 {
+                let i = |xx: i64, yy: i64| (yy * (w + 1) + xx) as usize;
+                integ[i(x + 1, y + 1)][c] =
+                    p[c] as f64 + integ[i(x, y + 1)][c] + integ[i(x + 1, y)][c] - integ[i(x, y)][c];
+            }
+        }
+    }
+    let mut out = vec![[0.0; 3]; (w * h) as usize];
+    for y in 0..h {
+        for x in 0..w {
+            let (x0, x1, y0, y1) = (
+                (x - r).max(0),
+                (x + r + 1).min(w),
+                (y - r).max(0),
+                (y + r + 1).min(h),
+            );
+            let a = ((x1 - x0) * (y1 - y0)) as f64;
+            let i = |xx: i64, yy: i64| (yy * (w + 1) + xx) as usize;
+            for c in 0..3 {
+                out[(y * w + x) as usize][c] =
+                    (integ[i(x1, y1)][c] - integ[i(x0, y1)][c] - integ[i(x1, y0)][c]
+                        + integ[i(x0, y0)][c])
+                        / a;
+            }
+        }
+    }
+    out
+}
+
+/// The mask eroded by a square of radius `r`.
+fn erode(m: &GrayImage, r: i64) -> GrayImage {
+    let (w, h) = (m.width() as i64, m.height() as i64);
+    GrayImage::from_fn(m.width(), m.height(), |x, y| {
+        let (x, y) = (x as i64, y as i64);
+        for yy in y - r..=y + r {
+            for xx in x - r..=x + r {
+                if xx < 0
+                    || yy < 0
+                    || xx >= w
+                    || yy >= h
+                    || m.get_pixel(xx as u32, yy as u32).0[0] == 0
+                {
+                    return Luma([0]);
+                }
+            }
+        }
+        Luma([255])
+    })
+}
+
+#[derive(Debug, Default)]
+struct Score {
+    mean_iou: f64,
+    min_iou: f64,
+    psnr_db: f64,
+    warp_ms: f64,
+}
+
+/// Warps every step with `method` and compares with the truth.
+fn score(run: &Run, still: &RgbaImage, method: WarpMethod, motion_from: usize) -> Score {
+    let spec = FigureSpec::subject();
+    let cfg = WarpConfig {
+        method,
+        ..WarpConfig::default()
+    };
+    let mut warper = Warper::new(&cfg, W, H);
+    let mut out = RgbaImage::new(W, H);
+    let (mut ious, mut se, mut cnt, mut spent) = (Vec::new(), 0.0, 0usize, 0.0);
+    for step in run.steps.iter().skip(motion_from) {
+        let t0 = Instant::now();
+        warper
+            .warp_into(
+                still,
+                &step.pose.now,
+                &step.pose.still,
+                &step.pose.triangles,
+                &mut out,
+            )
+            .expect("warp");
+        spent += t0.elapsed().as_secs_f64();
+        let mut truth_rgb = RgbImage::new(W, H);
+        let mut truth_mask = GrayImage::new(W, H);
+        render_figure(&spec, &step.truth, &mut truth_rgb, &mut truth_mask);
+        let (mut inter, mut uni) = (0usize, 0usize);
+        for (o, t) in out.pixels().zip(truth_mask.pixels()) {
+            let (a, b) = (o.0[3] >= 128, t.0[0] > 0);
+            inter += (a && b) as usize;
+            uni += (a || b) as usize;
+        }
+        ious.push(inter as f64 / uni.max(1) as f64);
+        // Low-pass PSNR inside the subject (eroded by the blur radius, so that the
+        // truth's blur sees only the figure).
+        let out_rgb = RgbImage::from_fn(W, H, |x, y| {
+            let p = out.get_pixel(x, y).0;
+            image::Rgb([p[0], p[1], p[2]])
+        });
+        let (bo, bt) = (blur(&out_rgb, 4), blur(&truth_rgb, 4));
+        let inside = erode(&truth_mask, 4);
+        for (k, m) in inside.as_raw().iter().enumerate() {
+            if *m > 0 {
+                for c in 0..3 {
+                    se += (bo[k][c] - bt[k][c]).powi(2);
+                }
+                cnt += 3;
+            }
+        }
+    }
+    let n = ious.len().max(1) as f64;
+    let mse = se / cnt.max(1) as f64;
+    Score {
+        mean_iou: ious.iter().sum::<f64>() / n,
+        min_iou: ious.iter().copied().fold(1.0, f64::min),
+        psnr_db: 10.0 * (255.0f64 * 255.0 / mse.max(1e-12)).log10(),
+        warp_ms: 1e3 * spent / n,
+    }
+}
+
+fn report(
+    name: &str,
+    run: &Run,
+    still: &RgbaImage,
+    motion_from: usize,
+) -> Vec<(WarpMethod, Score)> {
+    let mut out = Vec::new();
+    let flipped: usize = run.steps.iter().map(|s| s.pose.flipped).sum();
+    let verts: usize =
+        run.steps.iter().map(|s| s.pose.ids.len()).sum::<usize>() / run.steps.len().max(1);
+    for method in [WarpMethod::Tps, WarpMethod::PiecewiseAffine] {
+        let s = score(run, still, method, motion_from);
+        println!(
+            "{name:>9} {:>16}: IoU mean {:.4} min {:.4} | low-pass PSNR inside {:.2} dB | warp {:.1} ms/frame | \
+             retarget {:.3} ms/frame | {} frames, ~{verts} vertices, {flipped} flipped triangle-frames, warnings {:?}",
+            format!("{method:?}"),
+            s.mean_iou,
+            s.min_iou,
+            s.psnr_db,
+            s.warp_ms,
+            run.retarget_ms,
+            run.steps.len() - motion_from,
+            run.warnings
+        );
+        out.push((method, s));
+    }
+    out
+}
+
+/// Lower bounds: IoU from the issue; PSNR a little under what we measure (see the
+/// printed figures).
+const MIN_MEAN_IOU: f64 = 0.9;
+const MIN_PSNR_DB: f64 = 20.0;
+
+#[test]
+fn wave_matches_the_truth() {
+    let (subj_ref, still, subj_sil) = subject();
+    let run = run(Motion::Wave, 64, &subj_ref, &subj_sil);
+    assert!(run.steps.len() > 40);
+    for (m, s) in report("wave", &run, &still, 1) {
+        assert!(s.mean_iou >= MIN_MEAN_IOU, "{m:?}: {s:?}");
+        assert!(s.psnr_db >= MIN_PSNR_DB, "{m:?}: {s:?}");
+    }
+}
+
+#[test]
+fn dance_matches_the_truth() {
+    let (subj_ref, still, subj_sil) = subject();
+    let run = run(Motion::Dance, 64, &subj_ref, &subj_sil);
+    assert!(run.steps.len() > 40);
+    for (m, s) in report("dance", &run, &still, 1) {
+        assert!(s.mean_iou >= MIN_MEAN_IOU, "{m:?}: {s:?}");
+        assert!(s.psnr_db >= MIN_PSNR_DB, "{m:?}: {s:?}");
+    }
+}
+
+#[test]
+fn still_performer_leaves_the_still_unchanged() {
+    let (subj_ref, still, subj_sil) = subject();
+    let run = run(Motion::Still, 12, &subj_ref, &subj_sil);
+    assert!(run.steps.len() > 5);
+    for method in [WarpMethod::Tps, WarpMethod::PiecewiseAffine] {
+        let cfg = WarpConfig {
+            method,
+            ..WarpConfig::default()
+        };
+        let mut warper = Warper::new(&cfg, W, H);
+        let mut worst = 0u8;
+        for step in &run.steps {
+            assert_eq!(step.pose.now, step.pose.still);
+            let out = warper
+                .warp(
+                    &still,
+                    &step.pose.now,
+                    &step.pose.still,
+                    &step.pose.triangles,
+                )
+                .expect("warp");
+            for (a, b) in out.as_raw().iter().zip(still.as_raw()) {
+                worst = worst.max(a.abs_diff(*b));
+            }
+        }
+        println!(
+            "still performer, {method:?}: largest difference from the still {worst} grey level(s)"
+        );
+        assert!(worst <= 1, "{method:?}: {worst}");
+    }
+}
+
+#[test]
+fn whole_body_translation_is_reproduced() {
+    let (subj_ref, still, subj_sil) = subject();
+    let run = run(
+        Motion::Translate {
+            dx_px_per_s: 45.0,
+            dy_px_per_s: -6.0,
+        },
+        40,
+        &subj_ref,
+        &subj_sil,
+    );
+    assert!(run.steps.len() > 30);
+    for (m, s) in report("translate", &run, &still, 1) {
+        assert!(s.mean_iou >= 0.97, "{m:?}: {s:?}");
+    }
+}
+
+#[test]
+#[ignore]
+fn diagnose_translate_tracking() {
+    let (subj_ref, _still, subj_sil) = subject();
+    let mut cfg = SceneConfig::small_test();
+    cfg.width = W;
+    cfg.height = H;
+    cfg.motion = Motion::Translate {
+        dx_px_per_s: 45.0,
+        dy_px_per_s: -6.0,
+    };
+    cfg.still_frames = None;
+    cfg.empty_frames = 0;
+    let scene = Scene::new(cfg.clone());
+    let mut tracker = DtmTracker::new(&DtmConfig::default());
+    let mut rt: Option<(Retargeter, Pose)> = None;
+    let mut mask = GrayImage::new(W, H);
+    for i in 0..20 {
+        let now = scene.pose_at(i).unwrap();
+        figure_mask_into(&cfg.figure, &now, &mut mask);
+        let sil = Silhouette::from_mask(&mask, &SilhouetteConfig::default());
+        let f = tracker.update(sil.as_ref()).clone();
+        if f.is_reference && rt.is_none() {
+            rt = Some((
+                Retargeter::new(
+                    &RetargetConfig::default(),
+                    &f,
+                    sil.as_ref().unwrap(),
+                    &subj_sil,
+                )
+                .unwrap(),
+                now,
+            ));
+        }
+        let Some((r, pr)) = rt.as_mut() else { continue };
+        let k = r.size_ratio();
+        let p = r.update(&f).clone();
+        let t = retarget_pose(pr, &now, &subj_ref).root - subj_ref.root;
+        let mean = p
+            .now
+            .iter()
+            .zip(&p.still)
+            .fold(nalgebra::Vector2::zeros(), |a, (n, s)| a + (n - s))
+            / p.now.len() as f64;
+        let root = f.graph.root.map(|r| f.triangles[r].v);
+        let d = now.root - pr.root;
+        let bad: Vec<(u32, f64)> = f
+            .vertices
+            .iter()
+            .filter_map(|v| {
+                tracker
+                    .reference_position(v.id)
+                    .map(|r| (v.id, (v.pos - r - d).norm()))
+            })
+            .filter(|x| x.1 > 3.0)
+            .collect();
+        println!("  mis-tracked (id, px): {bad:.1?}");
+        println!("frame {i}: {:?} verts {} born {:?} died {:?} flipped {} mean disp {:?} truth {:?} k {k:.3} root {root:?} perf disp {:?}", f.state, f.vertices.len(), f.born, f.died, p.flipped, mean, t, now.root - pr.root);
+    }
+}
