@@ -31,7 +31,11 @@ pub struct ConfigIssue {
 
 impl fmt::Display for ConfigIssue {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: {} = {}: expected {}", self.origin, self.key, self.value, self.expected)
+        write!(
+            f,
+            "{}: {} = {}: expected {}",
+            self.origin, self.key, self.value, self.expected
+        )
     }
 }
 
@@ -86,7 +90,13 @@ impl Checker {
     }
 
     /// Checks `lo <= value <= hi` (also rejects NaN).
-    pub fn range<T: PartialOrd + fmt::Display + Copy>(&mut self, key: &str, value: T, lo: T, hi: T) {
+    pub fn range<T: PartialOrd + fmt::Display + Copy>(
+        &mut self,
+        key: &str,
+        value: T,
+        lo: T,
+        hi: T,
+    ) {
         if !(value >= lo && value <= hi) {
             self.issue(key, value, format!("a value in [{lo}, {hi}]"));
         }
@@ -171,23 +181,33 @@ impl Default for ConfigLoader {
 impl ConfigLoader {
     /// Starts from the built-in defaults.
     pub fn new() -> Self {
-        let defaults: toml::Table = DEFAULT_TOML.parse().expect("config/default.toml is valid TOML");
-        Self { merged: defaults.clone(), defaults, issues: Vec::new() }
+        let defaults: toml::Table = DEFAULT_TOML
+            .parse()
+            .expect("config/default.toml is valid TOML");
+        Self {
+            merged: defaults.clone(),
+            defaults,
+            issues: Vec::new(),
+        }
     }
 
     /// Adds a config file layer.
     pub fn add_file(&mut self, path: &Path) -> Result<&mut Self, ConfigError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| ConfigError::Read { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
         self.add_str(&text, &path.display().to_string())
     }
 
     /// Adds a layer given as TOML text; `origin` names it in messages.
     pub fn add_str(&mut self, text: &str, origin: &str) -> Result<&mut Self, ConfigError> {
-        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| ConfigError::Syntax {
-            path: origin.to_string(),
-            message: e.message().to_string(),
-        })?;
+        let table: toml::Table =
+            text.parse()
+                .map_err(|e: toml::de::Error| ConfigError::Syntax {
+                    path: origin.to_string(),
+                    message: e.message().to_string(),
+                })?;
         self.add_table(table, origin);
         Ok(self)
     }
@@ -195,7 +215,14 @@ impl ConfigLoader {
     /// Adds a layer given as a parsed table.
     pub fn add_table(&mut self, table: toml::Table, origin: &str) {
         let defaults = self.defaults.clone();
-        merge_checked(&mut self.merged, &defaults, table, "", origin, &mut self.issues);
+        merge_checked(
+            &mut self.merged,
+            &defaults,
+            table,
+            "",
+            origin,
+            &mut self.issues,
+        );
     }
 
     /// Adds one `section.key=value` override. The value is read as TOML, or as a
@@ -269,14 +296,18 @@ impl ConfigLoader {
 
 /// Parses `a.b.c=value` into a nested table.
 pub fn parse_assignment(assignment: &str) -> Result<toml::Table, ConfigError> {
-    let (key, raw) = assignment.split_once('=').ok_or_else(|| ConfigError::BadSet(assignment.into()))?;
+    let (key, raw) = assignment
+        .split_once('=')
+        .ok_or_else(|| ConfigError::BadSet(assignment.into()))?;
     let key = key.trim();
     if key.is_empty() || key.split('.').any(|p| p.trim().is_empty()) {
         return Err(ConfigError::BadSet(assignment.into()));
     }
     let raw = raw.trim();
     let value = match format!("v = {raw}").parse::<toml::Table>() {
-        Ok(mut t) => t.remove("v").unwrap_or_else(|| toml::Value::String(raw.into())),
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or_else(|| toml::Value::String(raw.into())),
         Err(_) => toml::Value::String(raw.to_string()),
     };
     let mut parts: Vec<&str> = key.split('.').map(str::trim).collect();
@@ -323,21 +354,30 @@ fn merge_checked(
     issues: &mut Vec<ConfigIssue>,
 ) {
     for (k, v) in layer {
-        let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+        let key = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
         let Some(def) = defaults.get(&k) else {
             let mut known: Vec<&str> = defaults.keys().map(|s| s.as_str()).collect();
             known.sort();
             issues.push(ConfigIssue {
                 key,
                 value: show(&v),
-                expected: format!("a known key (unknown key; known here: {})", known.join(", ")),
+                expected: format!(
+                    "a known key (unknown key; known here: {})",
+                    known.join(", ")
+                ),
                 origin: origin.into(),
             });
             continue;
         };
         match (def, v) {
             (toml::Value::Table(dt), toml::Value::Table(vt)) => {
-                let sub = dst.entry(k.clone()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+                let sub = dst
+                    .entry(k.clone())
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()));
                 if let toml::Value::Table(st) = sub {
                     merge_checked(st, dt, vt, &key, origin, issues);
                 }
@@ -365,17 +405,26 @@ mod tests {
     #[test]
     fn defaults_parse_and_match_the_rust_defaults() {
         let cfg = ConfigLoader::new().build().expect("defaults are valid");
-        assert_eq!(cfg, Config::default(), "config/default.toml and the Default impls disagree");
+        assert_eq!(
+            cfg,
+            Config::default(),
+            "config/default.toml and the Default impls disagree"
+        );
     }
 
     #[test]
     fn every_problem_is_reported_at_once() {
         let mut l = ConfigLoader::new();
-        l.add_str("[background]\nnot_a_key = 1\n[nope]\nx = 2\n[links]\ncapacity_frames = \"many\"\n", "test.toml")
-            .unwrap();
+        l.add_str(
+            "[background]\nnot_a_key = 1\n[nope]\nx = 2\n[links]\ncapacity_frames = \"many\"\n",
+            "test.toml",
+        )
+        .unwrap();
         l.add_set("links.capacity_frames=0").unwrap();
         let err = l.build().unwrap_err();
-        let ConfigError::Invalid(issues) = err else { panic!("expected Invalid") };
+        let ConfigError::Invalid(issues) = err else {
+            panic!("expected Invalid")
+        };
         let keys: Vec<&str> = issues.iter().map(|i| i.key.as_str()).collect();
         assert!(keys.contains(&"background.not_a_key"), "{keys:?}");
         assert!(keys.contains(&"nope"), "{keys:?}");

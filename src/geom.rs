@@ -42,12 +42,18 @@ impl Default for Affine {
 impl Affine {
     /// The identity map.
     pub fn identity() -> Self {
-        Self { a: Matrix2::identity(), t: Vector2::zeros() }
+        Self {
+            a: Matrix2::identity(),
+            t: Vector2::zeros(),
+        }
     }
 
     /// A pure translation.
     pub fn translation(dx: f64, dy: f64) -> Self {
-        Self { a: Matrix2::identity(), t: Vector2::new(dx, dy) }
+        Self {
+            a: Matrix2::identity(),
+            t: Vector2::new(dx, dy),
+        }
     }
 
     /// Applies the map to a point.
@@ -57,13 +63,19 @@ impl Affine {
 
     /// `self ∘ other`: first `other`, then `self`.
     pub fn compose(&self, other: &Affine) -> Affine {
-        Affine { a: self.a * other.a, t: self.a * other.t + self.t }
+        Affine {
+            a: self.a * other.a,
+            t: self.a * other.t + self.t,
+        }
     }
 
     /// The inverse map, or `None` when the linear part is singular.
     pub fn inverse(&self) -> Option<Affine> {
         let inv = self.a.try_inverse()?;
-        Some(Affine { a: inv, t: -(inv * self.t) })
+        Some(Affine {
+            a: inv,
+            t: -(inv * self.t),
+        })
     }
 
     /// Determinant of the linear part (negative: the map flips orientation).
@@ -108,7 +120,10 @@ impl Affine {
         let inv = ata.try_inverse()?;
         let rx = inv * atx;
         let ry = inv * aty;
-        Some(Affine { a: Matrix2::new(rx[0], rx[1], ry[0], ry[1]), t: Vector2::new(rx[2], ry[2]) })
+        Some(Affine {
+            a: Matrix2::new(rx[0], rx[1], ry[0], ry[1]),
+            t: Vector2::new(rx[2], ry[2]),
+        })
     }
 }
 

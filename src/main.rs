@@ -209,7 +209,10 @@ fn load_config(args: &ConfigArgs, pipeline_overrides: Option<&toml::Table>) -> R
     Ok(config_layers(args, pipeline_overrides)?)
 }
 
-fn config_layers(args: &ConfigArgs, pipeline_overrides: Option<&toml::Table>) -> Result<Config, ConfigError> {
+fn config_layers(
+    args: &ConfigArgs,
+    pipeline_overrides: Option<&toml::Table>,
+) -> Result<Config, ConfigError> {
     let mut l = ConfigLoader::new();
     if let Some(t) = pipeline_overrides {
         l.add_table(t.clone(), "pipeline [config]");
@@ -225,16 +228,22 @@ fn config_layers(args: &ConfigArgs, pipeline_overrides: Option<&toml::Table>) ->
 
 fn print_config(a: ConfigArgs) -> Result<(), Failure> {
     let cfg = load_config(&a, None)?;
-    print!("{}", toml::to_string_pretty(&cfg).context("cannot print the configuration")?);
+    print!(
+        "{}",
+        toml::to_string_pretty(&cfg).context("cannot print the configuration")?
+    );
     Ok(())
 }
 
 fn validate(a: ValidateArgs) -> Result<(), Failure> {
-    let text = std::fs::read_to_string(&a.file).with_context(|| format!("cannot read {}", a.file.display()))?;
-    let table: toml::Table =
-        text.parse().map_err(|e: toml::de::Error| anyhow!("{} is not valid TOML: {}", a.file.display(), e.message()))?;
+    let text = std::fs::read_to_string(&a.file)
+        .with_context(|| format!("cannot read {}", a.file.display()))?;
+    let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+        anyhow!("{} is not valid TOML: {}", a.file.display(), e.message())
+    })?;
     if table.contains_key("source") || table.contains_key("sinks") || table.contains_key("stages") {
-        let spec = PipelineSpec::from_toml(&text).map_err(|m| anyhow!("{}: {m}", a.file.display()))?;
+        let spec =
+            PipelineSpec::from_toml(&text).map_err(|m| anyhow!("{}: {m}", a.file.display()))?;
         let mut problems = spec.check();
         match config_layers(&ConfigArgs::default(), Some(&spec.config)) {
             Err(ConfigError::Invalid(v)) => problems.extend(v),
@@ -255,11 +264,16 @@ fn validate(a: ValidateArgs) -> Result<(), Failure> {
 }
 
 fn run_file(a: RunArgs) -> Result<(), Failure> {
-    let text = std::fs::read_to_string(&a.pipeline).with_context(|| format!("cannot read {}", a.pipeline.display()))?;
+    let text = std::fs::read_to_string(&a.pipeline)
+        .with_context(|| format!("cannot read {}", a.pipeline.display()))?;
     // `--set source.path=…` and `--set sinks…` address the pipeline; other keys the config.
-    let mut table: toml::Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| anyhow!("{} is not valid TOML: {}", a.pipeline.display(), e.message()))?;
+    let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+        anyhow!(
+            "{} is not valid TOML: {}",
+            a.pipeline.display(),
+            e.message()
+        )
+    })?;
     let mut config_sets = Vec::new();
     for s in &a.config.sets {
         let key = s.split('=').next().unwrap_or("");
@@ -270,10 +284,16 @@ fn run_file(a: RunArgs) -> Result<(), Failure> {
             config_sets.push(s.clone());
         }
     }
-    let spec: PipelineSpec = table
-        .try_into()
-        .map_err(|e: toml::de::Error| anyhow!("{}: {}", a.pipeline.display(), e.message().trim()))?;
-    let cfg = load_config(&ConfigArgs { configs: a.config.configs.clone(), sets: config_sets }, Some(&spec.config))?;
+    let spec: PipelineSpec = table.try_into().map_err(|e: toml::de::Error| {
+        anyhow!("{}: {}", a.pipeline.display(), e.message().trim())
+    })?;
+    let cfg = load_config(
+        &ConfigArgs {
+            configs: a.config.configs.clone(),
+            sets: config_sets,
+        },
+        Some(&spec.config),
+    )?;
     execute(&spec, &cfg, &a.run)
 }
 
@@ -290,8 +310,12 @@ fn merge(dst: &mut toml::Table, src: toml::Table) {
 
 fn analyze(a: AnalyzeArgs) -> Result<(), Failure> {
     let cfg = load_config(&a.config, None)?;
-    let spec =
-        pipeline::analyze_spec(&a.performer, a.performer_masks.as_deref(), a.overlay.as_deref(), a.dtm_log.as_deref());
+    let spec = pipeline::analyze_spec(
+        &a.performer,
+        a.performer_masks.as_deref(),
+        a.overlay.as_deref(),
+        a.dtm_log.as_deref(),
+    );
     execute(&spec, &cfg, &a.run)
 }
 
@@ -317,11 +341,16 @@ fn transcode(a: TranscodeArgs) -> Result<(), Failure> {
 fn demo(a: DemoArgs) -> Result<(), Failure> {
     let cfg = load_config(&a.config, None)?;
     let dir = &a.output_dir;
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create the output directory {}", dir.display()))?;
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create the output directory {}", dir.display()))?;
     let clip = dir.join("performer.mkv");
     let still = dir.join("subject.png");
     if !a.run.quiet {
-        eprintln!("rendering the built-in performer clip to {} and the subject still to {}", clip.display(), still.display());
+        eprintln!(
+            "rendering the built-in performer clip to {} and the subject still to {}",
+            clip.display(),
+            still.display()
+        );
     }
     render_demo_inputs(&clip, &still, &cfg).map_err(Failure::Runtime)?;
     let path = |name: &str| dir.join(name).to_string_lossy().into_owned();
@@ -333,11 +362,18 @@ fn demo(a: DemoArgs) -> Result<(), Failure> {
         dtm_log: Some(path("dtm.jsonl")),
         side_by_side: Some(path("side-by-side.mp4")),
     };
-    let subject = pipeline::SubjectSpec { image: path("subject.png"), mask: None, background: None };
+    let subject = pipeline::SubjectSpec {
+        image: path("subject.png"),
+        mask: None,
+        background: None,
+    };
     let spec = pipeline::transcode_spec(&clip.to_string_lossy(), subject, &outs);
     execute(&spec, &cfg, &a.run)?;
     if !a.run.quiet {
-        eprintln!("wrote {}: result.mp4, side-by-side.mp4, overlay.mp4, dtm.jsonl, performer-masks/", dir.display());
+        eprintln!(
+            "wrote {}: result.mp4, side-by-side.mp4, overlay.mp4, dtm.jsonl, performer-masks/",
+            dir.display()
+        );
     }
     Ok(())
 }
@@ -359,7 +395,12 @@ fn render_demo_inputs(path: &Path, still_path: &Path, cfg: &Config) -> Result<()
     let mut w = open_writer(&path.to_string_lossy(), &enc, fps, tb)?;
     for i in 0..scene.frame_count() {
         let (img, _) = scene.render(i);
-        let t = Timing { index: u64::from(i), pts: i64::from(i), duration: 1, time_base: tb };
+        let t = Timing {
+            index: u64::from(i),
+            pts: i64::from(i),
+            duration: 1,
+            time_base: tb,
+        };
         w.write(&t, Picture::Rgb(&img))?;
     }
     w.finish()?;
@@ -377,8 +418,10 @@ fn execute(spec: &PipelineSpec, cfg: &Config, opts: &RunOpts) -> Result<(), Fail
     let bar = (!opts.quiet && std::io::stderr().is_terminal()).then(|| {
         let b = indicatif::ProgressBar::new(0);
         b.set_style(
-            indicatif::ProgressStyle::with_template("{spinner} {pos}/{len} frames {per_sec} [{elapsed_precise}] {wide_bar}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            indicatif::ProgressStyle::with_template(
+                "{spinner} {pos}/{len} frames {per_sec} [{elapsed_precise}] {wide_bar}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
         b.enable_steady_tick(Duration::from_millis(200));
         b
@@ -395,10 +438,16 @@ fn execute(spec: &PipelineSpec, cfg: &Config, opts: &RunOpts) -> Result<(), Fail
     write_stats(&report, opts).map_err(Failure::Runtime)?;
     let skipped = info.skipped.load(std::sync::atomic::Ordering::Relaxed);
     if skipped > 0 {
-        eprintln!("warning: {}: skipped {skipped} undecodable packet(s) or frame(s); decoded {} frame(s)", spec.source.path, report.frames);
+        eprintln!(
+            "warning: {}: skipped {skipped} undecodable packet(s) or frame(s); decoded {} frame(s)",
+            spec.source.path, report.frames
+        );
     }
     if stop.is_stopped() && !opts.quiet {
-        eprintln!("interrupted: stopped after {} frames; outputs finalised", report.frames);
+        eprintln!(
+            "interrupted: stopped after {} frames; outputs finalised",
+            report.frames
+        );
     }
     match err {
         Some(e) => Err(Failure::Runtime(e.into())),

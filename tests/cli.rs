@@ -25,7 +25,10 @@ fn assert_usage_error(o: &Output, needle: &str) {
     assert_eq!(o.status.code(), Some(2), "exit code; stderr: {e}");
     assert!(e.starts_with("error: "), "stderr starts with error: — {e}");
     assert!(e.contains(needle), "stderr names {needle:?}: {e}");
-    assert!(!e.contains("panicked") && !e.contains("RUST_BACKTRACE"), "no panic: {e}");
+    assert!(
+        !e.contains("panicked") && !e.contains("RUST_BACKTRACE"),
+        "no panic: {e}"
+    );
 }
 
 fn s(p: &Path) -> &str {
@@ -41,8 +44,16 @@ fn analyze_writes_one_mask_per_frame_and_an_overlay() {
     let overlay = d.join("overlay.mp4");
     let stats = d.join("stats.json");
     let o = run(&[
-        "analyze", "--performer", s(&clip), "--performer-masks", s(&masks), "--overlay", s(&overlay),
-        "--stats-json", s(&stats), "--quiet",
+        "analyze",
+        "--performer",
+        s(&clip),
+        "--performer-masks",
+        s(&masks),
+        "--overlay",
+        s(&overlay),
+        "--stats-json",
+        s(&stats),
+        "--quiet",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     for i in 0..12 {
@@ -55,9 +66,15 @@ fn analyze_writes_one_mask_per_frame_and_an_overlay() {
     assert_eq!(frames, 12);
     assert_eq!(rate, "30/1");
     assert!((duration - 0.4).abs() < 1e-3, "{duration}");
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
     assert_eq!(v["frames"], 12);
-    let names: Vec<&str> = v["stages"].as_array().unwrap().iter().map(|s| s["stage"].as_str().unwrap()).collect();
+    let names: Vec<&str> = v["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["stage"].as_str().unwrap())
+        .collect();
     assert!(names.contains(&"background"), "{names:?}");
 }
 
@@ -81,7 +98,19 @@ fn a_video_with_no_frames_is_a_usage_error() {
     let d = tmpdir("cli-noframes");
     let p = d.join("empty.mkv");
     let st = Command::new("ffmpeg")
-        .args(["-v", "error", "-y", "-f", "lavfi", "-i", "testsrc=size=64x48:rate=10", "-frames:v", "0", "-c:v", "ffv1"])
+        .args([
+            "-v",
+            "error",
+            "-y",
+            "-f",
+            "lavfi",
+            "-i",
+            "testsrc=size=64x48:rate=10",
+            "-frames:v",
+            "0",
+            "-c:v",
+            "ffv1",
+        ])
         .arg(&p)
         .status()
         .expect("ffmpeg runs");
@@ -89,7 +118,11 @@ fn a_video_with_no_frames_is_a_usage_error() {
     let o = run(&["analyze", "--performer", s(&p), "--quiet"]);
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{e}");
-    assert!(e.starts_with("error: ") && (e.contains("no decodable video frame") || e.contains("no video stream")), "{e}");
+    assert!(
+        e.starts_with("error: ")
+            && (e.contains("no decodable video frame") || e.contains("no video stream")),
+        "{e}"
+    );
 }
 
 #[test]
@@ -107,7 +140,14 @@ fn a_truncated_video_decodes_what_it_can_and_says_so() {
     let p = d.join("trunc.mkv");
     std::fs::write(&p, cut).unwrap();
     let masks = d.join("m/%05d.png");
-    let o = run(&["analyze", "--performer", s(&p), "--performer-masks", s(&masks), "--quiet"]);
+    let o = run(&[
+        "analyze",
+        "--performer",
+        s(&p),
+        "--performer-masks",
+        s(&masks),
+        "--quiet",
+    ]);
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(0), "{e}");
     let written = std::fs::read_dir(d.join("m")).unwrap().count();
@@ -120,7 +160,14 @@ fn an_output_pattern_without_a_frame_number_is_a_usage_error() {
     let d = tmpdir("cli-pattern");
     let clip = d.join("in.mkv");
     write_clip(&clip, 3, 32, 32, 30, true);
-    let o = run(&["analyze", "--performer", s(&clip), "--performer-masks", s(&d.join("mask.png")), "--quiet"]);
+    let o = run(&[
+        "analyze",
+        "--performer",
+        s(&clip),
+        "--performer-masks",
+        s(&d.join("mask.png")),
+        "--quiet",
+    ]);
     assert_usage_error(&o, "frame number");
 }
 
@@ -129,9 +176,23 @@ fn an_unwritable_output_is_a_usage_error() {
     let d = tmpdir("cli-unwritable");
     let clip = d.join("in.mkv");
     write_clip(&clip, 3, 32, 32, 30, true);
-    let o = run(&["analyze", "--performer", s(&clip), "--overlay", "/nonexistent-dir/x/overlay.mp4", "--quiet"]);
+    let o = run(&[
+        "analyze",
+        "--performer",
+        s(&clip),
+        "--overlay",
+        "/nonexistent-dir/x/overlay.mp4",
+        "--quiet",
+    ]);
     assert_usage_error(&o, "overlay.mp4");
-    let o = run(&["analyze", "--performer", s(&clip), "--performer-masks", "/proc/dtm-no/%05d.png", "--quiet"]);
+    let o = run(&[
+        "analyze",
+        "--performer",
+        s(&clip),
+        "--performer-masks",
+        "/proc/dtm-no/%05d.png",
+        "--quiet",
+    ]);
     assert_usage_error(&o, "/proc/dtm-no");
 }
 
@@ -141,14 +202,34 @@ fn config_errors_are_all_listed_with_key_value_and_range() {
     let clip = d.join("in.mkv");
     write_clip(&clip, 3, 32, 32, 30, true);
     let cfg = d.join("bad.toml");
-    std::fs::write(&cfg, "[links]\ncapacity_frames = 0\nbogus = true\n[encoder]\ncrf = \"high\"\n").unwrap();
-    let o = run(&["analyze", "--performer", s(&clip), "--config", s(&cfg), "--set", "background.nope=1", "--quiet"]);
+    std::fs::write(
+        &cfg,
+        "[links]\ncapacity_frames = 0\nbogus = true\n[encoder]\ncrf = \"high\"\n",
+    )
+    .unwrap();
+    let o = run(&[
+        "analyze",
+        "--performer",
+        s(&clip),
+        "--config",
+        s(&cfg),
+        "--set",
+        "background.nope=1",
+        "--quiet",
+    ]);
     assert_usage_error(&o, "links.capacity_frames");
     let e = stderr(&o);
     for needle in ["links.bogus", "encoder.crf", "background.nope", "[1, 1024]"] {
         assert!(e.contains(needle), "{needle} missing in {e}");
     }
-    let o = run(&["analyze", "--performer", s(&clip), "--set", "encoder.crf=99", "--quiet"]);
+    let o = run(&[
+        "analyze",
+        "--performer",
+        s(&clip),
+        "--set",
+        "encoder.crf=99",
+        "--quiet",
+    ]);
     assert_usage_error(&o, "encoder.crf = 99");
 }
 
@@ -157,7 +238,10 @@ fn validate_and_config_commands() {
     let o = run(&["config"]);
     assert!(o.status.success());
     let text = String::from_utf8_lossy(&o.stdout).to_string();
-    assert!(text.contains("[background]") && text.contains("capacity_frames = 4"), "{text}");
+    assert!(
+        text.contains("[background]") && text.contains("capacity_frames = 4"),
+        "{text}"
+    );
     let o = run(&["config", "--set", "links.capacity_frames=9"]);
     assert!(String::from_utf8_lossy(&o.stdout).contains("capacity_frames = 9"));
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -175,7 +259,10 @@ fn validate_and_config_commands() {
     let o = run(&["validate", s(&bad)]);
     assert_usage_error(&o, "sinks[0].content");
     let e = stderr(&o);
-    assert!(e.contains("sinks[0].path") && e.contains("links.capacity_frames"), "{e}");
+    assert!(
+        e.contains("sinks[0].path") && e.contains("links.capacity_frames"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -193,7 +280,13 @@ fn run_executes_a_pipeline_file_with_overrides() {
         ),
     )
     .unwrap();
-    let o = run(&["run", s(&p), "--set", &format!("source.path={}", s(&clip)), "--quiet"]);
+    let o = run(&[
+        "run",
+        s(&p),
+        "--set",
+        &format!("source.path={}", s(&clip)),
+        "--quiet",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(ffprobe(&out).0, 6);
 }
@@ -206,15 +299,30 @@ fn sigint_leaves_a_playable_file() {
     write_clip(&clip, 900, 320, 240, 30, false);
     let out = d.join("out.mp4");
     let mut child = bin()
-        .args(["analyze", "--performer", s(&clip), "--overlay", s(&out), "--quiet"])
+        .args([
+            "analyze",
+            "--performer",
+            s(&clip),
+            "--overlay",
+            s(&out),
+            "--quiet",
+        ])
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1500));
-    let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
+    let _ = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status();
     let o = child.wait_with_output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     let (frames, _, duration) = ffprobe(&out);
-    assert!(frames > 0 && frames < 900, "interrupted run wrote {frames} frames");
-    assert!((duration - frames as f64 / 30.0).abs() < 0.05, "{frames} frames, {duration} s");
+    assert!(
+        frames > 0 && frames < 900,
+        "interrupted run wrote {frames} frames"
+    );
+    assert!(
+        (duration - frames as f64 / 30.0).abs() < 0.05,
+        "{frames} frames, {duration} s"
+    );
 }

@@ -62,8 +62,14 @@ fn variable_frame_rate_timestamps_are_preserved() {
     let mut w = open_writer(p.to_str().unwrap(), &cfg, Rational::new(30, 1), tb).unwrap();
     for (i, &t) in pts.iter().enumerate() {
         let dur = pts.get(i + 1).map_or(33, |n| n - t);
-        let timing = Timing { index: i as u64, pts: t, duration: dur, time_base: tb };
-        w.write(&timing, Picture::Rgb(&pattern_frame(i as u32, 64, 48))).unwrap();
+        let timing = Timing {
+            index: i as u64,
+            pts: t,
+            duration: dur,
+            time_base: tb,
+        };
+        w.write(&timing, Picture::Rgb(&pattern_frame(i as u32, 64, 48)))
+            .unwrap();
     }
     w.finish().unwrap();
     let mut src = open_source(p.to_str().unwrap(), &Config::default().input).unwrap();
@@ -92,11 +98,22 @@ fn odd_sizes_are_padded_for_h264() {
 fn png_sequences_in_and_out() {
     let d = tmpdir("png");
     let pat = d.join("seq/%04d.png");
-    let mut w = open_writer(pat.to_str().unwrap(), &Config::default().encoder, Rational::new(30, 1), Rational::new(1, 30))
-        .unwrap();
+    let mut w = open_writer(
+        pat.to_str().unwrap(),
+        &Config::default().encoder,
+        Rational::new(30, 1),
+        Rational::new(1, 30),
+    )
+    .unwrap();
     for i in 0..7u32 {
-        let t = Timing { index: u64::from(i), pts: i64::from(i), duration: 1, time_base: Rational::new(1, 30) };
-        w.write(&t, Picture::Rgb(&pattern_frame(i, 40, 30))).unwrap();
+        let t = Timing {
+            index: u64::from(i),
+            pts: i64::from(i),
+            duration: 1,
+            time_base: Rational::new(1, 30),
+        };
+        w.write(&t, Picture::Rgb(&pattern_frame(i, 40, 30)))
+            .unwrap();
     }
     w.finish().unwrap();
     assert!(d.join("seq/0006.png").exists());

@@ -10,9 +10,11 @@ use std::path::PathBuf;
 use std::process::Command;
 
 fn footage() -> Option<PathBuf> {
-    let p = std::env::var_os("DTM_VTEST").map(PathBuf::from).unwrap_or_else(|| {
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/test-data/vtest.avi")
-    });
+    let p = std::env::var_os("DTM_VTEST")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/test-data/vtest.avi")
+        });
     if p.exists() {
         return Some(p);
     }
@@ -21,7 +23,10 @@ fn footage() -> Option<PathBuf> {
         "{} is missing: run scripts/test.sh, which fetches it from Debian's opencv-doc",
         p.display()
     );
-    eprintln!("skipping: {} not found (scripts/test.sh fetches it)", p.display());
+    eprintln!(
+        "skipping: {} not found (scripts/test.sh fetches it)",
+        p.display()
+    );
     None
 }
 
@@ -42,14 +47,24 @@ fn vtest_goes_through_analyze() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
     assert_eq!(v["frames"], 795, "vtest.avi has 795 frames");
     let n = std::fs::read_dir(d.join("masks")).unwrap().count();
     assert_eq!(n, 795);
     // People walk through the scene: some frames must have a silhouette.
     let non_empty = (0..795)
         .step_by(25)
-        .filter(|i| image::open(d.join(format!("masks/{i:05}.png"))).unwrap().to_luma8().pixels().any(|p| p.0[0] == 255))
+        .filter(|i| {
+            image::open(d.join(format!("masks/{i:05}.png")))
+                .unwrap()
+                .to_luma8()
+                .pixels()
+                .any(|p| p.0[0] == 255)
+        })
         .count();
-    assert!(non_empty > 10, "only {non_empty} of 32 sampled frames have a silhouette");
+    assert!(
+        non_empty > 10,
+        "only {non_empty} of 32 sampled frames have a silhouette"
+    );
 }

@@ -39,7 +39,11 @@ impl Source<Tick> for Counter {
             std::thread::sleep(self.every);
         }
         self.n += 1;
-        Ok(Some(Tick { seq: self.n - 1, at: Instant::now(), _payload: Arc::new(vec![0; 1024]) }))
+        Ok(Some(Tick {
+            seq: self.n - 1,
+            at: Instant::now(),
+            _payload: Arc::new(vec![0; 1024]),
+        }))
     }
     fn len_hint(&self) -> Option<u64> {
         Some(self.limit)
@@ -91,22 +95,52 @@ impl Stage<Tick> for Pass {
     }
     fn flush(&mut self, out: &mut Output<'_, Tick>) -> Result<(), BoxError> {
         if self.flush_extra {
-            out.push(Tick { seq: 1_000_000, at: Instant::now(), _payload: Arc::new(vec![]) });
+            out.push(Tick {
+                seq: 1_000_000,
+                at: Instant::now(),
+                _payload: Arc::new(vec![]),
+            });
         }
         Ok(())
     }
 }
 
 fn spec(cap: usize, policy: LinkPolicy) -> LinkSpec {
-    LinkSpec { capacity_frames: cap, policy }
+    LinkSpec {
+        capacity_frames: cap,
+        policy,
+    }
 }
 
 #[test]
 fn block_with_a_slow_sink_loses_nothing_and_bounds_the_queue() {
     let c = Collected::default();
-    let mut p = Pipeline::new("source", Box::new(Counter { n: 0, limit: 200, every: Duration::ZERO }));
-    p.stage("pass", Box::new(Pass { fail_at: None, flush_extra: false, delay: Duration::ZERO }), spec(3, LinkPolicy::Block));
-    p.sink("slow", Box::new(Collect { c: c.clone(), delay: Duration::from_micros(300), fail_at: None }), spec(2, LinkPolicy::Block));
+    let mut p = Pipeline::new(
+        "source",
+        Box::new(Counter {
+            n: 0,
+            limit: 200,
+            every: Duration::ZERO,
+        }),
+    );
+    p.stage(
+        "pass",
+        Box::new(Pass {
+            fail_at: None,
+            flush_extra: false,
+            delay: Duration::ZERO,
+        }),
+        spec(3, LinkPolicy::Block),
+    );
+    p.sink(
+        "slow",
+        Box::new(Collect {
+            c: c.clone(),
+            delay: Duration::from_micros(300),
+            fail_at: None,
+        }),
+        spec(2, LinkPolicy::Block),
+    );
     let r = p.run(&StopToken::new()).unwrap();
     assert_eq!(*c.seqs.lock().unwrap(), (0..200).collect::<Vec<_>>());
     assert_eq!(r.frames, 200);
@@ -122,13 +156,32 @@ fn block_with_a_slow_sink_loses_nothing_and_bounds_the_queue() {
 #[test]
 fn drop_oldest_keeps_the_newest_and_counts_drops() {
     let c = Collected::default();
-    let mut p = Pipeline::new("source", Box::new(Counter { n: 0, limit: 100, every: Duration::from_micros(200) }));
-    p.sink("slow", Box::new(Collect { c: c.clone(), delay: Duration::from_millis(3), fail_at: None }), spec(2, LinkPolicy::DropOldest));
+    let mut p = Pipeline::new(
+        "source",
+        Box::new(Counter {
+            n: 0,
+            limit: 100,
+            every: Duration::from_micros(200),
+        }),
+    );
+    p.sink(
+        "slow",
+        Box::new(Collect {
+            c: c.clone(),
+            delay: Duration::from_millis(3),
+            fail_at: None,
+        }),
+        spec(2, LinkPolicy::DropOldest),
+    );
     let r = p.run(&StopToken::new()).unwrap();
     let got = c.seqs.lock().unwrap().clone();
     let st = r.stage("slow").unwrap();
     assert!(st.dropped > 0, "a slow sink behind drop_oldest must drop");
-    assert_eq!(got.len() as u64 + st.dropped, 100, "every frame is delivered or counted");
+    assert_eq!(
+        got.len() as u64 + st.dropped,
+        100,
+        "every frame is delivered or counted"
+    );
     assert_eq!(*got.last().unwrap(), 99, "the newest frame survives");
     assert!(got.windows(2).all(|w| w[0] < w[1]), "order is kept");
     assert_eq!(st.drop_reasons.values().sum::<u64>(), st.dropped);
@@ -138,32 +191,115 @@ fn drop_oldest_keeps_the_newest_and_counts_drops() {
 fn end_of_stream_flushes_every_stage_and_sink() {
     let a = Collected::default();
     let b = Collected::default();
-    let mut p = Pipeline::new("source", Box::new(Counter { n: 0, limit: 10, every: Duration::ZERO }));
-    p.stage("one", Box::new(Pass { fail_at: None, flush_extra: true, delay: Duration::ZERO }), LinkSpec::default());
-    p.stage("two", Box::new(Pass { fail_at: None, flush_extra: false, delay: Duration::ZERO }), LinkSpec::default());
-    p.sink("a", Box::new(Collect { c: a.clone(), delay: Duration::ZERO, fail_at: None }), LinkSpec::default());
-    p.sink("b", Box::new(Collect { c: b.clone(), delay: Duration::ZERO, fail_at: None }), LinkSpec::default());
+    let mut p = Pipeline::new(
+        "source",
+        Box::new(Counter {
+            n: 0,
+            limit: 10,
+            every: Duration::ZERO,
+        }),
+    );
+    p.stage(
+        "one",
+        Box::new(Pass {
+            fail_at: None,
+            flush_extra: true,
+            delay: Duration::ZERO,
+        }),
+        LinkSpec::default(),
+    );
+    p.stage(
+        "two",
+        Box::new(Pass {
+            fail_at: None,
+            flush_extra: false,
+            delay: Duration::ZERO,
+        }),
+        LinkSpec::default(),
+    );
+    p.sink(
+        "a",
+        Box::new(Collect {
+            c: a.clone(),
+            delay: Duration::ZERO,
+            fail_at: None,
+        }),
+        LinkSpec::default(),
+    );
+    p.sink(
+        "b",
+        Box::new(Collect {
+            c: b.clone(),
+            delay: Duration::ZERO,
+            fail_at: None,
+        }),
+        LinkSpec::default(),
+    );
     let r = p.run(&StopToken::new()).unwrap();
     for c in [&a, &b] {
         let s = c.seqs.lock().unwrap();
-        assert_eq!(s.len(), 11, "10 items and the one emitted at flush reach every sink");
+        assert_eq!(
+            s.len(),
+            11,
+            "10 items and the one emitted at flush reach every sink"
+        );
         assert_eq!(*s.last().unwrap(), 1_000_000);
         assert_eq!(c.finished.load(Ordering::SeqCst), 1);
     }
     assert_eq!(r.stage("one").unwrap().frames_out, 11);
-    assert_eq!(r.stages.iter().map(|s| s.stage.as_str()).collect::<Vec<_>>(), ["source", "one", "two", "a", "b"]);
+    assert_eq!(
+        r.stages
+            .iter()
+            .map(|s| s.stage.as_str())
+            .collect::<Vec<_>>(),
+        ["source", "one", "two", "a", "b"]
+    );
 }
 
 #[test]
 fn an_error_in_a_middle_stage_stops_everything_and_names_it() {
     let c = Collected::default();
-    let mut p = Pipeline::new("source", Box::new(Counter { n: 0, limit: 1_000_000, every: Duration::ZERO }));
-    p.stage("ok", Box::new(Pass { fail_at: None, flush_extra: false, delay: Duration::ZERO }), LinkSpec::default());
-    p.stage("flaky", Box::new(Pass { fail_at: Some(50), flush_extra: false, delay: Duration::ZERO }), LinkSpec::default());
-    p.sink("out", Box::new(Collect { c: c.clone(), delay: Duration::ZERO, fail_at: None }), LinkSpec::default());
+    let mut p = Pipeline::new(
+        "source",
+        Box::new(Counter {
+            n: 0,
+            limit: 1_000_000,
+            every: Duration::ZERO,
+        }),
+    );
+    p.stage(
+        "ok",
+        Box::new(Pass {
+            fail_at: None,
+            flush_extra: false,
+            delay: Duration::ZERO,
+        }),
+        LinkSpec::default(),
+    );
+    p.stage(
+        "flaky",
+        Box::new(Pass {
+            fail_at: Some(50),
+            flush_extra: false,
+            delay: Duration::ZERO,
+        }),
+        LinkSpec::default(),
+    );
+    p.sink(
+        "out",
+        Box::new(Collect {
+            c: c.clone(),
+            delay: Duration::ZERO,
+            fail_at: None,
+        }),
+        LinkSpec::default(),
+    );
     let t0 = Instant::now();
     let err = p.run(&StopToken::new()).unwrap_err();
-    assert!(t0.elapsed() < Duration::from_secs(10), "the pipeline stopped");
+    assert!(
+        t0.elapsed() < Duration::from_secs(10),
+        "the pipeline stopped"
+    );
     assert_eq!(err.stage(), "flaky");
     assert!(err.to_string().contains("flaky"));
     let src = std::error::Error::source(&err).unwrap().to_string();
@@ -176,8 +312,23 @@ fn an_error_in_a_middle_stage_stops_everything_and_names_it() {
 #[test]
 fn a_failing_sink_stops_the_source() {
     let c = Collected::default();
-    let mut p = Pipeline::new("source", Box::new(Counter { n: 0, limit: 1_000_000, every: Duration::ZERO }));
-    p.sink("disk", Box::new(Collect { c: c.clone(), delay: Duration::ZERO, fail_at: Some(5) }), LinkSpec::default());
+    let mut p = Pipeline::new(
+        "source",
+        Box::new(Counter {
+            n: 0,
+            limit: 1_000_000,
+            every: Duration::ZERO,
+        }),
+    );
+    p.sink(
+        "disk",
+        Box::new(Collect {
+            c: c.clone(),
+            delay: Duration::ZERO,
+            fail_at: Some(5),
+        }),
+        LinkSpec::default(),
+    );
     let err = p.run(&StopToken::new()).unwrap_err();
     assert_eq!(err.stage(), "disk");
 }
@@ -190,7 +341,14 @@ fn a_panicking_stage_is_reported_not_propagated() {
             panic!("kaboom")
         }
     }
-    let mut p = Pipeline::new("source", Box::new(Counter { n: 0, limit: 10, every: Duration::ZERO }));
+    let mut p = Pipeline::new(
+        "source",
+        Box::new(Counter {
+            n: 0,
+            limit: 10,
+            every: Duration::ZERO,
+        }),
+    );
     p.stage("boom", Box::new(Boom), LinkSpec::default());
     let err = p.run(&StopToken::new()).unwrap_err();
     assert_eq!(err.stage(), "boom");
@@ -200,8 +358,23 @@ fn a_panicking_stage_is_reported_not_propagated() {
 #[test]
 fn a_stop_request_drains_and_finalises() {
     let c = Collected::default();
-    let mut p = Pipeline::new("source", Box::new(Counter { n: 0, limit: u64::MAX, every: Duration::from_micros(100) }));
-    p.sink("out", Box::new(Collect { c: c.clone(), delay: Duration::ZERO, fail_at: None }), LinkSpec::default());
+    let mut p = Pipeline::new(
+        "source",
+        Box::new(Counter {
+            n: 0,
+            limit: u64::MAX,
+            every: Duration::from_micros(100),
+        }),
+    );
+    p.sink(
+        "out",
+        Box::new(Collect {
+            c: c.clone(),
+            delay: Duration::ZERO,
+            fail_at: None,
+        }),
+        LinkSpec::default(),
+    );
     let stop = StopToken::new();
     let s2 = stop.clone();
     std::thread::spawn(move || {
@@ -210,14 +383,33 @@ fn a_stop_request_drains_and_finalises() {
     });
     let r = p.run(&stop).unwrap();
     let n = c.seqs.lock().unwrap().len() as u64;
-    assert!(n > 0 && n == r.frames, "everything the source produced reached the sink ({n} vs {})", r.frames);
+    assert!(
+        n > 0 && n == r.frames,
+        "everything the source produced reached the sink ({n} vs {})",
+        r.frames
+    );
     assert_eq!(c.finished.load(Ordering::SeqCst), 1);
 }
 
 #[test]
 fn stats_json_has_the_documented_shape() {
-    let mut p = Pipeline::new("source", Box::new(Counter { n: 0, limit: 5, every: Duration::ZERO }));
-    p.sink("out", Box::new(Collect { c: Collected::default(), delay: Duration::ZERO, fail_at: None }), LinkSpec::default());
+    let mut p = Pipeline::new(
+        "source",
+        Box::new(Counter {
+            n: 0,
+            limit: 5,
+            every: Duration::ZERO,
+        }),
+    );
+    p.sink(
+        "out",
+        Box::new(Collect {
+            c: Collected::default(),
+            delay: Duration::ZERO,
+            fail_at: None,
+        }),
+        LinkSpec::default(),
+    );
     let r = p.run(&StopToken::new()).unwrap();
     let v: serde_json::Value = serde_json::to_value(&r).unwrap();
     for k in ["stages", "frames", "wall_s", "fps", "latency_ms"] {
@@ -226,7 +418,17 @@ fn stats_json_has_the_documented_shape() {
     for k in ["p50", "p95", "max"] {
         assert!(v["latency_ms"].get(k).is_some());
     }
-    for k in ["stage", "frames_in", "frames_out", "dropped", "mean_ms", "p50_ms", "p95_ms", "max_ms", "queue_high_water"] {
+    for k in [
+        "stage",
+        "frames_in",
+        "frames_out",
+        "dropped",
+        "mean_ms",
+        "p50_ms",
+        "p95_ms",
+        "max_ms",
+        "queue_high_water",
+    ] {
         assert!(v["stages"][0].get(k).is_some(), "missing stages[].{k}");
     }
 }

@@ -162,7 +162,9 @@ pub enum MediaError {
     #[error("output pattern {0:?} has no frame number: use a printf directive such as %05d")]
     BadPattern(String),
     /// An output's extension is not supported.
-    #[error("{0}: unsupported output format (use .mp4, .mov, .mkv, or a PNG pattern like dir/%05d.png)")]
+    #[error(
+        "{0}: unsupported output format (use .mp4, .mov, .mkv, or a PNG pattern like dir/%05d.png)"
+    )]
     UnsupportedOutput(PathBuf),
     /// An output cannot be created.
     #[error("{path}: cannot create output")]
@@ -226,7 +228,12 @@ pub fn open_writer(
     if lower.ends_with(".png") {
         Ok(Box::new(PngSequenceWriter::create(spec)?))
     } else {
-        Ok(Box::new(VideoFileWriter::create(Path::new(spec), enc, rate, time_base)?))
+        Ok(Box::new(VideoFileWriter::create(
+            Path::new(spec),
+            enc,
+            rate,
+            time_base,
+        )?))
     }
 }
 
@@ -244,7 +251,10 @@ pub struct InputConfig {
 
 impl Default for InputConfig {
     fn default() -> Self {
-        Self { sequence_fps: 30.0, decoder_threads: 0 }
+        Self {
+            sequence_fps: 30.0,
+            decoder_threads: 0,
+        }
     }
 }
 
@@ -267,8 +277,18 @@ pub enum MkvCodec {
 }
 
 /// x264 presets, fastest first.
-pub const X264_PRESETS: &[&str] =
-    &["ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow", "slower", "veryslow", "placebo"];
+pub const X264_PRESETS: &[&str] = &[
+    "ultrafast",
+    "superfast",
+    "veryfast",
+    "faster",
+    "fast",
+    "medium",
+    "slow",
+    "slower",
+    "veryslow",
+    "placebo",
+];
 
 /// Encoder parameters (`[encoder]`).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -288,7 +308,13 @@ pub struct EncoderConfig {
 
 impl Default for EncoderConfig {
     fn default() -> Self {
-        Self { crf: 18, preset: "veryfast".into(), tune: String::new(), mkv_codec: MkvCodec::H264, threads: 0 }
+        Self {
+            crf: 18,
+            preset: "veryfast".into(),
+            tune: String::new(),
+            mkv_codec: MkvCodec::H264,
+            threads: 0,
+        }
     }
 }
 
@@ -299,7 +325,15 @@ impl Validate for EncoderConfig {
         c.one_of(
             &format!("{s}.tune"),
             &self.tune,
-            &["", "film", "animation", "grain", "stillimage", "fastdecode", "zerolatency"],
+            &[
+                "",
+                "film",
+                "animation",
+                "grain",
+                "stillimage",
+                "fastdecode",
+                "zerolatency",
+            ],
         );
         c.range(&format!("{s}.threads"), self.threads, 0, 64);
     }
@@ -330,7 +364,11 @@ pub struct OutputConfig {
 
 impl Default for OutputConfig {
     fn default() -> Self {
-        Self { alpha: false, background: BackgroundMode::Still, background_rgb: [0, 177, 64] }
+        Self {
+            alpha: false,
+            background: BackgroundMode::Still,
+            background_rgb: [0, 177, 64],
+        }
     }
 }
 

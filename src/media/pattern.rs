@@ -38,7 +38,11 @@ impl Pattern {
             let c = chars[i];
             if c == '%' {
                 if chars.get(i + 1) == Some(&'%') {
-                    if width.is_none() { prefix.push('%') } else { suffix.push('%') }
+                    if width.is_none() {
+                        prefix.push('%')
+                    } else {
+                        suffix.push('%')
+                    }
                     i += 2;
                     continue;
                 }
@@ -51,7 +55,11 @@ impl Pattern {
                 if chars.get(j) != Some(&'d') || width.is_some() {
                     return Err(bad());
                 }
-                let w: usize = if digits.is_empty() { 0 } else { digits.parse().map_err(|_| bad())? };
+                let w: usize = if digits.is_empty() {
+                    0
+                } else {
+                    digits.parse().map_err(|_| bad())?
+                };
                 if w > 20 {
                     return Err(bad());
                 }
@@ -59,16 +67,31 @@ impl Pattern {
                 i = j + 1;
                 continue;
             }
-            if width.is_none() { prefix.push(c) } else { suffix.push(c) }
+            if width.is_none() {
+                prefix.push(c)
+            } else {
+                suffix.push(c)
+            }
             i += 1;
         }
         let width = width.ok_or_else(bad)?;
-        Ok(Pattern { prefix, suffix, width, original: s.to_string() })
+        Ok(Pattern {
+            prefix,
+            suffix,
+            width,
+            original: s.to_string(),
+        })
     }
 
     /// The path of frame `index`.
     pub fn path(&self, index: u64) -> PathBuf {
-        PathBuf::from(format!("{}{:0w$}{}", self.prefix, index, self.suffix, w = self.width))
+        PathBuf::from(format!(
+            "{}{:0w$}{}",
+            self.prefix,
+            index,
+            self.suffix,
+            w = self.width
+        ))
     }
 
     /// The pattern as written.
@@ -83,8 +106,14 @@ mod tests {
 
     #[test]
     fn patterns() {
-        assert_eq!(Pattern::parse("a%d.png").unwrap().path(7).to_str(), Some("a7.png"));
-        assert_eq!(Pattern::parse("100%%/%03d.png").unwrap().path(7).to_str(), Some("100%/007.png"));
+        assert_eq!(
+            Pattern::parse("a%d.png").unwrap().path(7).to_str(),
+            Some("a7.png")
+        );
+        assert_eq!(
+            Pattern::parse("100%%/%03d.png").unwrap().path(7).to_str(),
+            Some("100%/007.png")
+        );
         assert!(Pattern::parse("a%d%d.png").is_err());
         assert!(Pattern::parse("a%s.png").is_err());
         assert!(Pattern::parse("plain.mp4").is_err());

@@ -15,7 +15,10 @@ pub struct ImageSequenceSource {
 }
 
 fn read_rgb(path: &Path) -> Result<RgbImage, MediaError> {
-    let img = image::open(path).map_err(|source| MediaError::Image { path: path.to_path_buf(), source })?;
+    let img = image::open(path).map_err(|source| MediaError::Image {
+        path: path.to_path_buf(),
+        source,
+    })?;
     Ok(img.into_rgb8())
 }
 
@@ -41,7 +44,12 @@ impl ImageSequenceSource {
             frame_rate,
             frames: Some(frames),
         };
-        Ok(Self { pattern, info, next: 0, first: Some(first) })
+        Ok(Self {
+            pattern,
+            info,
+            next: 0,
+            first: Some(first),
+        })
     }
 }
 
@@ -71,7 +79,12 @@ impl FrameSource for ImageSequenceSource {
             }
         };
         self.next += 1;
-        let timing = Timing { index, pts: index as i64, duration: 1, time_base: self.info.time_base };
+        let timing = Timing {
+            index,
+            pts: index as i64,
+            duration: 1,
+            time_base: self.info.time_base,
+        };
         Ok(Some((timing, img)))
     }
 }
@@ -87,10 +100,16 @@ impl PngSequenceWriter {
         let pattern = Pattern::parse(pattern)?;
         let probe = pattern.path(0);
         if let Some(dir) = probe.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|source| MediaError::Create { path: dir.to_path_buf(), source })?;
+            std::fs::create_dir_all(dir).map_err(|source| MediaError::Create {
+                path: dir.to_path_buf(),
+                source,
+            })?;
             // Check that the directory is writable now, not after the first frame.
             let test = dir.join(".dtm-retarget-write-test");
-            std::fs::write(&test, b"").map_err(|source| MediaError::Create { path: dir.to_path_buf(), source })?;
+            std::fs::write(&test, b"").map_err(|source| MediaError::Create {
+                path: dir.to_path_buf(),
+                source,
+            })?;
             let _ = std::fs::remove_file(test);
         }
         Ok(Self { pattern })

@@ -4,12 +4,15 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
-use ffmpeg_next as ff;
 use ff::format::Pixel;
 use ff::software::scaling;
+use ffmpeg_next as ff;
 use image::RgbImage;
 
-use super::{EncoderConfig, FrameSource, FrameWriter, InputConfig, MediaError, MkvCodec, Picture, Rational, StreamInfo, Timing};
+use super::{
+    EncoderConfig, FrameSource, FrameWriter, InputConfig, MediaError, MkvCodec, Picture, Rational,
+    StreamInfo, Timing,
+};
 
 static INIT: Once = Once::new();
 
@@ -18,7 +21,11 @@ pub(crate) fn init() {
     INIT.call_once(|| {
         let _ = ff::init();
         // DTM_FFMPEG_LOG=1 shows FFmpeg's own messages, for debugging.
-        let level = if std::env::var_os("DTM_FFMPEG_LOG").is_some() { ff::log::Level::Info } else { ff::log::Level::Fatal };
+        let level = if std::env::var_os("DTM_FFMPEG_LOG").is_some() {
+            ff::log::Level::Info
+        } else {
+            ff::log::Level::Fatal
+        };
         ff::log::set_level(level);
     });
 }
@@ -38,9 +45,21 @@ struct Scaler {
 unsafe impl Send for Scaler {}
 
 impl Scaler {
-    fn get(slot: &mut Option<Scaler>, src: (Pixel, u32, u32), dst: (Pixel, u32, u32)) -> Result<&mut Scaler, ff::Error> {
+    fn get(
+        slot: &mut Option<Scaler>,
+        src: (Pixel, u32, u32),
+        dst: (Pixel, u32, u32),
+    ) -> Result<&mut Scaler, ff::Error> {
         if slot.as_ref().map(|s| s.src) != Some(src) {
-            let ctx = scaling::Context::get(src.0, src.1, src.2, dst.0, dst.1, dst.2, scaling::Flags::BILINEAR)?;
+            let ctx = scaling::Context::get(
+                src.0,
+                src.1,
+                src.2,
+                dst.0,
+                dst.1,
+                dst.2,
+                scaling::Flags::BILINEAR,
+            )?;
             *slot = Some(Scaler { ctx, src });
         }
         Ok(slot.as_mut().expect("just set"))
@@ -83,7 +102,10 @@ impl VideoFileSource {
         let ictx = ff::format::input(&path).map_err(|source| match source {
             // A container that ends before its first packet: a video with no frames.
             ff::Error::Eof => MediaError::NoFrames(path.to_path_buf()),
-            source => MediaError::Open { path: path.to_path_buf(), source },
+            source => MediaError::Open {
+                path: path.to_path_buf(),
+                source,
+            },
         })?;
         let stream = ictx
             .streams()
@@ -99,14 +121,21 @@ impl VideoFileSource {
             rate = ff::Rational::new(25, 1);
         }
         let frames = (stream.frames() > 0).then_some(stream.frames() as u64);
-        let mut ctx = ff::codec::context::Context::from_parameters(stream.parameters())
-            .map_err(|source| MediaError::Open { path: path.to_path_buf(), source })?;
+        let mut ctx = ff::codec::context::Context::from_parameters(stream.parameters()).map_err(
+            |source| MediaError::Open {
+                path: path.to_path_buf(),
+                source,
+            },
+        )?;
         ctx.set_threading(ff::threading::Config {
             kind: ff::threading::Type::Frame,
             count: cfg.decoder_threads as usize,
             ..Default::default()
         });
-        let decoder = ctx.decoder().video().map_err(|source| MediaError::Open { path: path.to_path_buf(), source })?;
+        let decoder = ctx.decoder().video().map_err(|source| MediaError::Open {
+            path: path.to_path_buf(),
+            source,
+        })?;
         if decoder.width() == 0 || decoder.height() == 0 {
             return Err(MediaError::NoVideoStream(path.to_path_buf()));
         }
@@ -149,15 +178,23 @@ impl VideoFileSource {
 
     fn convert(&mut self) -> Result<(Timing, RgbImage), MediaError> {
         let (w, h) = (self.info.width, self.info.height);
-        let src = (self.decoded.format(), self.decoded.width(), self.decoded.height());
+        let src = (
+            self.decoded.format(),
+            self.decoded.width(),
+            self.decoded.height(),
+        );
         let path = self.path.clone();
         let ffe = |what: &str| {
             let path = path.clone();
             let what = what.to_string();
             move |source| MediaError::Ffmpeg { path, what, source }
         };
-        let scaler = Scaler::get(&mut self.scaler, src, (Pixel::RGB24, w, h)).map_err(ffe("cannot convert to RGB"))?;
-        scaler.ctx.run(&self.decoded, &mut self.rgb).map_err(ffe("cannot convert to RGB"))?;
+        let scaler = Scaler::get(&mut self.scaler, src, (Pixel::RGB24, w, h))
+            .map_err(ffe("cannot convert to RGB"))?;
+        scaler
+            .ctx
+            .run(&self.decoded, &mut self.rgb)
+            .map_err(ffe("cannot convert to RGB"))?;
         let stride = self.rgb.stride(0);
         let data = self.rgb.data(0);
         let row = w as usize * 3;
@@ -172,7 +209,12 @@ impl VideoFileSource {
         self.last_pts = Some(pts);
         let d = self.decoded.packet().duration;
         let duration = if d > 0 { d } else { self.nominal_duration };
-        let timing = Timing { index: self.index, pts, duration, time_base: self.info.time_base };
+        let timing = Timing {
+            index: self.index,
+            pts,
+            duration,
+            time_base: self.info.time_base,
+        };
         self.index += 1;
         Ok((timing, img))
     }
@@ -296,19 +338,38 @@ unsafe impl Send for VideoFileWriter {}
 impl VideoFileWriter {
     /// Creates the output file now (so an unwritable path fails before processing);
     /// the encoder opens at the first frame, when the size is known.
-    pub fn create(path: &Path, cfg: &EncoderConfig, rate: Rational, time_base: Rational) -> Result<Self, MediaError> {
+    pub fn create(
+        path: &Path,
+        cfg: &EncoderConfig,
+        rate: Rational,
+        time_base: Rational,
+    ) -> Result<Self, MediaError> {
         init();
-        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase();
         let (codec, mp4) = match ext.as_str() {
             "mp4" | "mov" | "m4v" => (Codec::H264, true),
-            "mkv" => (if cfg.mkv_codec == MkvCodec::Ffv1 { Codec::Ffv1 } else { Codec::H264 }, false),
+            "mkv" => (
+                if cfg.mkv_codec == MkvCodec::Ffv1 {
+                    Codec::Ffv1
+                } else {
+                    Codec::H264
+                },
+                false,
+            ),
             _ => return Err(MediaError::UnsupportedOutput(path.to_path_buf())),
         };
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             if !dir.is_dir() {
                 return Err(MediaError::Create {
                     path: path.to_path_buf(),
-                    source: std::io::Error::new(std::io::ErrorKind::NotFound, "the directory does not exist"),
+                    source: std::io::Error::new(
+                        std::io::ErrorKind::NotFound,
+                        "the directory does not exist",
+                    ),
                 });
             }
         }
@@ -317,7 +378,11 @@ impl VideoFileWriter {
             what: "cannot create output".into(),
             source,
         })?;
-        let rate = if rate.num > 0 && rate.den > 0 { ff::Rational::new(rate.num, rate.den) } else { ff::Rational::new(25, 1) };
+        let rate = if rate.num > 0 && rate.den > 0 {
+            ff::Rational::new(rate.num, rate.den)
+        } else {
+            ff::Rational::new(25, 1)
+        };
         let time_base = if time_base.num > 0 && time_base.den > 0 {
             ff::Rational::new(time_base.num, time_base.den)
         } else {
@@ -345,14 +410,19 @@ impl VideoFileWriter {
     fn err(&self, what: &str) -> impl Fn(ff::Error) -> MediaError {
         let path = self.path.clone();
         let what = what.to_string();
-        move |source| MediaError::Ffmpeg { path: path.clone(), what: what.clone(), source }
+        move |source| MediaError::Ffmpeg {
+            path: path.clone(),
+            what: what.clone(),
+            source,
+        }
     }
 
     fn open(&mut self, w: u32, h: u32) -> Result<(), MediaError> {
         let octx = self.octx.as_mut().expect("open before finish");
         let (codec, pix, size) = match self.codec {
             Codec::H264 => {
-                let c = ff::encoder::find_by_name("libx264").or_else(|| ff::encoder::find(ff::codec::Id::H264));
+                let c = ff::encoder::find_by_name("libx264")
+                    .or_else(|| ff::encoder::find(ff::codec::Id::H264));
                 (c, Pixel::YUV420P, ((w + 1) & !1, (h + 1) & !1))
             }
             // FFV1 takes 8-bit RGB only packed (bgr0); planar 8-bit GBR is not among its formats.
@@ -364,9 +434,17 @@ impl VideoFileWriter {
             let what = what.to_string();
             move |source| MediaError::Ffmpeg { path, what, source }
         };
-        let codec = codec.ok_or_else(|| mk("no H.264/FFV1 encoder in this FFmpeg")(ff::Error::EncoderNotFound))?;
-        let global = octx.format().flags().contains(ff::format::Flags::GLOBAL_HEADER);
-        let stream = octx.add_stream(codec).map_err(mk("cannot add a video stream"))?.index();
+        let codec = codec.ok_or_else(|| {
+            mk("no H.264/FFV1 encoder in this FFmpeg")(ff::Error::EncoderNotFound)
+        })?;
+        let global = octx
+            .format()
+            .flags()
+            .contains(ff::format::Flags::GLOBAL_HEADER);
+        let stream = octx
+            .add_stream(codec)
+            .map_err(mk("cannot add a video stream"))?
+            .index();
         let mut enc = ff::codec::context::Context::new_with_codec(codec)
             .encoder()
             .video()
@@ -407,22 +485,35 @@ impl VideoFileWriter {
         if self.mp4 {
             hopts.set("movflags", "+faststart");
         }
-        octx.write_header_with(hopts).map_err(mk("cannot write the header"))?;
+        octx.write_header_with(hopts)
+            .map_err(mk("cannot write the header"))?;
         let stream_tb = octx.stream(stream).expect("stream").time_base();
         self.src = ff::frame::Video::new(Pixel::RGB24, size.0, size.1);
         self.dst = ff::frame::Video::new(pix, size.0, size.1);
-        self.opened = Some(Opened { encoder, stream, stream_tb, enc_tb: self.time_base, size, pix });
+        self.opened = Some(Opened {
+            encoder,
+            stream,
+            stream_tb,
+            enc_tb: self.time_base,
+            size,
+            pix,
+        });
         Ok(())
     }
 
     fn drain(&mut self) -> Result<(), MediaError> {
         let err = self.err("cannot encode");
-        let (Some(o), Some(octx)) = (self.opened.as_mut(), self.octx.as_mut()) else { return Ok(()) };
+        let (Some(o), Some(octx)) = (self.opened.as_mut(), self.octx.as_mut()) else {
+            return Ok(());
+        };
         let mut pkt = ff::Packet::empty();
         loop {
             match o.encoder.receive_packet(&mut pkt) {
                 Ok(()) => {
-                    let d = pkt.pts().and_then(|p| self.durations.remove(&p)).unwrap_or(1);
+                    let d = pkt
+                        .pts()
+                        .and_then(|p| self.durations.remove(&p))
+                        .unwrap_or(1);
                     pkt.set_duration(d);
                     pkt.set_stream(o.stream);
                     pkt.rescale_ts(o.enc_tb, o.stream_tb);
@@ -446,9 +537,20 @@ impl FrameWriter for VideoFileWriter {
             let o = self.opened.as_ref().expect("opened");
             (o.size, o.pix)
         };
-        let want = if self.codec == Codec::H264 { (size.0 - (w & 1).min(size.0 - w), size.1 - (h & 1).min(size.1 - h)) } else { size };
+        let want = if self.codec == Codec::H264 {
+            (
+                size.0 - (w & 1).min(size.0 - w),
+                size.1 - (h & 1).min(size.1 - h),
+            )
+        } else {
+            size
+        };
         if (w, h) != want && (w, h) != size {
-            return Err(MediaError::FrameSize { path: self.path.clone(), got: (w, h), want: size });
+            return Err(MediaError::FrameSize {
+                path: self.path.clone(),
+                got: (w, h),
+                want: size,
+            });
         }
         // RGB into the (possibly padded) source frame, row by row.
         let stride = self.src.stride(0);
@@ -484,7 +586,12 @@ impl FrameWriter for VideoFileWriter {
             }
         }
         let err = self.err("cannot convert for the encoder");
-        let scaler = Scaler::get(&mut self.scaler, (Pixel::RGB24, size.0, size.1), (pix, size.0, size.1)).map_err(&err)?;
+        let scaler = Scaler::get(
+            &mut self.scaler,
+            (Pixel::RGB24, size.0, size.1),
+            (pix, size.0, size.1),
+        )
+        .map_err(&err)?;
         scaler.ctx.run(&self.src, &mut self.dst).map_err(&err)?;
         // Timestamps in the encoder's time base, strictly increasing.
         let tb = ff::Rational::new(timing.time_base.num.max(1), timing.time_base.den.max(1));
@@ -501,7 +608,12 @@ impl FrameWriter for VideoFileWriter {
         self.durations.insert(pts, dur);
         self.dst.set_pts(Some(pts));
         let e2 = self.err("cannot encode");
-        self.opened.as_mut().expect("opened").encoder.send_frame(&self.dst).map_err(&e2)?;
+        self.opened
+            .as_mut()
+            .expect("opened")
+            .encoder
+            .send_frame(&self.dst)
+            .map_err(&e2)?;
         self.frames += 1;
         self.drain()
     }
@@ -518,10 +630,16 @@ impl FrameWriter for VideoFileWriter {
             return Ok(());
         }
         let err = self.err("cannot finish encoding");
-        self.opened.as_mut().expect("opened").encoder.send_eof().map_err(&err)?;
+        self.opened
+            .as_mut()
+            .expect("opened")
+            .encoder
+            .send_eof()
+            .map_err(&err)?;
         self.drain()?;
         let octx = self.octx.as_mut().expect("octx");
-        octx.write_trailer().map_err(self.err("cannot write the trailer"))?;
+        octx.write_trailer()
+            .map_err(self.err("cannot write the trailer"))?;
         self.octx = None;
         Ok(())
     }

@@ -51,7 +51,13 @@ pub fn dtm_line(f: &Frame, out: &mut String) {
         vertices: d
             .vertices
             .iter()
-            .map(|v| V { id: v.id, x: v.pos.x, y: v.pos.y, critical_value: v.critical_value, measured: v.measured })
+            .map(|v| V {
+                id: v.id,
+                x: v.pos.x,
+                y: v.pos.y,
+                critical_value: v.critical_value,
+                measured: v.measured,
+            })
             .collect(),
         triangles: d.triangles.iter().map(|t| t.v).collect(),
         root: d.graph.root,
@@ -61,7 +67,13 @@ pub fn dtm_line(f: &Frame, out: &mut String) {
         subject_vertices: f.output.as_ref().map(|_| {
             f.subject_pose
                 .as_deref()
-                .map(|p| p.ids.iter().zip(&p.now).map(|(&id, q)| SV { id, x: q.x, y: q.y }).collect())
+                .map(|p| {
+                    p.ids
+                        .iter()
+                        .zip(&p.now)
+                        .map(|(&id, q)| SV { id, x: q.x, y: q.y })
+                        .collect()
+                })
                 .unwrap_or_default()
         }),
     };

@@ -21,15 +21,17 @@ use image::{GrayImage, RgbImage, RgbaImage};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{Config, ConfigIssue};
-use crate::media::{self, MediaError, Timing};
-use crate::runtime::{Item, LinkSpec, Pipeline};
 use crate::dtm::DtmFrame;
+use crate::media::{self, MediaError, Timing};
 use crate::retarget::SubjectPose;
+use crate::runtime::{Item, LinkSpec, Pipeline};
 use crate::segment::Silhouette;
 
 pub use overlay::draw_overlay;
+pub use stages::{
+    BackgroundStage, DtmLogSink, DtmStage, FileSource, RetargetStage, WarpStage, WriterSink,
+};
 pub use subject::{load_subject, Subject, SubjectError};
-pub use stages::{BackgroundStage, DtmLogSink, DtmStage, FileSource, RetargetStage, WarpStage, WriterSink};
 
 /// One frame travelling through the pipeline, with everything computed so far.
 #[derive(Clone, Debug)]
@@ -137,7 +139,9 @@ impl SinkContent {
             SinkContent::Input => None,
             SinkContent::PerformerMasks | SinkContent::Overlay => Some(StageKind::Background),
             SinkContent::DtmLog => Some(StageKind::Dtm),
-            SinkContent::Output | SinkContent::SubjectMasks | SinkContent::SideBySide => Some(StageKind::Warp),
+            SinkContent::Output | SinkContent::SubjectMasks | SinkContent::SideBySide => {
+                Some(StageKind::Warp)
+            }
         }
     }
 }
@@ -244,7 +248,12 @@ pub enum BuildError {
 }
 
 fn issue(key: &str, value: impl std::fmt::Display, expected: &str) -> ConfigIssue {
-    ConfigIssue { key: key.into(), value: value.to_string(), expected: expected.into(), origin: "pipeline".into() }
+    ConfigIssue {
+        key: key.into(),
+        value: value.to_string(),
+        expected: expected.into(),
+        origin: "pipeline".into(),
+    }
 }
 
 impl PipelineSpec {
@@ -257,16 +266,36 @@ impl PipelineSpec {
     pub fn check(&self) -> Vec<ConfigIssue> {
         let mut v = Vec::new();
         if self.source.path.trim().is_empty() {
-            v.push(issue("source.path", "\"\"", "a video file or an image pattern"));
+            v.push(issue(
+                "source.path",
+                "\"\"",
+                "a video file or an image pattern",
+            ));
         }
-        let wants_subject = self.stages.iter().any(|s| matches!(s.kind, StageKind::Retarget | StageKind::Warp));
-        if wants_subject && self.subject.as_ref().is_none_or(|s| s.image.trim().is_empty()) {
-            v.push(issue("subject.image", "(none)", "a subject image for the retarget and warp stages"));
+        let wants_subject = self
+            .stages
+            .iter()
+            .any(|s| matches!(s.kind, StageKind::Retarget | StageKind::Warp));
+        if wants_subject
+            && self
+                .subject
+                .as_ref()
+                .is_none_or(|s| s.image.trim().is_empty())
+        {
+            v.push(issue(
+                "subject.image",
+                "(none)",
+                "a subject image for the retarget and warp stages",
+            ));
         }
         for (i, st) in self.stages.iter().enumerate() {
             if let Some(need) = st.kind.needs() {
                 if !self.stages[..i].iter().any(|s| s.kind == need) {
-                    v.push(issue(&format!("stages[{i}].kind"), st.kind.name(), &format!("the `{}` stage before it", need.name())));
+                    v.push(issue(
+                        &format!("stages[{i}].kind"),
+                        st.kind.name(),
+                        &format!("the `{}` stage before it", need.name()),
+                    ));
                 }
             }
         }
@@ -292,25 +321,49 @@ impl PipelineSpec {
             let lower = s.path.to_ascii_lowercase();
             if s.content == SinkContent::DtmLog {
                 if !(lower.ends_with(".jsonl") || lower.ends_with(".json")) {
-                    v.push(issue(&format!("sinks[{i}].path"), &s.path, "a .jsonl file for the DTM log"));
+                    v.push(issue(
+                        &format!("sinks[{i}].path"),
+                        &s.path,
+                        "a .jsonl file for the DTM log",
+                    ));
                 }
             } else if lower.ends_with(".png") {
                 if media::Pattern::parse(&s.path).is_err() {
-                    v.push(issue(&format!("sinks[{i}].path"), &s.path, "a PNG pattern with a frame number, e.g. dir/%05d.png"));
+                    v.push(issue(
+                        &format!("sinks[{i}].path"),
+                        &s.path,
+                        "a PNG pattern with a frame number, e.g. dir/%05d.png",
+                    ));
                 }
-            } else if !(lower.ends_with(".mp4") || lower.ends_with(".mov") || lower.ends_with(".m4v") || lower.ends_with(".mkv")) {
-                v.push(issue(&format!("sinks[{i}].path"), &s.path, "a .mp4, .mov or .mkv file, or a PNG pattern"));
+            } else if !(lower.ends_with(".mp4")
+                || lower.ends_with(".mov")
+                || lower.ends_with(".m4v")
+                || lower.ends_with(".mkv"))
+            {
+                v.push(issue(
+                    &format!("sinks[{i}].path"),
+                    &s.path,
+                    "a .mp4, .mov or .mkv file, or a PNG pattern",
+                ));
             }
             for link in s.link.iter() {
                 if !(1..=1024).contains(&link.capacity_frames) {
-                    v.push(issue(&format!("sinks[{i}].link.capacity_frames"), link.capacity_frames, "a value in [1, 1024]"));
+                    v.push(issue(
+                        &format!("sinks[{i}].link.capacity_frames"),
+                        link.capacity_frames,
+                        "a value in [1, 1024]",
+                    ));
                 }
             }
         }
         for (i, s) in self.stages.iter().enumerate() {
             for link in s.link.iter() {
                 if !(1..=1024).contains(&link.capacity_frames) {
-                    v.push(issue(&format!("stages[{i}].link.capacity_frames"), link.capacity_frames, "a value in [1, 1024]"));
+                    v.push(issue(
+                        &format!("stages[{i}].link.capacity_frames"),
+                        link.capacity_frames,
+                        "a value in [1, 1024]",
+                    ));
                 }
             }
         }
@@ -329,87 +382,162 @@ pub struct BuildInfo {
 
 /// Opens the source and every output and wires the stages. Everything that can be
 /// found wrong before processing is found here.
-pub fn build(spec: &PipelineSpec, cfg: &Config) -> Result<(Pipeline<Frame>, BuildInfo), BuildError> {
+pub fn build(
+    spec: &PipelineSpec,
+    cfg: &Config,
+) -> Result<(Pipeline<Frame>, BuildInfo), BuildError> {
     let problems = spec.check();
     if !problems.is_empty() {
         return Err(BuildError::Invalid(problems));
     }
     let subject = match &spec.subject {
-        Some(sub) if spec.stages.iter().any(|s| matches!(s.kind, StageKind::Retarget | StageKind::Warp)) => {
-            let s = load_subject(std::path::Path::new(&sub.image), sub.mask.as_deref().map(std::path::Path::new), &cfg.silhouette)
-                .map_err(BuildError::Subject)?;
+        Some(sub)
+            if spec
+                .stages
+                .iter()
+                .any(|s| matches!(s.kind, StageKind::Retarget | StageKind::Warp)) =>
+        {
+            let s = load_subject(
+                std::path::Path::new(&sub.image),
+                sub.mask.as_deref().map(std::path::Path::new),
+                &cfg.silhouette,
+            )
+            .map_err(BuildError::Subject)?;
             Some(Arc::new(s))
         }
         _ => None,
     };
     let plate = match spec.subject.as_ref().and_then(|s| s.background.as_ref()) {
         Some(path) => Some(
-            image::open(path).map_err(|source| BuildError::Background { path: path.clone(), source })?.into_rgb8(),
+            image::open(path)
+                .map_err(|source| BuildError::Background {
+                    path: path.clone(),
+                    source,
+                })?
+                .into_rgb8(),
         ),
         None => None,
     };
     let source = FileSource::open(&spec.source.path, &cfg.input).map_err(BuildError::Source)?;
     let info = source.info().clone();
-    let built = BuildInfo { stream: info.clone(), skipped: source.skipped_counter() };
+    let built = BuildInfo {
+        stream: info.clone(),
+        skipped: source.skipped_counter(),
+    };
     let mut p = Pipeline::new("decode", Box::new(source));
     let default_link = cfg.links.spec();
     for st in &spec.stages {
         let link = st.link.unwrap_or(default_link);
         match st.kind {
             StageKind::Background => {
-                p.stage(st.kind.name(), Box::new(BackgroundStage::new(&cfg.background, &cfg.silhouette)), link);
+                p.stage(
+                    st.kind.name(),
+                    Box::new(BackgroundStage::new(&cfg.background, &cfg.silhouette)),
+                    link,
+                );
             }
             StageKind::Dtm => {
                 p.stage(st.kind.name(), Box::new(DtmStage::new(&cfg.dtm)), link);
             }
             StageKind::Retarget => {
                 let sub = subject.clone().expect("checked: a subject");
-                p.stage(st.kind.name(), Box::new(RetargetStage::new(&cfg.retarget, sub)), link);
+                p.stage(
+                    st.kind.name(),
+                    Box::new(RetargetStage::new(&cfg.retarget, sub)),
+                    link,
+                );
             }
             StageKind::Warp => {
                 let sub = subject.clone().expect("checked: a subject");
-                p.stage(st.kind.name(), Box::new(WarpStage::new(&cfg.warp, &cfg.output, sub, plate.clone())), link);
+                p.stage(
+                    st.kind.name(),
+                    Box::new(WarpStage::new(&cfg.warp, &cfg.output, sub, plate.clone())),
+                    link,
+                );
             }
         }
     }
     let mut used = std::collections::HashMap::<&str, u32>::new();
     for s in &spec.sinks {
         if s.content == SinkContent::DtmLog {
-            let sink = DtmLogSink::create(&s.path).map_err(|source| BuildError::Sink { sink: s.path.clone(), source })?;
-            p.sink(s.content.name(), Box::new(sink), s.link.unwrap_or(default_link));
+            let sink = DtmLogSink::create(&s.path).map_err(|source| BuildError::Sink {
+                sink: s.path.clone(),
+                source,
+            })?;
+            p.sink(
+                s.content.name(),
+                Box::new(sink),
+                s.link.unwrap_or(default_link),
+            );
             continue;
         }
         let writer = media::open_writer(&s.path, &cfg.encoder, info.frame_rate, info.time_base)
-            .map_err(|source| BuildError::Sink { sink: s.path.clone(), source })?;
+            .map_err(|source| BuildError::Sink {
+                sink: s.path.clone(),
+                source,
+            })?;
         let base = s.content.name();
         let n = used.entry(base).or_insert(0);
         *n += 1;
-        let name = if *n == 1 { base.to_string() } else { format!("{base}#{n}") };
+        let name = if *n == 1 {
+            base.to_string()
+        } else {
+            format!("{base}#{n}")
+        };
         let alpha = cfg.output.alpha && s.path.to_ascii_lowercase().ends_with(".png");
-        p.sink(&name, Box::new(WriterSink::new(s.content, writer, alpha)), s.link.unwrap_or(default_link));
+        p.sink(
+            &name,
+            Box::new(WriterSink::new(s.content, writer, alpha)),
+            s.link.unwrap_or(default_link),
+        );
     }
     Ok((p, built))
 }
 
 /// The pipeline of `dtm-retarget analyze`.
-pub fn analyze_spec(performer: &str, masks: Option<&str>, overlay: Option<&str>, dtm_log: Option<&str>) -> PipelineSpec {
+pub fn analyze_spec(
+    performer: &str,
+    masks: Option<&str>,
+    overlay: Option<&str>,
+    dtm_log: Option<&str>,
+) -> PipelineSpec {
     let mut sinks = Vec::new();
     if let Some(l) = dtm_log {
-        sinks.push(SinkSpec { content: SinkContent::DtmLog, path: l.into(), link: None });
+        sinks.push(SinkSpec {
+            content: SinkContent::DtmLog,
+            path: l.into(),
+            link: None,
+        });
     }
     if let Some(m) = masks {
-        sinks.push(SinkSpec { content: SinkContent::PerformerMasks, path: m.into(), link: None });
+        sinks.push(SinkSpec {
+            content: SinkContent::PerformerMasks,
+            path: m.into(),
+            link: None,
+        });
     }
     if let Some(o) = overlay {
-        sinks.push(SinkSpec { content: SinkContent::Overlay, path: o.into(), link: None });
+        sinks.push(SinkSpec {
+            content: SinkContent::Overlay,
+            path: o.into(),
+            link: None,
+        });
     }
     PipelineSpec {
         name: "analyze".into(),
-        source: SourceSpec { path: performer.into() },
+        source: SourceSpec {
+            path: performer.into(),
+        },
         subject: None,
         stages: vec![
-            StageSpec { kind: StageKind::Background, link: None },
-            StageSpec { kind: StageKind::Dtm, link: None },
+            StageSpec {
+                kind: StageKind::Background,
+                link: None,
+            },
+            StageSpec {
+                kind: StageKind::Dtm,
+                link: None,
+            },
         ],
         sinks,
         config: toml::Table::new(),
@@ -434,18 +562,48 @@ pub struct TranscodeOutputs {
 }
 
 /// The pipeline of `dtm-retarget transcode`.
-pub fn transcode_spec(performer: &str, subject: SubjectSpec, out: &TranscodeOutputs) -> PipelineSpec {
-    let mut spec = analyze_spec(performer, out.performer_masks.as_deref(), out.overlay.as_deref(), out.dtm_log.as_deref());
+pub fn transcode_spec(
+    performer: &str,
+    subject: SubjectSpec,
+    out: &TranscodeOutputs,
+) -> PipelineSpec {
+    let mut spec = analyze_spec(
+        performer,
+        out.performer_masks.as_deref(),
+        out.overlay.as_deref(),
+        out.dtm_log.as_deref(),
+    );
     spec.name = "transcode".into();
     spec.subject = Some(subject);
-    spec.stages.push(StageSpec { kind: StageKind::Retarget, link: None });
-    spec.stages.push(StageSpec { kind: StageKind::Warp, link: None });
-    spec.sinks.insert(0, SinkSpec { content: SinkContent::Output, path: out.output.clone(), link: None });
+    spec.stages.push(StageSpec {
+        kind: StageKind::Retarget,
+        link: None,
+    });
+    spec.stages.push(StageSpec {
+        kind: StageKind::Warp,
+        link: None,
+    });
+    spec.sinks.insert(
+        0,
+        SinkSpec {
+            content: SinkContent::Output,
+            path: out.output.clone(),
+            link: None,
+        },
+    );
     if let Some(m) = &out.subject_masks {
-        spec.sinks.push(SinkSpec { content: SinkContent::SubjectMasks, path: m.clone(), link: None });
+        spec.sinks.push(SinkSpec {
+            content: SinkContent::SubjectMasks,
+            path: m.clone(),
+            link: None,
+        });
     }
     if let Some(m) = &out.side_by_side {
-        spec.sinks.push(SinkSpec { content: SinkContent::SideBySide, path: m.clone(), link: None });
+        spec.sinks.push(SinkSpec {
+            content: SinkContent::SideBySide,
+            path: m.clone(),
+            link: None,
+        });
     }
     spec
 }

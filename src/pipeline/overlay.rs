@@ -15,10 +15,19 @@ fn put(img: &mut RgbImage, x: i32, y: i32, c: Rgb<u8>) {
 
 /// Draws a line segment (DDA), clipped to the image.
 pub fn line(img: &mut RgbImage, a: Point, b: Point, c: Rgb<u8>) {
-    let n = (b.x - a.x).abs().max((b.y - a.y).abs()).ceil().clamp(1.0, 20_000.0) as i32;
+    let n = (b.x - a.x)
+        .abs()
+        .max((b.y - a.y).abs())
+        .ceil()
+        .clamp(1.0, 20_000.0) as i32;
     for i in 0..=n {
         let t = f64::from(i) / f64::from(n);
-        put(img, (a.x + (b.x - a.x) * t).round() as i32, (a.y + (b.y - a.y) * t).round() as i32, c);
+        put(
+            img,
+            (a.x + (b.x - a.x) * t).round() as i32,
+            (a.y + (b.y - a.y) * t).round() as i32,
+            c,
+        );
     }
 }
 
@@ -70,7 +79,11 @@ pub fn draw_overlay_into(f: &Frame, img: &mut RgbImage) {
         disc(img, *r, 4, Rgb([255, 0, 255]));
     }
     for v in &d.vertices {
-        let c = if v.measured { Rgb([0, 255, 0]) } else { Rgb([255, 140, 0]) };
+        let c = if v.measured {
+            Rgb([0, 255, 0])
+        } else {
+            Rgb([255, 140, 0])
+        };
         disc(img, v.pos, 2, c);
     }
 }
@@ -84,7 +97,8 @@ pub fn side_by_side(f: &Frame) -> Option<RgbImage> {
         if img.height() == h {
             return img.clone();
         }
-        let w = ((u64::from(img.width()) * u64::from(h)) / u64::from(img.height().max(1))).max(1) as u32;
+        let w = ((u64::from(img.width()) * u64::from(h)) / u64::from(img.height().max(1))).max(1)
+            as u32;
         image::imageops::resize(img, w, h, image::imageops::FilterType::Triangle)
     };
     let performer = scale(&f.image);
@@ -93,7 +107,11 @@ pub fn side_by_side(f: &Frame) -> Option<RgbImage> {
         let p = out.get_pixel(x, y).0;
         Rgb([p[0], p[1], p[2]])
     });
-    let result = if result.height() == h { result } else { scale(&result) };
+    let result = if result.height() == h {
+        result
+    } else {
+        scale(&result)
+    };
     let total = performer.width() + overlay.width() + result.width();
     let mut canvas = RgbImage::new((total + 1) & !1, h);
     let mut x = 0;

@@ -6,16 +6,16 @@ use std::time::Instant;
 
 use image::GrayImage;
 
+use super::Subject;
 use super::{draw_overlay, Frame, SinkContent};
-use crate::media::{self, FrameSource, FrameWriter, InputConfig, MediaError, Picture, StreamInfo};
-use crate::runtime::{BoxError, Output, Sink, Source, Stage};
 use crate::dtm::{DtmConfig, DtmTracker, TrackState};
+use crate::media::{self, FrameSource, FrameWriter, InputConfig, MediaError, Picture, StreamInfo};
 use crate::media::{BackgroundMode, OutputConfig};
 use crate::retarget::{RetargetConfig, Retargeter, SubjectPose};
-use crate::warp::{WarpConfig, Warper};
-use super::Subject;
-use image::{RgbImage, RgbaImage};
+use crate::runtime::{BoxError, Output, Sink, Source, Stage};
 use crate::segment::{BackgroundConfig, Segmenter, SilhouetteConfig};
+use crate::warp::{WarpConfig, Warper};
+use image::{RgbImage, RgbaImage};
 
 /// A media source as a runtime source.
 pub struct FileSource {
@@ -33,7 +33,11 @@ impl FileSource {
     /// Wraps any frame source (a camera, a test pattern).
     pub fn from_source(inner: Box<dyn FrameSource>) -> Self {
         let info = inner.info().clone();
-        Self { inner, info, skipped: Arc::default() }
+        Self {
+            inner,
+            info,
+            skipped: Arc::default(),
+        }
     }
 
     /// A counter of undecodable packets skipped so far (readable while running).
@@ -79,7 +83,11 @@ pub struct BackgroundStage {
 impl BackgroundStage {
     /// A stage with these parameters; the model is sized at the first frame.
     pub fn new(bg: &BackgroundConfig, sil: &SilhouetteConfig) -> Self {
-        Self { bg: bg.clone(), sil: sil.clone(), seg: None }
+        Self {
+            bg: bg.clone(),
+            sil: sil.clone(),
+            seg: None,
+        }
     }
 }
 
@@ -105,7 +113,9 @@ pub struct DtmStage {
 impl DtmStage {
     /// A stage with these parameters.
     pub fn new(cfg: &DtmConfig) -> Self {
-        Self { tracker: DtmTracker::new(cfg) }
+        Self {
+            tracker: DtmTracker::new(cfg),
+        }
     }
 }
 
@@ -133,7 +143,13 @@ pub struct RetargetStage {
 impl RetargetStage {
     /// A stage retargeting onto `subject`.
     pub fn new(cfg: &RetargetConfig, subject: Arc<Subject>) -> Self {
-        Self { cfg: cfg.clone(), subject, retargeter: None, last: None, warned_flips: false }
+        Self {
+            cfg: cfg.clone(),
+            subject,
+            retargeter: None,
+            last: None,
+            warned_flips: false,
+        }
     }
 }
 
@@ -169,6 +185,13 @@ impl Stage<Frame> for RetargetStage {
         out.push(f);
         Ok(())
     }
+
+    fn flush(&mut self, _out: &mut Output<'_, Frame>) -> Result<(), BoxError> {
+        if self.retargeter.is_none() {
+            eprintln!("warning: no performer was found in the input: every output frame shows the subject still unchanged");
+        }
+        Ok(())
+    }
 }
 
 /// Backward texture mapping and compositing (stage `warp`).
@@ -185,7 +208,12 @@ pub struct WarpStage {
 
 impl WarpStage {
     /// A stage warping `subject`; the output has the still's size.
-    pub fn new(cfg: &WarpConfig, out_cfg: &OutputConfig, subject: Arc<Subject>, plate: Option<RgbImage>) -> Self {
+    pub fn new(
+        cfg: &WarpConfig,
+        out_cfg: &OutputConfig,
+        subject: Arc<Subject>,
+        plate: Option<RgbImage>,
+    ) -> Self {
         let (w, h) = subject.image.dimensions();
         let plate = plate.map(|p| {
             if p.dimensions() == (w, h) {
@@ -219,7 +247,8 @@ impl WarpStage {
                 None => color,
             };
             for c in 0..3 {
-                px.0[c] = ((u32::from(px.0[c]) * a + u32::from(under[c]) * (255 - a) + 127) / 255) as u8;
+                px.0[c] =
+                    ((u32::from(px.0[c]) * a + u32::from(under[c]) * (255 - a) + 127) / 255) as u8;
             }
         }
     }
@@ -229,7 +258,13 @@ impl Stage<Frame> for WarpStage {
     fn process(&mut self, mut f: Frame, out: &mut Output<'_, Frame>) -> Result<(), BoxError> {
         let result = match f.subject_pose.as_deref() {
             Some(p) if !p.ids.is_empty() => {
-                match self.warper.warp_into(&self.subject.image, &p.now, &p.still, &p.triangles, &mut self.scratch) {
+                match self.warper.warp_into(
+                    &self.subject.image,
+                    &p.now,
+                    &p.still,
+                    &p.triangles,
+                    &mut self.scratch,
+                ) {
                     Ok(()) => {
                         let mut img = self.scratch.clone();
                         self.composite(&mut img);
@@ -272,10 +307,20 @@ impl DtmLogSink {
     pub fn create(path: &str) -> Result<Self, MediaError> {
         let p = std::path::PathBuf::from(path);
         if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|source| MediaError::Create { path: dir.to_path_buf(), source })?;
+            std::fs::create_dir_all(dir).map_err(|source| MediaError::Create {
+                path: dir.to_path_buf(),
+                source,
+            })?;
         }
-        let f = std::fs::File::create(&p).map_err(|source| MediaError::Create { path: p.clone(), source })?;
-        Ok(Self { path: p, out: std::io::BufWriter::new(f), line: String::new() })
+        let f = std::fs::File::create(&p).map_err(|source| MediaError::Create {
+            path: p.clone(),
+            source,
+        })?;
+        Ok(Self {
+            path: p,
+            out: std::io::BufWriter::new(f),
+            line: String::new(),
+        })
     }
 }
 
@@ -287,13 +332,19 @@ impl Sink<Frame> for DtmLogSink {
         self.line.push('\n');
         self.out
             .write_all(self.line.as_bytes())
-            .map_err(|source| MediaError::Create { path: self.path.clone(), source })?;
+            .map_err(|source| MediaError::Create {
+                path: self.path.clone(),
+                source,
+            })?;
         Ok(())
     }
 
     fn finish(&mut self) -> Result<(), BoxError> {
         use std::io::Write;
-        self.out.flush().map_err(|source| MediaError::Create { path: self.path.clone(), source })?;
+        self.out.flush().map_err(|source| MediaError::Create {
+            path: self.path.clone(),
+            source,
+        })?;
         Ok(())
     }
 }
@@ -310,7 +361,13 @@ pub struct WriterSink {
 impl WriterSink {
     /// A sink writing `content` with `writer`; `alpha`: keep the matte as alpha (PNG).
     pub fn new(content: SinkContent, writer: Box<dyn FrameWriter>, alpha: bool) -> Self {
-        Self { content, writer, alpha, scratch_mask: None, scratch_rgb: None }
+        Self {
+            content,
+            writer,
+            alpha,
+            scratch_mask: None,
+            scratch_rgb: None,
+        }
     }
 }
 
@@ -326,7 +383,9 @@ impl Sink<Frame> for WriterSink {
                 Some(s) => self.writer.write(&f.timing, Picture::Gray(&s.mask))?,
                 None => {
                     let (w, h) = f.image.dimensions();
-                    let m = self.scratch_mask.get_or_insert_with(|| GrayImage::new(w, h));
+                    let m = self
+                        .scratch_mask
+                        .get_or_insert_with(|| GrayImage::new(w, h));
                     if m.dimensions() != (w, h) {
                         *m = GrayImage::new(w, h);
                     }
@@ -343,7 +402,9 @@ impl Sink<Frame> for WriterSink {
                 if self.alpha {
                     self.writer.write(&f.timing, Picture::Rgba(o))?
                 } else {
-                    let rgb = self.scratch_rgb.get_or_insert_with(|| RgbImage::new(o.width(), o.height()));
+                    let rgb = self
+                        .scratch_rgb
+                        .get_or_insert_with(|| RgbImage::new(o.width(), o.height()));
                     if rgb.dimensions() != o.dimensions() {
                         *rgb = RgbImage::new(o.width(), o.height());
                     }
@@ -355,7 +416,9 @@ impl Sink<Frame> for WriterSink {
             }
             SinkContent::SubjectMasks => {
                 let o = f.output.as_deref().ok_or_else(|| missing("output"))?;
-                let m = self.scratch_mask.get_or_insert_with(|| GrayImage::new(o.width(), o.height()));
+                let m = self
+                    .scratch_mask
+                    .get_or_insert_with(|| GrayImage::new(o.width(), o.height()));
                 if m.dimensions() != o.dimensions() {
                     *m = GrayImage::new(o.width(), o.height());
                 }

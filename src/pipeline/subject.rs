@@ -59,13 +59,20 @@ pub enum SubjectError {
 }
 
 fn read(path: &Path) -> Result<image::DynamicImage, SubjectError> {
-    image::open(path).map_err(|source| SubjectError::Read { path: path.to_path_buf(), source })
+    image::open(path).map_err(|source| SubjectError::Read {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// Loads the subject from `image` (its alpha is the silhouette) or from `image` plus
 /// `mask` (white = subject). Any image size; grey, 16-bit and palette images are
 /// converted.
-pub fn load_subject(image: &Path, mask: Option<&Path>, cfg: &SilhouetteConfig) -> Result<Subject, SubjectError> {
+pub fn load_subject(
+    image: &Path,
+    mask: Option<&Path>,
+    cfg: &SilhouetteConfig,
+) -> Result<Subject, SubjectError> {
     let img = read(image)?;
     let (matte, from): (GrayImage, &Path) = match mask {
         Some(m) => {
@@ -77,13 +84,27 @@ pub fn load_subject(image: &Path, mask: Option<&Path>, cfg: &SilhouetteConfig) -
                     image: (img.width(), img.height()),
                 });
             }
-            let g = if mk.color().has_alpha() && !mk.color().has_color() && mk.to_luma8().pixels().all(|p| p.0[0] == 0) {
+            let g = if mk.color().has_alpha()
+                && !mk.color().has_color()
+                && mk.to_luma8().pixels().all(|p| p.0[0] == 0)
+            {
                 // A grey+alpha mask drawn as alpha only.
-                GrayImage::from_fn(mk.width(), mk.height(), |x, y| image::Luma([mk.to_luma_alpha8().get_pixel(x, y).0[1]]))
+                GrayImage::from_fn(mk.width(), mk.height(), |x, y| {
+                    image::Luma([mk.to_luma_alpha8().get_pixel(x, y).0[1]])
+                })
             } else {
                 mk.to_luma8()
             };
-            (GrayImage::from_fn(g.width(), g.height(), |x, y| image::Luma([if g.get_pixel(x, y).0[0] >= 128 { 255 } else { 0 }])), m)
+            (
+                GrayImage::from_fn(g.width(), g.height(), |x, y| {
+                    image::Luma([if g.get_pixel(x, y).0[0] >= 128 {
+                        255
+                    } else {
+                        0
+                    }])
+                }),
+                m,
+            )
         }
         None => {
             if !img.color().has_alpha() {
@@ -91,7 +112,11 @@ pub fn load_subject(image: &Path, mask: Option<&Path>, cfg: &SilhouetteConfig) -
             }
             let rgba = img.to_rgba8();
             let g = GrayImage::from_fn(rgba.width(), rgba.height(), |x, y| {
-                image::Luma([if rgba.get_pixel(x, y).0[3] >= 128 { 255 } else { 0 }])
+                image::Luma([if rgba.get_pixel(x, y).0[3] >= 128 {
+                    255
+                } else {
+                    0
+                }])
             });
             if g.pixels().all(|p| p.0[0] == 255) {
                 // Fully opaque: the alpha carries no silhouette.
@@ -105,14 +130,21 @@ pub fn load_subject(image: &Path, mask: Option<&Path>, cfg: &SilhouetteConfig) -
         return Err(SubjectError::Empty(from.to_path_buf()));
     }
     if count > 1 {
-        return Err(SubjectError::Disjoint { path: from.to_path_buf(), count });
+        return Err(SubjectError::Disjoint {
+            path: from.to_path_buf(),
+            count,
+        });
     }
-    let silhouette = Silhouette::from_mask(&matte, cfg).ok_or_else(|| SubjectError::TooSmall(from.to_path_buf()))?;
+    let silhouette = Silhouette::from_mask(&matte, cfg)
+        .ok_or_else(|| SubjectError::TooSmall(from.to_path_buf()))?;
     let mut rgba = img.to_rgba8();
     for (p, m) in rgba.pixels_mut().zip(silhouette.mask.pixels()) {
         p.0[3] = m.0[0];
     }
-    Ok(Subject { image: rgba, silhouette })
+    Ok(Subject {
+        image: rgba,
+        silhouette,
+    })
 }
 
 /// Parts of the mask larger than 2% of the largest (specks are ignored).
@@ -122,6 +154,11 @@ fn significant_parts(mask: &GrayImage) -> usize {
     bits.from_gray_into(mask.as_raw(), w, h);
     let mut l = Labeler::default();
     l.label(&bits, 0, w, 0, h, false, true);
-    let Some((_, largest)) = l.largest() else { return 0 };
-    l.area.iter().filter(|&&a| a > 0 && u64::from(a) * 50 >= u64::from(largest)).count()
+    let Some((_, largest)) = l.largest() else {
+        return 0;
+    };
+    l.area
+        .iter()
+        .filter(|&&a| a > 0 && u64::from(a) * 50 >= u64::from(largest))
+        .count()
 }

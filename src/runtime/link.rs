@@ -5,7 +5,9 @@ use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use crossbeam_channel::{bounded, Receiver, RecvTimeoutError, SendTimeoutError, Sender, TrySendError};
+use crossbeam_channel::{
+    bounded, Receiver, RecvTimeoutError, SendTimeoutError, Sender, TrySendError,
+};
 
 use super::LinkPolicy;
 
@@ -64,12 +66,22 @@ pub struct Disconnected;
 /// Creates a link of `capacity` items with `policy`.
 pub fn link<T>(capacity: usize, policy: LinkPolicy) -> (LinkSender<T>, LinkReceiver<T>) {
     let (tx, rx) = bounded(capacity.max(1));
-    let stats = Arc::new(LinkStats { receiver_alive: AtomicBool::new(true), ..Default::default() });
+    let stats = Arc::new(LinkStats {
+        receiver_alive: AtomicBool::new(true),
+        ..Default::default()
+    });
     let keep = match policy {
         LinkPolicy::Block => None,
         LinkPolicy::DropOldest => Some(rx.clone()),
     };
-    (LinkSender { tx, rx: keep, stats: stats.clone() }, LinkReceiver { rx, stats })
+    (
+        LinkSender {
+            tx,
+            rx: keep,
+            stats: stats.clone(),
+        },
+        LinkReceiver { rx, stats },
+    )
 }
 
 impl<T> LinkSender<T> {
@@ -102,7 +114,8 @@ impl<T> LinkSender<T> {
                         Err(TrySendError::Disconnected(_)) => return Err(Disconnected),
                         Err(TrySendError::Full(back)) => {
                             if rx.try_recv().is_ok() {
-                                self.stats.record_drop("link full: dropped the oldest frame");
+                                self.stats
+                                    .record_drop("link full: dropped the oldest frame");
                             }
                             item = back;
                         }
@@ -110,7 +123,9 @@ impl<T> LinkSender<T> {
                 }
             }
         }
-        self.stats.high_water.fetch_max(self.tx.len(), Ordering::Relaxed);
+        self.stats
+            .high_water
+            .fetch_max(self.tx.len(), Ordering::Relaxed);
         Ok(())
     }
 

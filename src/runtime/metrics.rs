@@ -24,7 +24,12 @@ impl Summary {
         let mut v = values.to_vec();
         v.sort_by(|a, b| a.total_cmp(b));
         let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
-        Summary { mean: v.iter().sum::<f64>() / v.len() as f64, p50: q(0.5), p95: q(0.95), max: v[v.len() - 1] }
+        Summary {
+            mean: v.iter().sum::<f64>() / v.len() as f64,
+            p50: q(0.5),
+            p95: q(0.95),
+            max: v[v.len() - 1],
+        }
     }
 }
 
@@ -108,7 +113,12 @@ impl RunReport {
         }
         s += &format!(
             "{} frames in {:.2} s ({:.1} fps); latency p50 {:.1} ms, p95 {:.1} ms, max {:.1} ms\n",
-            self.frames, self.wall_s, self.fps, self.latency_ms.p50, self.latency_ms.p95, self.latency_ms.max
+            self.frames,
+            self.wall_s,
+            self.fps,
+            self.latency_ms.p50,
+            self.latency_ms.p95,
+            self.latency_ms.max
         );
         s
     }

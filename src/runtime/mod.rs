@@ -136,7 +136,10 @@ pub struct LinkSpec {
 impl Default for LinkSpec {
     fn default() -> Self {
         let d = LinksConfig::default();
-        Self { capacity_frames: d.capacity_frames, policy: d.policy }
+        Self {
+            capacity_frames: d.capacity_frames,
+            policy: d.policy,
+        }
     }
 }
 
@@ -163,20 +166,31 @@ pub struct LinksConfig {
 
 impl Default for LinksConfig {
     fn default() -> Self {
-        Self { capacity_frames: 4, policy: LinkPolicy::Block }
+        Self {
+            capacity_frames: 4,
+            policy: LinkPolicy::Block,
+        }
     }
 }
 
 impl LinksConfig {
     /// As a [`LinkSpec`].
     pub fn spec(&self) -> LinkSpec {
-        LinkSpec { capacity_frames: self.capacity_frames, policy: self.policy }
+        LinkSpec {
+            capacity_frames: self.capacity_frames,
+            policy: self.policy,
+        }
     }
 }
 
 impl Validate for LinksConfig {
     fn validate(&self, section: &str, c: &mut Checker) {
-        c.range(&format!("{section}.capacity_frames"), self.capacity_frames, 1, 1024);
+        c.range(
+            &format!("{section}.capacity_frames"),
+            self.capacity_frames,
+            1,
+            1024,
+        );
     }
 }
 
@@ -235,9 +249,9 @@ impl RuntimeError {
     /// The name of the stage that failed.
     pub fn stage(&self) -> &str {
         match self {
-            RuntimeError::Stage { stage, .. } | RuntimeError::Panic { stage, .. } | RuntimeError::Spawn { stage, .. } => {
-                stage
-            }
+            RuntimeError::Stage { stage, .. }
+            | RuntimeError::Panic { stage, .. }
+            | RuntimeError::Spawn { stage, .. } => stage,
         }
     }
 }
@@ -308,7 +322,12 @@ struct Timings {
 impl<T: Item + Clone> Pipeline<T> {
     /// A pipeline reading from `source`.
     pub fn new(source_name: &str, source: Box<dyn Source<T>>) -> Self {
-        Self { source_name: source_name.into(), source, nodes: Vec::new(), progress: Progress::default() }
+        Self {
+            source_name: source_name.into(),
+            source,
+            nodes: Vec::new(),
+            progress: Progress::default(),
+        }
     }
 
     /// Appends a processing stage fed by a link of `spec`. Stages must come before sinks.
@@ -344,7 +363,12 @@ impl<T: Item + Clone> Pipeline<T> {
         stop: &StopToken,
         mut tick: impl FnMut(&Progress),
     ) -> (RunReport, Option<RuntimeError>) {
-        let Pipeline { source_name, mut source, nodes, progress } = self;
+        let Pipeline {
+            source_name,
+            mut source,
+            nodes,
+            progress,
+        } = self;
         if let Some(n) = source.len_hint() {
             progress.total.store(n, Ordering::Relaxed);
         }
@@ -402,7 +426,10 @@ impl<T: Item + Clone> Pipeline<T> {
 
         let mut handles: Vec<thread::JoinHandle<Timings>> = Vec::new();
         let spawn_fail = |shared: &Arc<Shared>, name: &str, e: std::io::Error| {
-            shared.fail(RuntimeError::Spawn { stage: name.into(), source: e });
+            shared.fail(RuntimeError::Spawn {
+                stage: name.into(),
+                source: e,
+            });
         };
 
         // Source thread.
@@ -411,34 +438,51 @@ impl<T: Item + Clone> Pipeline<T> {
             let shared2 = shared.clone();
             let stop = stop.clone();
             let name = source_name.clone();
-            match thread::Builder::new().name(format!("src-{name}")).spawn(move || {
-                let mut t = Timings { ms: Vec::new(), frames_in: 0, frames_out: 0 };
-                let mut out = Output { links: &out_links, emitted: 0, gone: false, blocked: Duration::ZERO };
-                loop {
-                    if stop.is_stopped() || shared2.failed.load(Ordering::SeqCst) || out.gone {
-                        break;
-                    }
-                    let t0 = Instant::now();
-                    let r = catch_unwind(AssertUnwindSafe(|| source.next()));
-                    match r {
-                        Ok(Ok(Some(item))) => {
-                            t.ms.push(t0.elapsed().as_secs_f64() * 1e3);
-                            out.push(item);
-                        }
-                        Ok(Ok(None)) => break,
-                        Ok(Err(e)) => {
-                            shared2.fail(RuntimeError::Stage { stage: name.clone(), source: e });
+            match thread::Builder::new()
+                .name(format!("src-{name}"))
+                .spawn(move || {
+                    let mut t = Timings {
+                        ms: Vec::new(),
+                        frames_in: 0,
+                        frames_out: 0,
+                    };
+                    let mut out = Output {
+                        links: &out_links,
+                        emitted: 0,
+                        gone: false,
+                        blocked: Duration::ZERO,
+                    };
+                    loop {
+                        if stop.is_stopped() || shared2.failed.load(Ordering::SeqCst) || out.gone {
                             break;
                         }
-                        Err(p) => {
-                            shared2.fail(RuntimeError::Panic { stage: name.clone(), message: panic_message(p) });
-                            break;
+                        let t0 = Instant::now();
+                        let r = catch_unwind(AssertUnwindSafe(|| source.next()));
+                        match r {
+                            Ok(Ok(Some(item))) => {
+                                t.ms.push(t0.elapsed().as_secs_f64() * 1e3);
+                                out.push(item);
+                            }
+                            Ok(Ok(None)) => break,
+                            Ok(Err(e)) => {
+                                shared2.fail(RuntimeError::Stage {
+                                    stage: name.clone(),
+                                    source: e,
+                                });
+                                break;
+                            }
+                            Err(p) => {
+                                shared2.fail(RuntimeError::Panic {
+                                    stage: name.clone(),
+                                    message: panic_message(p),
+                                });
+                                break;
+                            }
                         }
                     }
-                }
-                t.frames_out = out.emitted;
-                t
-            }) {
+                    t.frames_out = out.emitted;
+                    t
+                }) {
                 Ok(h) => handles.push(h),
                 Err(e) => spawn_fail(&shared, &source_name, e),
             }
@@ -447,52 +491,75 @@ impl<T: Item + Clone> Pipeline<T> {
         // Stage threads.
         let mut receivers = receivers.into_iter();
         for n in stages {
-            let Node::Stage(name, mut stage, _) = n else { unreachable!() };
+            let Node::Stage(name, mut stage, _) = n else {
+                unreachable!()
+            };
             let rx = receivers.next().expect("one link per stage");
             in_stats.push(Some(rx.stats()));
             names.push(name.clone());
             let out_links = outputs.next().unwrap_or_default();
             let shared2 = shared.clone();
             let name2 = name.clone();
-            match thread::Builder::new().name(format!("stage-{name}")).spawn(move || {
-                let mut t = Timings { ms: Vec::new(), frames_in: 0, frames_out: 0 };
-                let mut out = Output { links: &out_links, emitted: 0, gone: false, blocked: Duration::ZERO };
-                let mut ok = true;
-                while let Some(item) = rx.recv() {
-                    t.frames_in += 1;
-                    let t0 = Instant::now();
-                    let blocked0 = out.blocked;
-                    match catch_unwind(AssertUnwindSafe(|| stage.process(item, &mut out))) {
-                        Ok(Ok(())) => {
-                            let busy = t0.elapsed().saturating_sub(out.blocked - blocked0);
-                            t.ms.push(busy.as_secs_f64() * 1e3)
+            match thread::Builder::new()
+                .name(format!("stage-{name}"))
+                .spawn(move || {
+                    let mut t = Timings {
+                        ms: Vec::new(),
+                        frames_in: 0,
+                        frames_out: 0,
+                    };
+                    let mut out = Output {
+                        links: &out_links,
+                        emitted: 0,
+                        gone: false,
+                        blocked: Duration::ZERO,
+                    };
+                    let mut ok = true;
+                    while let Some(item) = rx.recv() {
+                        t.frames_in += 1;
+                        let t0 = Instant::now();
+                        let blocked0 = out.blocked;
+                        match catch_unwind(AssertUnwindSafe(|| stage.process(item, &mut out))) {
+                            Ok(Ok(())) => {
+                                let busy = t0.elapsed().saturating_sub(out.blocked - blocked0);
+                                t.ms.push(busy.as_secs_f64() * 1e3)
+                            }
+                            Ok(Err(e)) => {
+                                shared2.fail(RuntimeError::Stage {
+                                    stage: name2.clone(),
+                                    source: e,
+                                });
+                                ok = false;
+                            }
+                            Err(p) => {
+                                shared2.fail(RuntimeError::Panic {
+                                    stage: name2.clone(),
+                                    message: panic_message(p),
+                                });
+                                ok = false;
+                            }
                         }
-                        Ok(Err(e)) => {
-                            shared2.fail(RuntimeError::Stage { stage: name2.clone(), source: e });
-                            ok = false;
-                        }
-                        Err(p) => {
-                            shared2.fail(RuntimeError::Panic { stage: name2.clone(), message: panic_message(p) });
-                            ok = false;
+                        if !ok || out.gone {
+                            break;
                         }
                     }
-                    if !ok || out.gone {
-                        break;
-                    }
-                }
-                drop(rx);
-                if ok {
-                    match catch_unwind(AssertUnwindSafe(|| stage.flush(&mut out))) {
-                        Ok(Ok(())) => {}
-                        Ok(Err(e)) => shared2.fail(RuntimeError::Stage { stage: name2.clone(), source: e }),
-                        Err(p) => {
-                            shared2.fail(RuntimeError::Panic { stage: name2.clone(), message: panic_message(p) })
+                    drop(rx);
+                    if ok {
+                        match catch_unwind(AssertUnwindSafe(|| stage.flush(&mut out))) {
+                            Ok(Ok(())) => {}
+                            Ok(Err(e)) => shared2.fail(RuntimeError::Stage {
+                                stage: name2.clone(),
+                                source: e,
+                            }),
+                            Err(p) => shared2.fail(RuntimeError::Panic {
+                                stage: name2.clone(),
+                                message: panic_message(p),
+                            }),
                         }
                     }
-                }
-                t.frames_out = out.emitted;
-                t
-            }) {
+                    t.frames_out = out.emitted;
+                    t
+                }) {
                 Ok(h) => handles.push(h),
                 Err(e) => spawn_fail(&shared, &name, e),
             }
@@ -500,55 +567,78 @@ impl<T: Item + Clone> Pipeline<T> {
 
         // Sink threads.
         for (k, (n, rx)) in sinks.into_iter().zip(sink_rxs).enumerate() {
-            let Node::Sink(name, mut sink, _) = n else { unreachable!() };
+            let Node::Sink(name, mut sink, _) = n else {
+                unreachable!()
+            };
             in_stats.push(Some(rx.stats()));
             names.push(name.clone());
             let shared2 = shared.clone();
             let name2 = name.clone();
             let progress2 = progress.clone();
-            match thread::Builder::new().name(format!("sink-{name}")).spawn(move || {
-                let mut t = Timings { ms: Vec::new(), frames_in: 0, frames_out: 0 };
-                let mut lat: Vec<(u64, f64)> = Vec::new();
-                let mut ok = true;
-                while let Some(item) = rx.recv() {
-                    t.frames_in += 1;
-                    let t0 = Instant::now();
-                    match catch_unwind(AssertUnwindSafe(|| sink.consume(&item))) {
-                        Ok(Ok(())) => {
-                            t.ms.push(t0.elapsed().as_secs_f64() * 1e3);
-                            t.frames_out += 1;
-                            lat.push((item.seq(), item.entered().elapsed().as_secs_f64() * 1e3));
-                            if k == 0 {
-                                progress2.done.fetch_add(1, Ordering::Relaxed);
+            match thread::Builder::new()
+                .name(format!("sink-{name}"))
+                .spawn(move || {
+                    let mut t = Timings {
+                        ms: Vec::new(),
+                        frames_in: 0,
+                        frames_out: 0,
+                    };
+                    let mut lat: Vec<(u64, f64)> = Vec::new();
+                    let mut ok = true;
+                    while let Some(item) = rx.recv() {
+                        t.frames_in += 1;
+                        let t0 = Instant::now();
+                        match catch_unwind(AssertUnwindSafe(|| sink.consume(&item))) {
+                            Ok(Ok(())) => {
+                                t.ms.push(t0.elapsed().as_secs_f64() * 1e3);
+                                t.frames_out += 1;
+                                lat.push((
+                                    item.seq(),
+                                    item.entered().elapsed().as_secs_f64() * 1e3,
+                                ));
+                                if k == 0 {
+                                    progress2.done.fetch_add(1, Ordering::Relaxed);
+                                }
+                            }
+                            Ok(Err(e)) => {
+                                shared2.fail(RuntimeError::Stage {
+                                    stage: name2.clone(),
+                                    source: e,
+                                });
+                                ok = false;
+                            }
+                            Err(p) => {
+                                shared2.fail(RuntimeError::Panic {
+                                    stage: name2.clone(),
+                                    message: panic_message(p),
+                                });
+                                ok = false;
                             }
                         }
-                        Ok(Err(e)) => {
-                            shared2.fail(RuntimeError::Stage { stage: name2.clone(), source: e });
-                            ok = false;
-                        }
-                        Err(p) => {
-                            shared2.fail(RuntimeError::Panic { stage: name2.clone(), message: panic_message(p) });
-                            ok = false;
+                        if !ok {
+                            break;
                         }
                     }
-                    if !ok {
-                        break;
+                    drop(rx);
+                    // Finalise even after an upstream failure, so that files stay playable.
+                    match catch_unwind(AssertUnwindSafe(|| sink.finish())) {
+                        Ok(Ok(())) => {}
+                        Ok(Err(e)) => shared2.fail(RuntimeError::Stage {
+                            stage: name2.clone(),
+                            source: e,
+                        }),
+                        Err(p) => shared2.fail(RuntimeError::Panic {
+                            stage: name2.clone(),
+                            message: panic_message(p),
+                        }),
                     }
-                }
-                drop(rx);
-                // Finalise even after an upstream failure, so that files stay playable.
-                match catch_unwind(AssertUnwindSafe(|| sink.finish())) {
-                    Ok(Ok(())) => {}
-                    Ok(Err(e)) => shared2.fail(RuntimeError::Stage { stage: name2.clone(), source: e }),
-                    Err(p) => shared2.fail(RuntimeError::Panic { stage: name2.clone(), message: panic_message(p) }),
-                }
-                let mut g = shared2.latencies.lock().unwrap_or_else(|p| p.into_inner());
-                for (seq, ms) in lat {
-                    let e = g.entry(seq).or_insert(0.0);
-                    *e = e.max(ms);
-                }
-                t
-            }) {
+                    let mut g = shared2.latencies.lock().unwrap_or_else(|p| p.into_inner());
+                    for (seq, ms) in lat {
+                        let e = g.entry(seq).or_insert(0.0);
+                        *e = e.max(ms);
+                    }
+                    t
+                }) {
                 Ok(h) => handles.push(h),
                 Err(e) => spawn_fail(&shared, &name, e),
             }
@@ -565,8 +655,15 @@ impl<T: Item + Clone> Pipeline<T> {
             let t = match h.join() {
                 Ok(t) => t,
                 Err(p) => {
-                    shared.fail(RuntimeError::Panic { stage: names[i].clone(), message: panic_message(p) });
-                    Timings { ms: vec![], frames_in: 0, frames_out: 0 }
+                    shared.fail(RuntimeError::Panic {
+                        stage: names[i].clone(),
+                        message: panic_message(p),
+                    });
+                    Timings {
+                        ms: vec![],
+                        frames_in: 0,
+                        frames_out: 0,
+                    }
                 }
             };
             let s = Summary::of(&t.ms);
@@ -586,16 +683,34 @@ impl<T: Item + Clone> Pipeline<T> {
         }
         let wall_s = start.elapsed().as_secs_f64();
         let frames = stats.first().map_or(0, |s| s.frames_out);
-        let lat: Vec<f64> = shared.latencies.lock().unwrap_or_else(|p| p.into_inner()).values().copied().collect();
+        let lat: Vec<f64> = shared
+            .latencies
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .values()
+            .copied()
+            .collect();
         let l = Summary::of(&lat);
         let report = RunReport {
             stages: stats,
             frames,
             wall_s,
-            fps: if wall_s > 0.0 { frames as f64 / wall_s } else { 0.0 },
-            latency_ms: Latency { p50: l.p50, p95: l.p95, max: l.max },
+            fps: if wall_s > 0.0 {
+                frames as f64 / wall_s
+            } else {
+                0.0
+            },
+            latency_ms: Latency {
+                p50: l.p50,
+                p95: l.p95,
+                max: l.max,
+            },
         };
-        let err = shared.first_error.lock().unwrap_or_else(|p| p.into_inner()).take();
+        let err = shared
+            .first_error
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .take();
         (report, err)
     }
 }

@@ -15,7 +15,11 @@ pub fn pattern_frame(i: u32, w: u32, h: u32) -> RgbImage {
         if sq {
             image::Rgb([250, 40, 40])
         } else {
-            image::Rgb([(x * 255 / w.max(1)) as u8, (y * 255 / h.max(1)) as u8, ((x + y + i) % 256) as u8])
+            image::Rgb([
+                (x * 255 / w.max(1)) as u8,
+                (y * 255 / h.max(1)) as u8,
+                ((x + y + i) % 256) as u8,
+            ])
         }
     })
 }
@@ -30,7 +34,12 @@ pub fn write_clip(path: &Path, n: u32, w: u32, h: u32, fps: i32, lossless: bool)
     let tb = Rational::new(1, fps);
     let mut wr = open_writer(path.to_str().unwrap(), &cfg, Rational::new(fps, 1), tb).unwrap();
     for i in 0..n {
-        let t = Timing { index: u64::from(i), pts: i64::from(i), duration: 1, time_base: tb };
+        let t = Timing {
+            index: u64::from(i),
+            pts: i64::from(i),
+            duration: 1,
+            time_base: tb,
+        };
         wr.write(&t, Picture::Rgb(&pattern_frame(i, w, h))).unwrap();
     }
     wr.finish().unwrap();
@@ -41,23 +50,43 @@ pub fn write_clip(path: &Path, n: u32, w: u32, h: u32, fps: i32, lossless: bool)
 pub fn ffprobe(path: &Path) -> (u64, String, f64) {
     let out = Command::new("ffprobe")
         .args(["-v", "error", "-count_frames", "-select_streams", "v:0"])
-        .args(["-show_entries", "stream=nb_read_frames,avg_frame_rate:format=duration"])
+        .args([
+            "-show_entries",
+            "stream=nb_read_frames,avg_frame_rate:format=duration",
+        ])
         .args(["-of", "default=noprint_wrappers=1"])
         .arg(path)
         .output()
         .expect("ffprobe runs (install ffmpeg)");
-    assert!(out.status.success(), "ffprobe failed on {}: {}", path.display(), String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "ffprobe failed on {}: {}",
+        path.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = String::from_utf8_lossy(&out.stdout).to_string();
     let get = |k: &str| {
-        text.lines().find_map(|l| l.strip_prefix(&format!("{k}="))).unwrap_or_else(|| panic!("no {k} in {text}")).to_string()
+        text.lines()
+            .find_map(|l| l.strip_prefix(&format!("{k}=")))
+            .unwrap_or_else(|| panic!("no {k} in {text}"))
+            .to_string()
     };
-    (get("nb_read_frames").parse().unwrap(), get("avg_frame_rate"), get("duration").parse().unwrap())
+    (
+        get("nb_read_frames").parse().unwrap(),
+        get("avg_frame_rate"),
+        get("duration").parse().unwrap(),
+    )
 }
 
 /// PSNR of two RGB images, dB.
 pub fn psnr(a: &RgbImage, b: &RgbImage) -> f64 {
     assert_eq!(a.dimensions(), b.dimensions());
-    let mse: f64 = a.as_raw().iter().zip(b.as_raw()).map(|(&x, &y)| (f64::from(x) - f64::from(y)).powi(2)).sum::<f64>()
+    let mse: f64 = a
+        .as_raw()
+        .iter()
+        .zip(b.as_raw())
+        .map(|(&x, &y)| (f64::from(x) - f64::from(y)).powi(2))
+        .sum::<f64>()
         / a.as_raw().len() as f64;
     if mse == 0.0 {
         f64::INFINITY

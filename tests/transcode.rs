@@ -1,0 +1,273 @@
+//! `transcode`: frame count and timestamps, the subject's errors, a performer who never
+//! appears, one who leaves and comes back.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use common::*;
+use dtm_retarget::config::Config;
+use dtm_retarget::media::{open_writer, Picture, Rational, Timing};
+use dtm_retarget::scene::{place_standing, subject_still, FigureSpec, Motion, Scene, SceneConfig};
+use image::{GrayImage, Luma, Rgba, RgbaImage};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_dtm-retarget"))
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
+/// Renders a performer clip (lossless) and writes a subject still with alpha.
+fn inputs(dir: &Path, cfg: SceneConfig) -> (PathBuf, PathBuf) {
+    let scene = Scene::new(cfg);
+    let clip = dir.join("performer.mkv");
+    let mut enc = Config::default().encoder;
+    enc.mkv_codec = dtm_retarget::media::MkvCodec::Ffv1;
+    let tb = Rational::new(1, 30);
+    let mut w = open_writer(s(&clip), &enc, Rational::new(30, 1), tb).unwrap();
+    for i in 0..scene.frame_count() {
+        let (img, _) = scene.render(i);
+        let t = Timing {
+            index: u64::from(i),
+            pts: i64::from(i),
+            duration: 1,
+            time_base: tb,
+        };
+        w.write(&t, Picture::Rgb(&img)).unwrap();
+    }
+    w.finish().unwrap();
+    let spec = FigureSpec::subject();
+    let pose = place_standing(&spec, 240, 270, 0.8);
+    let still = dir.join("subject.png");
+    subject_still(&spec, &pose, 240, 270, 3)
+        .save(&still)
+        .unwrap();
+    (clip, still)
+}
+
+fn small(frames: u32, motion: Motion) -> SceneConfig {
+    SceneConfig {
+        frames,
+        motion,
+        ..SceneConfig::small_test()
+    }
+}
+
+#[test]
+fn output_has_the_inputs_frames_and_timestamps() {
+    let d = tmpdir("tc-frames");
+    let (clip, still) = inputs(&d, small(45, Motion::Wave));
+    let out = d.join("out.mp4");
+    let log = d.join("dtm.jsonl");
+    let masks = d.join("sm/%05d.png");
+    let o = bin()
+        .args([
+            "transcode",
+            "--performer",
+            s(&clip),
+            "--subject",
+            s(&still),
+            "--output",
+            s(&out),
+        ])
+        .args([
+            "--dtm-log",
+            s(&log),
+            "--subject-masks",
+            s(&masks),
+            "--quiet",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (frames, rate, duration) = ffprobe(&out);
+    let (in_frames, in_rate, in_duration) = ffprobe(&clip);
+    assert_eq!(frames, in_frames);
+    assert_eq!(frames, 45);
+    assert_eq!(rate, in_rate);
+    assert!(
+        (duration - in_duration).abs() < 1e-3,
+        "{duration} vs {in_duration}"
+    );
+    // Output frames have the still's size.
+    let m = image::open(d.join("sm/00044.png")).unwrap();
+    assert_eq!((m.width(), m.height()), (240, 270));
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(&log)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 45);
+    assert!(lines.iter().all(|l| l.get("subject_vertices").is_some()));
+    let tracked: Vec<&serde_json::Value> =
+        lines.iter().filter(|l| l["state"] == "tracking").collect();
+    assert!(!tracked.is_empty());
+    assert!(tracked
+        .iter()
+        .any(|l| !l["subject_vertices"].as_array().unwrap().is_empty()));
+    let pts: Vec<f64> = lines.iter().map(|l| l["pts"].as_f64().unwrap()).collect();
+    assert!(pts.windows(2).all(|w| w[1] > w[0]), "monotonic timestamps");
+}
+
+fn expect_subject_error(dir: &Path, clip: &Path, args: &[&str], needle: &str) {
+    let out = dir.join("x.mp4");
+    let o = bin()
+        .args([
+            "transcode",
+            "--performer",
+            s(clip),
+            "--output",
+            s(&out),
+            "--quiet",
+        ])
+        .args(args)
+        .output()
+        .unwrap();
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.starts_with("error: ") && e.contains(needle),
+        "{needle:?} in {e}"
+    );
+    assert!(!e.contains("panicked"));
+}
+
+#[test]
+fn unusable_subjects_are_usage_errors() {
+    let d = tmpdir("tc-subject");
+    let clip = d.join("c.mkv");
+    write_clip(&clip, 3, 64, 48, 30, true);
+    // No alpha, no mask.
+    let plain = d.join("plain.png");
+    image::RgbImage::from_pixel(40, 40, image::Rgb([9, 9, 9]))
+        .save(&plain)
+        .unwrap();
+    expect_subject_error(&d, &clip, &["--subject", s(&plain)], "no silhouette");
+    // Empty mask.
+    let empty = d.join("empty.png");
+    GrayImage::new(40, 40).save(&empty).unwrap();
+    expect_subject_error(
+        &d,
+        &clip,
+        &["--subject", s(&plain), "--subject-mask", s(&empty)],
+        "empty",
+    );
+    // A mask of another size.
+    let other = d.join("other.png");
+    GrayImage::from_pixel(41, 40, Luma([255]))
+        .save(&other)
+        .unwrap();
+    expect_subject_error(
+        &d,
+        &clip,
+        &["--subject", s(&plain), "--subject-mask", s(&other)],
+        "41, 40",
+    );
+    // Two disjoint blobs in the alpha.
+    let two = d.join("two.png");
+    RgbaImage::from_fn(60, 40, |x, y| {
+        let inside = (5..20).contains(&x) && (5..35).contains(&y)
+            || (35..55).contains(&x) && (5..35).contains(&y);
+        Rgba([200, 100, 50, if inside { 255 } else { 0 }])
+    })
+    .save(&two)
+    .unwrap();
+    expect_subject_error(&d, &clip, &["--subject", s(&two)], "separate parts");
+    // Not an image at all.
+    let junk = d.join("junk.png");
+    std::fs::write(&junk, "not a png").unwrap();
+    expect_subject_error(
+        &d,
+        &clip,
+        &["--subject", s(&junk)],
+        "cannot read the subject image",
+    );
+}
+
+#[test]
+fn a_performer_who_never_appears_gives_the_still_and_a_warning() {
+    let d = tmpdir("tc-absent");
+    let (clip, still) = inputs(
+        &d,
+        SceneConfig {
+            empty_frames: 1000,
+            ..small(20, Motion::Wave)
+        },
+    );
+    let pat = d.join("out/%05d.png");
+    let o = bin()
+        .args([
+            "transcode",
+            "--performer",
+            s(&clip),
+            "--subject",
+            s(&still),
+            "--output",
+            s(&pat),
+            "--quiet",
+        ])
+        .output()
+        .unwrap();
+    let e = stderr(&o);
+    assert!(o.status.success(), "{e}");
+    assert!(e.contains("warning: no performer"), "{e}");
+    let want = image::open(&still).unwrap().to_rgb8();
+    for i in [0, 10, 19] {
+        let got = image::open(d.join(format!("out/{i:05}.png")))
+            .unwrap()
+            .to_rgb8();
+        assert_eq!(got, want, "frame {i} is the still");
+    }
+}
+
+#[test]
+fn a_performer_who_leaves_and_comes_back() {
+    let d = tmpdir("tc-leave");
+    // The background model learns the empty room for its first 30 frames.
+    let cfg = SceneConfig {
+        empty_frames: 35,
+        still_frames: None,
+        absent_frames: Some((60, 72)),
+        ..small(100, Motion::Wave)
+    };
+    let (clip, still) = inputs(&d, cfg);
+    let log = d.join("dtm.jsonl");
+    let out = d.join("o.mkv");
+    let o = bin()
+        .args([
+            "transcode",
+            "--performer",
+            s(&clip),
+            "--subject",
+            s(&still),
+            "--output",
+            s(&out),
+        ])
+        .args(["--dtm-log", s(&log), "--quiet"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let states: Vec<String> = std::fs::read_to_string(&log)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<serde_json::Value>(l).unwrap()["state"]
+                .as_str()
+                .unwrap()
+                .to_string()
+        })
+        .collect();
+    assert_eq!(states.len(), 100);
+    assert!(states[..35].iter().all(|s| s == "searching"), "{states:?}");
+    assert!(states[45..60].iter().all(|s| s == "tracking"), "{states:?}");
+    assert!(states[62..70].iter().all(|s| s == "lost"), "{states:?}");
+    assert!(states[85..].iter().all(|s| s == "tracking"), "{states:?}");
+    assert_eq!(ffprobe(&out).0, 100);
+}
