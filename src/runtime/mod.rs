@@ -82,6 +82,17 @@ pub struct Output<'a, T> {
     blocked: Duration,
 }
 
+impl<'a, T> Output<'a, T> {
+    fn new(links: &'a [LinkSender<T>]) -> Self {
+        Self {
+            links,
+            emitted: 0,
+            gone: false,
+            blocked: Duration::ZERO,
+        }
+    }
+}
+
 impl<T: Clone> Output<'_, T> {
     /// Emits one item to every downstream link.
     pub fn push(&mut self, item: T) {
@@ -294,6 +305,27 @@ struct Shared {
 }
 
 impl Shared {
+    /// Runs `f`; an error or a panic becomes the run's failure, naming `stage`.
+    fn guard<R>(&self, stage: &str, f: impl FnOnce() -> Result<R, BoxError>) -> Option<R> {
+        match catch_unwind(AssertUnwindSafe(f)) {
+            Ok(Ok(r)) => Some(r),
+            Ok(Err(source)) => {
+                self.fail(RuntimeError::Stage {
+                    stage: stage.into(),
+                    source,
+                });
+                None
+            }
+            Err(p) => {
+                self.fail(RuntimeError::Panic {
+                    stage: stage.into(),
+                    message: panic_message(p),
+                });
+                None
+            }
+        }
+    }
+
     fn fail(&self, e: RuntimeError) {
         self.failed.store(true, Ordering::SeqCst);
         let mut g = self.first_error.lock().unwrap_or_else(|p| p.into_inner());
@@ -313,6 +345,7 @@ fn panic_message(p: Box<dyn Any + Send>) -> String {
     }
 }
 
+#[derive(Default)]
 struct Timings {
     ms: Vec<f64>,
     frames_in: u64,
@@ -438,51 +471,24 @@ impl<T: Item + Clone> Pipeline<T> {
             let shared2 = shared.clone();
             let stop = stop.clone();
             let name = source_name.clone();
-            match thread::Builder::new()
+            let spawned = thread::Builder::new()
                 .name(format!("src-{name}"))
                 .spawn(move || {
-                    let mut t = Timings {
-                        ms: Vec::new(),
-                        frames_in: 0,
-                        frames_out: 0,
-                    };
-                    let mut out = Output {
-                        links: &out_links,
-                        emitted: 0,
-                        gone: false,
-                        blocked: Duration::ZERO,
-                    };
-                    loop {
-                        if stop.is_stopped() || shared2.failed.load(Ordering::SeqCst) || out.gone {
-                            break;
-                        }
+                    let mut t = Timings::default();
+                    let mut out = Output::new(&out_links);
+                    while !(stop.is_stopped() || shared2.failed.load(Ordering::SeqCst) || out.gone)
+                    {
                         let t0 = Instant::now();
-                        let r = catch_unwind(AssertUnwindSafe(|| source.next()));
-                        match r {
-                            Ok(Ok(Some(item))) => {
-                                t.ms.push(t0.elapsed().as_secs_f64() * 1e3);
-                                out.push(item);
-                            }
-                            Ok(Ok(None)) => break,
-                            Ok(Err(e)) => {
-                                shared2.fail(RuntimeError::Stage {
-                                    stage: name.clone(),
-                                    source: e,
-                                });
-                                break;
-                            }
-                            Err(p) => {
-                                shared2.fail(RuntimeError::Panic {
-                                    stage: name.clone(),
-                                    message: panic_message(p),
-                                });
-                                break;
-                            }
-                        }
+                        let Some(Some(item)) = shared2.guard(&name, || source.next()) else {
+                            break;
+                        };
+                        t.ms.push(t0.elapsed().as_secs_f64() * 1e3);
+                        out.push(item);
                     }
                     t.frames_out = out.emitted;
                     t
-                }) {
+                });
+            match spawned {
                 Ok(h) => handles.push(h),
                 Err(e) => spawn_fail(&shared, &source_name, e),
             }
@@ -500,66 +506,33 @@ impl<T: Item + Clone> Pipeline<T> {
             let out_links = outputs.next().unwrap_or_default();
             let shared2 = shared.clone();
             let name2 = name.clone();
-            match thread::Builder::new()
+            let spawned = thread::Builder::new()
                 .name(format!("stage-{name}"))
                 .spawn(move || {
-                    let mut t = Timings {
-                        ms: Vec::new(),
-                        frames_in: 0,
-                        frames_out: 0,
-                    };
-                    let mut out = Output {
-                        links: &out_links,
-                        emitted: 0,
-                        gone: false,
-                        blocked: Duration::ZERO,
-                    };
+                    let mut t = Timings::default();
+                    let mut out = Output::new(&out_links);
                     let mut ok = true;
                     while let Some(item) = rx.recv() {
                         t.frames_in += 1;
                         let t0 = Instant::now();
                         let blocked0 = out.blocked;
-                        match catch_unwind(AssertUnwindSafe(|| stage.process(item, &mut out))) {
-                            Ok(Ok(())) => {
-                                let busy = t0.elapsed().saturating_sub(out.blocked - blocked0);
-                                t.ms.push(busy.as_secs_f64() * 1e3)
-                            }
-                            Ok(Err(e)) => {
-                                shared2.fail(RuntimeError::Stage {
-                                    stage: name2.clone(),
-                                    source: e,
-                                });
-                                ok = false;
-                            }
-                            Err(p) => {
-                                shared2.fail(RuntimeError::Panic {
-                                    stage: name2.clone(),
-                                    message: panic_message(p),
-                                });
-                                ok = false;
-                            }
-                        }
+                        ok = shared2
+                            .guard(&name2, || stage.process(item, &mut out))
+                            .is_some();
                         if !ok || out.gone {
                             break;
                         }
+                        let busy = t0.elapsed().saturating_sub(out.blocked - blocked0);
+                        t.ms.push(busy.as_secs_f64() * 1e3);
                     }
                     drop(rx);
                     if ok {
-                        match catch_unwind(AssertUnwindSafe(|| stage.flush(&mut out))) {
-                            Ok(Ok(())) => {}
-                            Ok(Err(e)) => shared2.fail(RuntimeError::Stage {
-                                stage: name2.clone(),
-                                source: e,
-                            }),
-                            Err(p) => shared2.fail(RuntimeError::Panic {
-                                stage: name2.clone(),
-                                message: panic_message(p),
-                            }),
-                        }
+                        shared2.guard(&name2, || stage.flush(&mut out));
                     }
                     t.frames_out = out.emitted;
                     t
-                }) {
+                });
+            match spawned {
                 Ok(h) => handles.push(h),
                 Err(e) => spawn_fail(&shared, &name, e),
             }
@@ -575,70 +548,35 @@ impl<T: Item + Clone> Pipeline<T> {
             let shared2 = shared.clone();
             let name2 = name.clone();
             let progress2 = progress.clone();
-            match thread::Builder::new()
+            let spawned = thread::Builder::new()
                 .name(format!("sink-{name}"))
                 .spawn(move || {
-                    let mut t = Timings {
-                        ms: Vec::new(),
-                        frames_in: 0,
-                        frames_out: 0,
-                    };
+                    let mut t = Timings::default();
                     let mut lat: Vec<(u64, f64)> = Vec::new();
-                    let mut ok = true;
                     while let Some(item) = rx.recv() {
                         t.frames_in += 1;
                         let t0 = Instant::now();
-                        match catch_unwind(AssertUnwindSafe(|| sink.consume(&item))) {
-                            Ok(Ok(())) => {
-                                t.ms.push(t0.elapsed().as_secs_f64() * 1e3);
-                                t.frames_out += 1;
-                                lat.push((
-                                    item.seq(),
-                                    item.entered().elapsed().as_secs_f64() * 1e3,
-                                ));
-                                if k == 0 {
-                                    progress2.done.fetch_add(1, Ordering::Relaxed);
-                                }
-                            }
-                            Ok(Err(e)) => {
-                                shared2.fail(RuntimeError::Stage {
-                                    stage: name2.clone(),
-                                    source: e,
-                                });
-                                ok = false;
-                            }
-                            Err(p) => {
-                                shared2.fail(RuntimeError::Panic {
-                                    stage: name2.clone(),
-                                    message: panic_message(p),
-                                });
-                                ok = false;
-                            }
-                        }
-                        if !ok {
+                        if shared2.guard(&name2, || sink.consume(&item)).is_none() {
                             break;
+                        }
+                        t.ms.push(t0.elapsed().as_secs_f64() * 1e3);
+                        t.frames_out += 1;
+                        lat.push((item.seq(), item.entered().elapsed().as_secs_f64() * 1e3));
+                        if k == 0 {
+                            progress2.done.fetch_add(1, Ordering::Relaxed);
                         }
                     }
                     drop(rx);
                     // Finalise even after an upstream failure, so that files stay playable.
-                    match catch_unwind(AssertUnwindSafe(|| sink.finish())) {
-                        Ok(Ok(())) => {}
-                        Ok(Err(e)) => shared2.fail(RuntimeError::Stage {
-                            stage: name2.clone(),
-                            source: e,
-                        }),
-                        Err(p) => shared2.fail(RuntimeError::Panic {
-                            stage: name2.clone(),
-                            message: panic_message(p),
-                        }),
-                    }
+                    shared2.guard(&name2, || sink.finish());
                     let mut g = shared2.latencies.lock().unwrap_or_else(|p| p.into_inner());
                     for (seq, ms) in lat {
                         let e = g.entry(seq).or_insert(0.0);
                         *e = e.max(ms);
                     }
                     t
-                }) {
+                });
+            match spawned {
                 Ok(h) => handles.push(h),
                 Err(e) => spawn_fail(&shared, &name, e),
             }
@@ -659,11 +597,7 @@ impl<T: Item + Clone> Pipeline<T> {
                         stage: names[i].clone(),
                         message: panic_message(p),
                     });
-                    Timings {
-                        ms: vec![],
-                        frames_in: 0,
-                        frames_out: 0,
-                    }
+                    Timings::default()
                 }
             };
             let s = Summary::of(&t.ms);
