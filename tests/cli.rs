@@ -298,7 +298,7 @@ fn sigint_leaves_a_playable_file() {
     let clip = d.join("long.mkv");
     write_clip(&clip, 900, 320, 240, 30, false);
     let out = d.join("out.mp4");
-    let mut child = bin()
+    let child = bin()
         .args([
             "analyze",
             "--performer",

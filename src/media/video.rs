@@ -299,6 +299,15 @@ enum Codec {
     Ffv1,
 }
 
+/// The encoded size of a `w × h` picture: 4:2:0 needs even sizes (padded by repeating
+/// the last column/row); FFV1 takes any size.
+fn padded(codec: Codec, w: u32, h: u32) -> (u32, u32) {
+    match codec {
+        Codec::H264 => (w.saturating_add(1) & !1, h.saturating_add(1) & !1),
+        Codec::Ffv1 => (w, h),
+    }
+}
+
 struct Opened {
     encoder: ff::encoder::Video,
     stream: usize,
@@ -423,10 +432,14 @@ impl VideoFileWriter {
             Codec::H264 => {
                 let c = ff::encoder::find_by_name("libx264")
                     .or_else(|| ff::encoder::find(ff::codec::Id::H264));
-                (c, Pixel::YUV420P, ((w + 1) & !1, (h + 1) & !1))
+                (c, Pixel::YUV420P, padded(Codec::H264, w, h))
             }
             // FFV1 takes 8-bit RGB only packed (bgr0); planar 8-bit GBR is not among its formats.
-            Codec::Ffv1 => (ff::encoder::find(ff::codec::Id::FFV1), Pixel::BGRZ, (w, h)),
+            Codec::Ffv1 => (
+                ff::encoder::find(ff::codec::Id::FFV1),
+                Pixel::BGRZ,
+                padded(Codec::Ffv1, w, h),
+            ),
         };
         let path = self.path.clone();
         let mk = |what: &str| {
@@ -537,15 +550,7 @@ impl FrameWriter for VideoFileWriter {
             let o = self.opened.as_ref().expect("opened");
             (o.size, o.pix)
         };
-        let want = if self.codec == Codec::H264 {
-            (
-                size.0 - (w & 1).min(size.0 - w),
-                size.1 - (h & 1).min(size.1 - h),
-            )
-        } else {
-            size
-        };
-        if (w, h) != want && (w, h) != size {
+        if padded(self.codec, w, h) != size {
             return Err(MediaError::FrameSize {
                 path: self.path.clone(),
                 got: (w, h),

@@ -12,7 +12,6 @@ mod overlay;
 mod stages;
 mod subject;
 
-use std::path::PathBuf;
 use std::sync::atomic::AtomicU64;
 use std::sync::Arc;
 use std::time::Instant;
@@ -606,9 +605,4 @@ pub fn transcode_spec(
         });
     }
     spec
-}
-
-/// Paths named by a spec's outputs (to check they differ from the input, etc.).
-pub fn output_paths(spec: &PipelineSpec) -> Vec<PathBuf> {
-    spec.sinks.iter().map(|s| PathBuf::from(&s.path)).collect()
 }
