@@ -3,7 +3,10 @@
 # (bindgen), FFmpeg's dev libraries and the ffmpeg/ffprobe tools. Idempotent.
 set -euo pipefail
 
-pkgs=(pkg-config clang libclang-dev libavcodec-dev libavformat-dev libavutil-dev libswscale-dev ffmpeg)
+# xvfb, libx11-6, libxcursor1: the preview window (minifb loads Xlib at run time) and its
+# test under a virtual X server; linux-libc-dev: the V4L2 headers for the v4l crate.
+pkgs=(pkg-config clang libclang-dev libavcodec-dev libavformat-dev libavutil-dev libswscale-dev ffmpeg
+  linux-libc-dev xvfb libx11-6 libxcursor1)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

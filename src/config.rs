@@ -148,6 +148,10 @@ pub struct Config {
     pub encoder: crate::media::EncoderConfig,
     /// Output composition options.
     pub output: crate::media::OutputConfig,
+    /// Camera capture (`live --device /dev/videoN`).
+    pub camera: crate::camera::CameraConfig,
+    /// Live runs: links, preview, virtual camera, config watching.
+    pub live: crate::pipeline::LiveConfig,
 }
 
 impl Validate for Config {
@@ -161,6 +165,8 @@ impl Validate for Config {
         self.warp.validate("warp", c);
         self.encoder.validate("encoder", c);
         self.output.validate("output", c);
+        self.camera.validate("camera", c);
+        self.live.validate("live", c);
     }
 }
 

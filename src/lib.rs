@@ -8,12 +8,15 @@
 //!   metrics, shutdown. Knows nothing of video.
 //! - [`media`]: sources (video files, image sequences) and sinks (encoders, PNG
 //!   sequences) over FFmpeg.
+//! - [`camera`]: V4L2 cameras, a file standing in for one, virtual cameras, behind
+//!   thin device traits with in-memory fakes.
 //! - [`segment`], [`dtm`], [`retarget`], [`warp`]: the paper's algorithm, one plain
 //!   library per step — no threads, channels or I/O inside.
 //! - [`scene`]: a synthetic scene renderer with ground truth, for the demo and tests.
 //! - [`pipeline`]: assembles concrete stages from a pipeline description.
 //! - [`config`]: layered, validated configuration.
 
+pub mod camera;
 pub mod config;
 pub mod dtm;
 pub mod geom;

@@ -8,7 +8,8 @@ use std::time::Duration;
 use anyhow::{anyhow, Context, Result};
 use clap::{Args, Parser, Subcommand};
 use dtm_retarget::config::{Config, ConfigError, ConfigLoader};
-use dtm_retarget::pipeline::{self, BuildError, PipelineSpec};
+use dtm_retarget::pipeline::preview::{Preview, PreviewEvent};
+use dtm_retarget::pipeline::{self, BuildError, ConfigWatcher, Controls, PipelineSpec, Reload};
 use dtm_retarget::runtime::{RunReport, StopToken};
 
 /// Image-based motion retargeting with the Delaunay Triangles Model (Lee & Jung).
@@ -27,6 +28,11 @@ enum Command {
     Transcode(TranscodeArgs),
     /// Render the built-in performer clip and subject still, and transcode them.
     Demo(DemoArgs),
+    /// Mirror a performer live: a webcam (or a file standing in for one) in, the
+    /// animated subject out to a window, a virtual camera and/or a recording.
+    Live(LiveArgs),
+    /// List the V4L2 cameras and virtual cameras with their formats, sizes and rates.
+    Devices,
     /// Run a pipeline description (pipelines/*.toml).
     Run(RunArgs),
     /// Check a pipeline or config file and report every problem.
@@ -43,6 +49,13 @@ struct ConfigArgs {
     /// Override one value: section.key=value (repeatable; applied last).
     #[arg(long = "set", value_name = "K=V")]
     sets: Vec<String>,
+}
+
+#[derive(Args, Debug, Clone, Default)]
+struct WatchArg {
+    /// Apply edits of the --config files to the running stages.
+    #[arg(long)]
+    watch_config: bool,
 }
 
 #[derive(Args, Debug, Clone, Default)]
@@ -117,6 +130,44 @@ struct TranscodeArgs {
 }
 
 #[derive(Args, Debug)]
+struct LiveArgs {
+    /// A V4L2 camera (/dev/videoN), or a video file standing in for one.
+    #[arg(long, value_name = "DEVICE|FILE")]
+    device: String,
+    /// The subject still (PNG or JPEG); its alpha is the silhouette unless --subject-mask is given.
+    #[arg(long, value_name = "IMAGE")]
+    subject: PathBuf,
+    /// A mask beside a plain subject image (white = subject).
+    #[arg(long, value_name = "IMAGE")]
+    subject_mask: Option<PathBuf>,
+    /// A background plate to show the subject over.
+    #[arg(long, value_name = "IMAGE")]
+    background: Option<PathBuf>,
+    /// Show a preview window (keys: V view, B re-learn background, R re-capture reference, Q quit).
+    #[arg(long)]
+    window: bool,
+    /// Send the animated subject to a v4l2loopback device (see README).
+    #[arg(long, value_name = "DEVICE")]
+    virtual_camera: Option<String>,
+    /// Record the animated subject to a video file or PNG pattern as well.
+    #[arg(long, value_name = "VIDEO|PATTERN")]
+    output: Option<String>,
+    /// A file standing in for a camera is paced at its own frame rate.
+    #[arg(long)]
+    realtime: bool,
+    /// A file standing in for a camera repeats until stopped.
+    #[arg(long = "loop")]
+    looped: bool,
+    /// Apply edits of the --config files to the running stages.
+    #[arg(long)]
+    watch_config: bool,
+    #[command(flatten)]
+    config: ConfigArgs,
+    #[command(flatten)]
+    run: RunOpts,
+}
+
+#[derive(Args, Debug)]
 struct DemoArgs {
     /// Where to write the demo's inputs and outputs.
     #[arg(long, value_name = "DIR", default_value = "demo-output")]
@@ -131,6 +182,8 @@ struct DemoArgs {
 struct RunArgs {
     /// The pipeline description.
     pipeline: PathBuf,
+    #[command(flatten)]
+    watch: WatchArg,
     #[command(flatten)]
     config: ConfigArgs,
     #[command(flatten)]
@@ -188,6 +241,8 @@ fn main() -> ExitCode {
         Command::Analyze(a) => analyze(a),
         Command::Transcode(a) => transcode(a),
         Command::Demo(a) => demo(a),
+        Command::Live(a) => live(a),
+        Command::Devices => devices(),
         Command::Run(a) => run_file(a),
         Command::Validate(a) => validate(a),
         Command::Config(a) => print_config(a),
@@ -290,11 +345,19 @@ fn run_file(a: RunArgs) -> Result<(), Failure> {
     let cfg = load_config(
         &ConfigArgs {
             configs: a.config.configs.clone(),
-            sets: config_sets,
+            sets: config_sets.clone(),
         },
         Some(&spec.config),
     )?;
-    execute(&spec, &cfg, &a.run)
+    let watcher = a.watch.watch_config.then(|| {
+        ConfigWatcher::new(
+            Some(spec.config.clone()),
+            &a.config.configs,
+            &config_sets,
+            cfg.clone(),
+        )
+    });
+    execute_with(&spec, &cfg, &a.run, watcher)
 }
 
 fn merge(dst: &mut toml::Table, src: toml::Table) {
@@ -407,8 +470,173 @@ fn render_demo_inputs(path: &Path, still_path: &Path, cfg: &Config) -> Result<()
     Ok(())
 }
 
+fn live(a: LiveArgs) -> Result<(), Failure> {
+    if !a.window && a.virtual_camera.is_none() && a.output.is_none() {
+        return Err(Failure::Usage(anyhow!(
+            "live needs somewhere to show the result: give --window, --virtual-camera DEVICE and/or --output PATH"
+        )));
+    }
+    let cfg = load_config(&a.config, None)?;
+    let subject = pipeline::SubjectSpec {
+        image: a.subject.to_string_lossy().into_owned(),
+        mask: a.subject_mask.map(|p| p.to_string_lossy().into_owned()),
+        background: a.background.map(|p| p.to_string_lossy().into_owned()),
+    };
+    let spec = pipeline::live_spec(
+        &a.device,
+        a.realtime,
+        a.looped,
+        subject,
+        &pipeline::LiveOutputs {
+            window: a.window,
+            virtual_camera: a.virtual_camera,
+            output: a.output,
+        },
+    );
+    let watcher = a
+        .watch_config
+        .then(|| ConfigWatcher::new(None, &a.config.configs, &a.config.sets, cfg.clone()));
+    execute_with(&spec, &cfg, &a.run, watcher)
+}
+
+fn devices() -> Result<(), Failure> {
+    let list = dtm_retarget::camera::v4l2::list_devices();
+    if list.is_empty() {
+        println!("no V4L2 devices found (/dev/video* is empty or unreadable)");
+        return Ok(());
+    }
+    for d in list {
+        let mut roles = Vec::new();
+        if d.capture {
+            roles.push("capture");
+        }
+        if d.output {
+            roles.push("output (virtual camera)");
+        }
+        println!(
+            "{}  {:?} ({})  {}",
+            d.path.display(),
+            d.name,
+            d.driver,
+            if roles.is_empty() {
+                "neither capture nor output".to_string()
+            } else {
+                roles.join(", ")
+            }
+        );
+        for f in &d.formats {
+            let sizes: Vec<String> = f
+                .sizes
+                .iter()
+                .map(|s| {
+                    let fps: Vec<String> = s.fps.iter().map(|r| format!("{r:.0}")).collect();
+                    if fps.is_empty() {
+                        format!("{}×{}", s.width, s.height)
+                    } else {
+                        format!("{}×{} @ {} fps", s.width, s.height, fps.join("/"))
+                    }
+                })
+                .collect();
+            println!(
+                "    {:<4}  {}: {}",
+                f.fourcc,
+                f.description,
+                sizes.join("; ")
+            );
+        }
+    }
+    Ok(())
+}
+
 fn execute(spec: &PipelineSpec, cfg: &Config, opts: &RunOpts) -> Result<(), Failure> {
+    execute_with(spec, cfg, opts, None)
+}
+
+/// Handles SIGUSR1 (re-learn the background), SIGUSR2 (re-capture the reference) and
+/// SIGHUP (re-read the config files) for headless live runs.
+fn control_signals(
+    controls: std::sync::Arc<Controls>,
+    reload: std::sync::Arc<std::sync::atomic::AtomicBool>,
+) -> Option<signal_hook::iterator::Handle> {
+    use signal_hook::consts::{SIGHUP, SIGUSR1, SIGUSR2};
+    let mut signals = signal_hook::iterator::Signals::new([SIGUSR1, SIGUSR2, SIGHUP]).ok()?;
+    let handle = signals.handle();
+    std::thread::Builder::new()
+        .name("signals".into())
+        .spawn(move || {
+            for s in signals.forever() {
+                match s {
+                    SIGUSR1 => {
+                        eprintln!("control: re-learning the background");
+                        controls.relearn_background();
+                    }
+                    SIGUSR2 => {
+                        eprintln!("control: re-capturing the reference pose");
+                        controls.recapture_reference();
+                    }
+                    _ => reload.store(true, std::sync::atomic::Ordering::SeqCst),
+                }
+            }
+        })
+        .ok()?;
+    Some(handle)
+}
+
+fn report_reload(r: Reload, controls: &Controls, current: &Config) {
+    match r {
+        Reload::Applied { changed, restart } => {
+            if !changed.is_empty() {
+                controls.publish(current.clone());
+                eprintln!("config: applied {}", changed.join(", "));
+            }
+            for k in restart {
+                eprintln!("warning: config: {k} is read when a run starts; restart to apply it");
+            }
+        }
+        Reload::Rejected(e) => {
+            let mut msg = e.to_string();
+            let mut src = std::error::Error::source(&e);
+            while let Some(c) = src {
+                msg.push_str(": ");
+                msg.push_str(&c.to_string());
+                src = c.source();
+            }
+            eprintln!("warning: config edit rejected, the previous values stay in force: {msg}");
+        }
+    }
+}
+
+fn execute_with(
+    spec: &PipelineSpec,
+    cfg: &Config,
+    opts: &RunOpts,
+    mut watcher: Option<ConfigWatcher>,
+) -> Result<(), Failure> {
     let (p, info) = pipeline::build(spec, cfg)?;
+    let mut preview = match &info.preview {
+        Some(slot) => {
+            let (w, h) = info.output_size.unwrap_or((640, 480));
+            Some(
+                Preview::open(
+                    &format!("dtm-retarget — {}", spec.source.name()),
+                    w,
+                    h,
+                    slot.clone(),
+                    info.controls.clone(),
+                )
+                .map_err(|e| Failure::Usage(e.into()))?,
+            )
+        }
+        None => None,
+    };
+    let reload = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let signals = spec
+        .source
+        .is_live()
+        .then(|| control_signals(info.controls.clone(), reload.clone()))
+        .flatten();
+    let watch_every = Duration::from_millis(cfg.live.watch_interval_ms);
+    let mut last_watch = std::time::Instant::now();
     let stop = StopToken::new();
     {
         let stop = stop.clone();
@@ -426,12 +654,32 @@ fn execute(spec: &PipelineSpec, cfg: &Config, opts: &RunOpts) -> Result<(), Fail
         b.enable_steady_tick(Duration::from_millis(200));
         b
     });
+    let controls = info.controls.clone();
     let (report, err) = p.run_report(&stop, |pr| {
         if let Some(b) = &bar {
             b.set_length(pr.total());
             b.set_position(pr.done());
         }
+        if let Some(w) = preview.as_mut() {
+            if w.tick() == PreviewEvent::Quit {
+                stop.stop();
+            }
+        }
+        if let Some(w) = watcher.as_mut() {
+            let forced = reload.swap(false, std::sync::atomic::Ordering::SeqCst);
+            if forced || last_watch.elapsed() >= watch_every {
+                last_watch = std::time::Instant::now();
+                let r = if forced { w.reload() } else { w.poll() };
+                if let Some(r) = r {
+                    report_reload(r, &controls, w.current());
+                }
+            }
+        }
     });
+    if let Some(h) = signals {
+        h.close();
+    }
+    drop(preview);
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
@@ -440,7 +688,8 @@ fn execute(spec: &PipelineSpec, cfg: &Config, opts: &RunOpts) -> Result<(), Fail
     if skipped > 0 {
         eprintln!(
             "warning: {}: skipped {skipped} undecodable packet(s) or frame(s); decoded {} frame(s)",
-            spec.source.path, report.frames
+            spec.source.name(),
+            report.frames
         );
     }
     if stop.is_stopped() && !opts.quiet {

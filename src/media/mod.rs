@@ -205,6 +205,9 @@ pub enum MediaError {
         /// The output's size.
         want: (u32, u32),
     },
+    /// A camera failed (cannot be opened, negotiated or read).
+    #[error(transparent)]
+    Camera(#[from] crate::camera::CameraError),
 }
 
 /// Opens a video file or an image-sequence pattern as a source.

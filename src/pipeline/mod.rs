@@ -7,8 +7,10 @@
 //! [`build`] opens the source and the outputs (failures there are input errors, found
 //! before processing) and returns a runnable [`Pipeline`].
 
+mod live;
 mod log;
 mod overlay;
+pub mod preview;
 mod stages;
 mod subject;
 
@@ -26,6 +28,10 @@ use crate::retarget::SubjectPose;
 use crate::runtime::{Item, LinkSpec, Pipeline};
 use crate::segment::Silhouette;
 
+pub use live::{
+    changed_keys, ConfigWatcher, ControlWatch, Controls, LiveConfig, PreviewSlot, Reload, View,
+    VirtualCameraSink, WindowSink,
+};
 pub use overlay::draw_overlay;
 pub use stages::{
     BackgroundStage, DtmLogSink, DtmStage, FileSource, RetargetStage, WarpStage, WriterSink,
@@ -145,12 +151,41 @@ impl SinkContent {
     }
 }
 
-/// The source of a pipeline.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// The source of a pipeline: a file (`path`) or a live device (`device`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SourceSpec {
     /// A video file, or an image-sequence pattern such as `dir/%05d.png`.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
     pub path: String,
+    /// A V4L2 camera (`/dev/videoN`), or a file standing in for one. A device makes the
+    /// pipeline live: its links drop the oldest frame when full (`[live]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub device: Option<String>,
+    /// A file standing in for a camera is paced at its own frame rate.
+    #[serde(default)]
+    pub realtime: bool,
+    /// A file standing in for a camera repeats until stopped.
+    #[serde(default, rename = "loop")]
+    pub looped: bool,
+}
+
+impl SourceSpec {
+    /// A file source.
+    pub fn file(path: &str) -> Self {
+        Self {
+            path: path.into(),
+            ..Self::default()
+        }
+    }
+    /// What the source reads, for messages.
+    pub fn name(&self) -> &str {
+        self.device.as_deref().unwrap_or(&self.path)
+    }
+    /// Whether the pipeline is live (a device source).
+    pub fn is_live(&self) -> bool {
+        self.device.is_some()
+    }
 }
 
 /// The subject of a retargeting pipeline.
@@ -178,14 +213,32 @@ pub struct StageSpec {
     pub link: Option<LinkSpec>,
 }
 
+/// Where a sink's frames go.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SinkTarget {
+    /// A file: video or PNG pattern (`path`), or a `.jsonl` log.
+    #[default]
+    File,
+    /// The preview window (live runs; `path` unused).
+    Window,
+    /// A v4l2loopback device (`path` = `/dev/videoN`).
+    VirtualCamera,
+}
+
 /// A sink of a pipeline.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SinkSpec {
     /// What it writes.
     pub content: SinkContent,
-    /// Where: a video file (`.mp4`, `.mov`, `.mkv`) or a PNG pattern (`dir/%05d.png`).
+    /// Where: a video file (`.mp4`, `.mov`, `.mkv`) or a PNG pattern (`dir/%05d.png`);
+    /// the device of a virtual camera.
+    #[serde(default)]
     pub path: String,
+    /// A file (default), the preview window or a virtual camera.
+    #[serde(default, skip_serializing_if = "is_file_target")]
+    pub target: SinkTarget,
     /// Its input link (default: `[links]`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub link: Option<LinkSpec>,
@@ -246,6 +299,10 @@ pub enum BuildError {
     },
 }
 
+fn is_file_target(t: &SinkTarget) -> bool {
+    *t == SinkTarget::File
+}
+
 fn issue(key: &str, value: impl std::fmt::Display, expected: &str) -> ConfigIssue {
     ConfigIssue {
         key: key.into(),
@@ -264,12 +321,38 @@ impl PipelineSpec {
     /// Every inconsistency at once (stage order, sink needs, output patterns).
     pub fn check(&self) -> Vec<ConfigIssue> {
         let mut v = Vec::new();
-        if self.source.path.trim().is_empty() {
-            v.push(issue(
+        match (&self.source.device, self.source.path.trim().is_empty()) {
+            (None, true) => v.push(issue(
                 "source.path",
                 "\"\"",
-                "a video file or an image pattern",
+                "a video file or an image pattern (or source.device for a camera)",
+            )),
+            (Some(d), false) => v.push(issue(
+                "source.device",
+                format!("{d:?}"),
+                "either source.path or source.device, not both",
+            )),
+            (Some(d), true) if d.trim().is_empty() => v.push(issue(
+                "source.device",
+                "\"\"",
+                "a camera (/dev/videoN) or a file standing in for one",
+            )),
+            _ => {}
+        }
+        if !self.source.is_live() && (self.source.realtime || self.source.looped) {
+            v.push(issue(
+                "source.realtime",
+                "true",
+                "source.realtime and source.loop only with source.device",
             ));
+        }
+        let windows = self
+            .sinks
+            .iter()
+            .filter(|s| s.target == SinkTarget::Window)
+            .count();
+        if windows > 1 {
+            v.push(issue("sinks", windows, "at most one window sink"));
         }
         let wants_subject = self
             .stages
@@ -318,7 +401,29 @@ impl PipelineSpec {
                 }
             }
             let lower = s.path.to_ascii_lowercase();
-            if s.content == SinkContent::DtmLog {
+            if s.target != SinkTarget::File {
+                if s.content != SinkContent::Output {
+                    v.push(issue(
+                        &format!("sinks[{i}].content"),
+                        s.content.name(),
+                        "\"output\" for a window or virtual-camera sink",
+                    ));
+                }
+                if !self.source.is_live() {
+                    v.push(issue(
+                        &format!("sinks[{i}].target"),
+                        format!("{:?}", s.target).to_lowercase(),
+                        "a live pipeline (source.device) for a window or virtual camera",
+                    ));
+                }
+                if s.target == SinkTarget::VirtualCamera && s.path.trim().is_empty() {
+                    v.push(issue(
+                        &format!("sinks[{i}].path"),
+                        "\"\"",
+                        "the virtual camera's device, e.g. /dev/video10",
+                    ));
+                }
+            } else if s.content == SinkContent::DtmLog {
                 if !(lower.ends_with(".jsonl") || lower.ends_with(".json")) {
                     v.push(issue(
                         &format!("sinks[{i}].path"),
@@ -377,6 +482,29 @@ pub struct BuildInfo {
     pub stream: media::StreamInfo,
     /// Undecodable packets skipped by the source so far.
     pub skipped: Arc<AtomicU64>,
+    /// The controls reaching the running stages (re-learn, re-capture, new config).
+    pub controls: Arc<Controls>,
+    /// The preview window's frame slot, when the pipeline has a window sink.
+    pub preview: Option<Arc<PreviewSlot>>,
+    /// The output's size (the subject still's), when the pipeline has the warp stage.
+    pub output_size: Option<(u32, u32)>,
+}
+
+/// Options of [`build_with`] beyond the description and the config.
+#[derive(Default)]
+pub struct BuildOptions {
+    /// A frame source to use instead of opening `spec.source` (a fake camera in tests).
+    pub source: Option<Box<dyn media::FrameSource>>,
+    /// Test aid: `(stage name, ms)` — that stage sleeps this long per frame, to show
+    /// what a slow stage does to a live pipeline. Also read from the environment
+    /// variable `DTM_TEST_SLOW_STAGE=name:ms`.
+    pub slow_stage: Option<(String, u64)>,
+}
+
+fn slow_stage_from_env() -> Option<(String, u64)> {
+    let v = std::env::var("DTM_TEST_SLOW_STAGE").ok()?;
+    let (name, ms) = v.split_once(':')?;
+    Some((name.to_string(), ms.parse().ok()?))
 }
 
 /// Opens the source and every output and wires the stages. Everything that can be
@@ -385,10 +513,20 @@ pub fn build(
     spec: &PipelineSpec,
     cfg: &Config,
 ) -> Result<(Pipeline<Frame>, BuildInfo), BuildError> {
+    build_with(spec, cfg, BuildOptions::default())
+}
+
+/// [`build`] with options.
+pub fn build_with(
+    spec: &PipelineSpec,
+    cfg: &Config,
+    opts: BuildOptions,
+) -> Result<(Pipeline<Frame>, BuildInfo), BuildError> {
     let problems = spec.check();
     if !problems.is_empty() {
         return Err(BuildError::Invalid(problems));
     }
+    let live = spec.source.is_live();
     let subject = match &spec.subject {
         Some(sub)
             if spec
@@ -417,57 +555,132 @@ pub fn build(
         ),
         None => None,
     };
-    let source = FileSource::open(&spec.source.path, &cfg.input).map_err(BuildError::Source)?;
+    let output_size = spec
+        .stages
+        .iter()
+        .any(|s| s.kind == StageKind::Warp)
+        .then(|| subject.as_ref().map(|s| s.image.dimensions()))
+        .flatten();
+    // Outputs that are devices are opened before the source, so that a camera is not
+    // started for nothing.
+    let mut vcams = Vec::new();
+    for s in spec
+        .sinks
+        .iter()
+        .filter(|s| s.target == SinkTarget::VirtualCamera)
+    {
+        let (w, h) = output_size.unwrap_or((640, 480));
+        let cam = crate::camera::VirtualCamera::open(
+            std::path::Path::new(&s.path),
+            cfg.live.virtual_camera_format,
+            w,
+            h,
+        )
+        .map_err(|e| BuildError::Sink {
+            sink: s.path.clone(),
+            source: MediaError::Camera(e),
+        })?;
+        vcams.push(Some(cam));
+    }
+    let source = match (opts.source, &spec.source.device) {
+        (Some(src), _) => FileSource::from_source(src),
+        (None, Some(dev)) => FileSource::from_source(
+            crate::camera::open_live_source(
+                dev,
+                &cfg.camera,
+                &cfg.input,
+                spec.source.realtime,
+                spec.source.looped,
+            )
+            .map_err(BuildError::Source)?,
+        ),
+        (None, None) => {
+            FileSource::open(&spec.source.path, &cfg.input).map_err(BuildError::Source)?
+        }
+    };
     let info = source.info().clone();
-    let built = BuildInfo {
+    let controls = Controls::new(cfg);
+    let mut built = BuildInfo {
         stream: info.clone(),
         skipped: source.skipped_counter(),
+        controls: controls.clone(),
+        preview: None,
+        output_size,
     };
+    let slow = opts.slow_stage.or_else(slow_stage_from_env);
     let mut p = Pipeline::new("decode", Box::new(source));
-    let default_link = cfg.links.spec();
+    let default_link = if live {
+        cfg.live.link()
+    } else {
+        cfg.links.spec()
+    };
     for st in &spec.stages {
         let link = st.link.unwrap_or(default_link);
-        match st.kind {
-            StageKind::Background => {
-                p.stage(
-                    st.kind.name(),
-                    Box::new(BackgroundStage::new(&cfg.background, &cfg.silhouette)),
-                    link,
-                );
-            }
-            StageKind::Dtm => {
-                p.stage(st.kind.name(), Box::new(DtmStage::new(&cfg.dtm)), link);
-            }
+        let stage: Box<dyn crate::runtime::Stage<Frame>> = match st.kind {
+            StageKind::Background => Box::new(
+                BackgroundStage::new(&cfg.background, &cfg.silhouette)
+                    .with_controls(controls.watch()),
+            ),
+            StageKind::Dtm => Box::new(DtmStage::new(&cfg.dtm).with_controls(controls.watch())),
             StageKind::Retarget => {
                 let sub = subject.clone().expect("checked: a subject");
-                p.stage(
-                    st.kind.name(),
-                    Box::new(RetargetStage::new(&cfg.retarget, sub)),
-                    link,
-                );
+                Box::new(RetargetStage::new(&cfg.retarget, sub).with_controls(controls.watch()))
             }
             StageKind::Warp => {
                 let sub = subject.clone().expect("checked: a subject");
-                p.stage(
-                    st.kind.name(),
-                    Box::new(WarpStage::new(&cfg.warp, &cfg.output, sub, plate.clone())),
-                    link,
-                );
+                Box::new(
+                    WarpStage::new(&cfg.warp, &cfg.output, sub, plate.clone())
+                        .with_controls(controls.watch()),
+                )
             }
-        }
+        };
+        let stage = match &slow {
+            Some((name, ms)) if name == st.kind.name() => {
+                Box::new(stages::SlowStage::new(stage, *ms))
+                    as Box<dyn crate::runtime::Stage<Frame>>
+            }
+            _ => stage,
+        };
+        p.stage(st.kind.name(), stage, link);
     }
     let mut used = std::collections::HashMap::<&str, u32>::new();
+    let mut vcams = vcams.into_iter();
     for s in &spec.sinks {
+        match s.target {
+            SinkTarget::Window => {
+                let slot = PreviewSlot::new();
+                built.preview = Some(slot.clone());
+                p.sink(
+                    "window",
+                    Box::new(WindowSink::new(slot)),
+                    s.link.unwrap_or(default_link),
+                );
+                continue;
+            }
+            SinkTarget::VirtualCamera => {
+                let cam = vcams.next().flatten().expect("opened above");
+                p.sink(
+                    "virtual_camera",
+                    Box::new(VirtualCameraSink::new(cam)),
+                    s.link.unwrap_or(default_link),
+                );
+                continue;
+            }
+            SinkTarget::File => {}
+        }
+        // A live recording has its own, longer link: it drops only when the encoder
+        // falls behind for a while.
+        let file_link = s.link.unwrap_or(if live {
+            cfg.live.recording_link()
+        } else {
+            default_link
+        });
         if s.content == SinkContent::DtmLog {
             let sink = DtmLogSink::create(&s.path).map_err(|source| BuildError::Sink {
                 sink: s.path.clone(),
                 source,
             })?;
-            p.sink(
-                s.content.name(),
-                Box::new(sink),
-                s.link.unwrap_or(default_link),
-            );
+            p.sink(s.content.name(), Box::new(sink), file_link);
             continue;
         }
         let writer = media::open_writer(&s.path, &cfg.encoder, info.frame_rate, info.time_base)
@@ -487,7 +700,7 @@ pub fn build(
         p.sink(
             &name,
             Box::new(WriterSink::new(s.content, writer, alpha)),
-            s.link.unwrap_or(default_link),
+            file_link,
         );
     }
     Ok((p, built))
@@ -505,6 +718,7 @@ pub fn analyze_spec(
         sinks.push(SinkSpec {
             content: SinkContent::DtmLog,
             path: l.into(),
+            target: SinkTarget::File,
             link: None,
         });
     }
@@ -512,6 +726,7 @@ pub fn analyze_spec(
         sinks.push(SinkSpec {
             content: SinkContent::PerformerMasks,
             path: m.into(),
+            target: SinkTarget::File,
             link: None,
         });
     }
@@ -519,14 +734,13 @@ pub fn analyze_spec(
         sinks.push(SinkSpec {
             content: SinkContent::Overlay,
             path: o.into(),
+            target: SinkTarget::File,
             link: None,
         });
     }
     PipelineSpec {
         name: "analyze".into(),
-        source: SourceSpec {
-            path: performer.into(),
-        },
+        source: SourceSpec::file(performer),
         subject: None,
         stages: vec![
             StageSpec {
@@ -587,6 +801,7 @@ pub fn transcode_spec(
         SinkSpec {
             content: SinkContent::Output,
             path: out.output.clone(),
+            target: SinkTarget::File,
             link: None,
         },
     );
@@ -594,6 +809,7 @@ pub fn transcode_spec(
         spec.sinks.push(SinkSpec {
             content: SinkContent::SubjectMasks,
             path: m.clone(),
+            target: SinkTarget::File,
             link: None,
         });
     }
@@ -601,8 +817,78 @@ pub fn transcode_spec(
         spec.sinks.push(SinkSpec {
             content: SinkContent::SideBySide,
             path: m.clone(),
+            target: SinkTarget::File,
             link: None,
         });
     }
     spec
+}
+
+/// What `dtm-retarget live` shows the result on.
+#[derive(Clone, Debug, Default)]
+pub struct LiveOutputs {
+    /// The preview window.
+    pub window: bool,
+    /// A v4l2loopback device.
+    pub virtual_camera: Option<String>,
+    /// A recording (video file or PNG pattern).
+    pub output: Option<String>,
+}
+
+/// The pipeline of `dtm-retarget live`: a device (or a file standing in for one)
+/// through every stage to the window, a virtual camera and/or a recording.
+pub fn live_spec(
+    device: &str,
+    realtime: bool,
+    looped: bool,
+    subject: SubjectSpec,
+    out: &LiveOutputs,
+) -> PipelineSpec {
+    let mut sinks = Vec::new();
+    if out.window {
+        sinks.push(SinkSpec {
+            content: SinkContent::Output,
+            path: String::new(),
+            target: SinkTarget::Window,
+            link: None,
+        });
+    }
+    if let Some(v) = &out.virtual_camera {
+        sinks.push(SinkSpec {
+            content: SinkContent::Output,
+            path: v.clone(),
+            target: SinkTarget::VirtualCamera,
+            link: None,
+        });
+    }
+    if let Some(o) = &out.output {
+        sinks.push(SinkSpec {
+            content: SinkContent::Output,
+            path: o.clone(),
+            target: SinkTarget::File,
+            link: None,
+        });
+    }
+    let stages = [
+        StageKind::Background,
+        StageKind::Dtm,
+        StageKind::Retarget,
+        StageKind::Warp,
+    ]
+    .into_iter()
+    .map(|kind| StageSpec { kind, link: None })
+    .collect();
+    PipelineSpec {
+        name: "live".into(),
+        source: SourceSpec {
+            path: String::new(),
+            device: Some(device.into()),
+            realtime,
+            looped,
+        },
+        subject: Some(subject),
+        stages,
+        sinks,
+        config: toml::Table::new(),
+    }
 }

@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use image::GrayImage;
 
+use super::live::ControlWatch;
 use super::Subject;
 use super::{draw_overlay, Frame, SinkContent};
 use crate::dtm::{DtmConfig, DtmTracker, TrackState};
@@ -53,8 +54,10 @@ impl FileSource {
 
 impl Source<Frame> for FileSource {
     fn next(&mut self) -> Result<Option<Frame>, BoxError> {
-        let entered = Instant::now();
         let next = self.inner.next_frame();
+        // A frame enters the pipeline when it is available (decoded, or captured and
+        // converted): waiting for a paced or live source is not latency.
+        let entered = Instant::now();
         self.skipped.store(self.inner.skipped(), Ordering::Relaxed);
         Ok(next?.map(|(timing, img)| Frame {
             timing,
@@ -78,6 +81,7 @@ pub struct BackgroundStage {
     bg: BackgroundConfig,
     sil: SilhouetteConfig,
     seg: Option<Segmenter>,
+    controls: Option<ControlWatch>,
 }
 
 impl BackgroundStage {
@@ -87,12 +91,33 @@ impl BackgroundStage {
             bg: bg.clone(),
             sil: sil.clone(),
             seg: None,
+            controls: None,
         }
+    }
+
+    /// Follows live controls: re-learn requests and new config values.
+    pub fn with_controls(mut self, c: ControlWatch) -> Self {
+        self.controls = Some(c);
+        self
     }
 }
 
 impl Stage<Frame> for BackgroundStage {
     fn process(&mut self, mut f: Frame, out: &mut Output<'_, Frame>) -> Result<(), BoxError> {
+        if let Some(c) = self.controls.as_mut() {
+            if let Some(cfg) = c.config() {
+                self.bg = cfg.background.clone();
+                self.sil = cfg.silhouette.clone();
+                if let Some(seg) = self.seg.as_mut() {
+                    seg.set_config(&self.bg, &self.sil);
+                }
+            }
+            if c.relearn() {
+                if let Some(seg) = self.seg.as_mut() {
+                    seg.relearn();
+                }
+            }
+        }
         let (w, h) = f.image.dimensions();
         if self.seg.as_ref().map(|s| s.size()) != Some((w, h)) {
             self.seg = Some(Segmenter::new(&self.bg, &self.sil, w, h));
@@ -108,6 +133,7 @@ impl Stage<Frame> for BackgroundStage {
 /// Critical points, the DTM, tracking and update (stage `dtm`).
 pub struct DtmStage {
     tracker: DtmTracker,
+    controls: Option<ControlWatch>,
 }
 
 impl DtmStage {
@@ -115,12 +141,27 @@ impl DtmStage {
     pub fn new(cfg: &DtmConfig) -> Self {
         Self {
             tracker: DtmTracker::new(cfg),
+            controls: None,
         }
+    }
+
+    /// Follows live controls: re-capture requests and new config values.
+    pub fn with_controls(mut self, c: ControlWatch) -> Self {
+        self.controls = Some(c);
+        self
     }
 }
 
 impl Stage<Frame> for DtmStage {
     fn process(&mut self, mut f: Frame, out: &mut Output<'_, Frame>) -> Result<(), BoxError> {
+        if let Some(c) = self.controls.as_mut() {
+            if let Some(cfg) = c.config() {
+                self.tracker.set_config(&cfg.dtm);
+            }
+            if c.recapture() {
+                self.tracker.recapture_reference();
+            }
+        }
         let dtm = self.tracker.update(f.silhouette.as_deref());
         f.dtm = Some(Arc::new(dtm.clone()));
         out.push(f);
@@ -138,6 +179,7 @@ pub struct RetargetStage {
     retargeter: Option<Retargeter>,
     last: Option<Arc<SubjectPose>>,
     warned_flips: bool,
+    controls: Option<ControlWatch>,
 }
 
 impl RetargetStage {
@@ -149,12 +191,22 @@ impl RetargetStage {
             retargeter: None,
             last: None,
             warned_flips: false,
+            controls: None,
         }
+    }
+
+    /// Follows live config changes (they apply from the next reference pose).
+    pub fn with_controls(mut self, c: ControlWatch) -> Self {
+        self.controls = Some(c);
+        self
     }
 }
 
 impl Stage<Frame> for RetargetStage {
     fn process(&mut self, mut f: Frame, out: &mut Output<'_, Frame>) -> Result<(), BoxError> {
+        if let Some(cfg) = self.controls.as_mut().and_then(|c| c.config()) {
+            self.cfg = cfg.retarget.clone();
+        }
         if let (Some(d), Some(sil)) = (f.dtm.as_deref(), f.silhouette.as_deref()) {
             if d.is_reference {
                 let r = Retargeter::new(&self.cfg, d, sil, &self.subject.silhouette)?;
@@ -204,6 +256,7 @@ pub struct WarpStage {
     /// The unchanged still, composited: shown before the reference frame.
     still: Option<Arc<RgbaImage>>,
     last: Option<Arc<RgbaImage>>,
+    controls: Option<ControlWatch>,
 }
 
 impl WarpStage {
@@ -230,7 +283,14 @@ impl WarpStage {
             scratch: RgbaImage::new(w, h),
             still: None,
             last: None,
+            controls: None,
         }
+    }
+
+    /// Follows live config changes (warp parameters, background colour).
+    pub fn with_controls(mut self, c: ControlWatch) -> Self {
+        self.controls = Some(c);
+        self
     }
 
     /// Composites `img` (alpha = matte) over the chosen background, in place.
@@ -256,6 +316,16 @@ impl WarpStage {
 
 impl Stage<Frame> for WarpStage {
     fn process(&mut self, mut f: Frame, out: &mut Output<'_, Frame>) -> Result<(), BoxError> {
+        if let Some(cfg) = self.controls.as_mut().and_then(|c| c.config()) {
+            if &cfg.warp != self.warper.config() {
+                let (w, h) = self.warper.size();
+                self.warper = Warper::new(&cfg.warp, w, h);
+            }
+            if cfg.output != self.out_cfg {
+                self.out_cfg = cfg.output.clone();
+                self.still = None;
+            }
+        }
         let result = match f.subject_pose.as_deref() {
             Some(p) if !p.ids.is_empty() => {
                 match self.warper.warp_into(
@@ -438,5 +508,31 @@ impl Sink<Frame> for WriterSink {
     fn finish(&mut self) -> Result<(), BoxError> {
         self.writer.finish()?;
         Ok(())
+    }
+}
+
+/// Test aid: a stage made slow on purpose (see `BuildOptions::slow_stage`).
+pub struct SlowStage {
+    inner: Box<dyn Stage<Frame>>,
+    delay: std::time::Duration,
+}
+
+impl SlowStage {
+    /// `inner`, sleeping `ms` before each frame.
+    pub fn new(inner: Box<dyn Stage<Frame>>, ms: u64) -> Self {
+        Self {
+            inner,
+            delay: std::time::Duration::from_millis(ms),
+        }
+    }
+}
+
+impl Stage<Frame> for SlowStage {
+    fn process(&mut self, f: Frame, out: &mut Output<'_, Frame>) -> Result<(), BoxError> {
+        std::thread::sleep(self.delay);
+        self.inner.process(f, out)
+    }
+    fn flush(&mut self, out: &mut Output<'_, Frame>) -> Result<(), BoxError> {
+        self.inner.flush(out)
     }
 }

@@ -585,7 +585,7 @@ impl<T: Item + Clone> Pipeline<T> {
         // Wait, ticking the observer.
         while handles.iter().any(|h| !h.is_finished()) {
             tick(&progress);
-            thread::sleep(Duration::from_millis(50));
+            thread::sleep(Duration::from_millis(10));
         }
         tick(&progress);
         let mut stats = Vec::new();

@@ -270,6 +270,17 @@ impl BackgroundModel {
         self.frames = 0;
     }
 
+    /// New parameters: kept learnt state unless the number of components changes (then
+    /// the model starts learning again).
+    pub fn set_config(&mut self, cfg: &BackgroundConfig) {
+        if cfg.components != self.cfg.components {
+            *self = Self::new(cfg, self.width, self.height);
+            return;
+        }
+        self.cfg = cfg.clone();
+        self.p = Params::new(cfg);
+    }
+
     /// Statistics of the last frame.
     pub fn stats(&self) -> BackgroundStats {
         self.stats

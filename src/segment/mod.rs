@@ -439,6 +439,13 @@ impl Segmenter {
         }
     }
 
+    /// New parameters for the running model (live tuning): the learnt background is
+    /// kept unless the number of components changes.
+    pub fn set_config(&mut self, bg: &BackgroundConfig, sil: &SilhouetteConfig) {
+        self.sil = sil.clone();
+        self.model.set_config(bg);
+    }
+
     /// Forgets the background and learns it again from the next frames.
     pub fn relearn(&mut self) {
         self.model.relearn();
