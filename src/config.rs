@@ -277,6 +277,8 @@ impl ConfigLoader {
         section!(warp);
         section!(encoder);
         section!(output);
+        section!(camera);
+        section!(live);
         let mut c = Checker::new();
         cfg.validate("", &mut c);
         issues.extend(c.into_issues());

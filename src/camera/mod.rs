@@ -317,6 +317,7 @@ pub struct CameraSource {
     start: Option<Instant>,
     index: u64,
     bad: u64,
+    captured: Option<Instant>,
 }
 
 /// Time base of camera timestamps: microseconds.
@@ -341,6 +342,7 @@ impl CameraSource {
             start: None,
             index: 0,
             bad: 0,
+            captured: None,
         }
     }
 
@@ -362,6 +364,7 @@ impl FrameSource for CameraSource {
                 .next_buffer(&mut self.buf)
                 .map_err(MediaError::Camera)?;
             let now = Instant::now();
+            self.captured = Some(now);
             let start = *self.start.get_or_insert(now);
             let mut img = RgbImage::new(self.mode.width, self.mode.height);
             let r = match self.mode.format {
@@ -398,6 +401,10 @@ impl FrameSource for CameraSource {
 
     fn skipped(&self) -> u64 {
         self.bad
+    }
+
+    fn captured_at(&self) -> Option<Instant> {
+        self.captured
     }
 }
 

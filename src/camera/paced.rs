@@ -25,6 +25,7 @@ pub struct PacedSource {
     first_pts: Option<i64>,
     index: u64,
     skipped_before: u64,
+    captured: Option<Instant>,
 }
 
 impl PacedSource {
@@ -53,6 +54,7 @@ impl PacedSource {
             first_pts: None,
             index: 0,
             skipped_before: 0,
+            captured: None,
         })
     }
 
@@ -72,6 +74,7 @@ impl PacedSource {
             first_pts: None,
             index: 0,
             skipped_before: 0,
+            captured: None,
         }
     }
 }
@@ -107,12 +110,19 @@ impl FrameSource for PacedSource {
         if self.realtime {
             let start = *self.start.get_or_insert_with(Instant::now);
             let secs = ((t.pts - first) as f64 * t.time_base.as_f64()).max(0.0);
-            sleep_until(start + std::time::Duration::from_secs_f64(secs));
+            let due = start + std::time::Duration::from_secs_f64(secs);
+            sleep_until(due);
+            // The frame was "captured" when it was due, even if we are late.
+            self.captured = Some(due);
         }
         Ok(Some((t, img)))
     }
 
     fn skipped(&self) -> u64 {
         self.skipped_before + self.inner.skipped()
+    }
+
+    fn captured_at(&self) -> Option<Instant> {
+        self.captured
     }
 }

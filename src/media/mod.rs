@@ -86,6 +86,11 @@ pub trait FrameSource: Send {
     fn skipped(&self) -> u64 {
         0
     }
+    /// When the last frame was captured, for live sources (a camera's dequeue time; a
+    /// paced file's due time). `None`: when it was returned.
+    fn captured_at(&self) -> Option<std::time::Instant> {
+        None
+    }
 }
 
 /// A picture to write.

@@ -57,7 +57,7 @@ impl Source<Frame> for FileSource {
         let next = self.inner.next_frame();
         // A frame enters the pipeline when it is available (decoded, or captured and
         // converted): waiting for a paced or live source is not latency.
-        let entered = Instant::now();
+        let entered = self.inner.captured_at().unwrap_or_else(Instant::now);
         self.skipped.store(self.inner.skipped(), Ordering::Relaxed);
         Ok(next?.map(|(timing, img)| Frame {
             timing,
