@@ -321,7 +321,8 @@ fn validate(a: ValidateArgs) -> Result<(), Failure> {
 fn run_file(a: RunArgs) -> Result<(), Failure> {
     let text = std::fs::read_to_string(&a.pipeline)
         .with_context(|| format!("cannot read {}", a.pipeline.display()))?;
-    // `--set source.path=…` and `--set sinks…` address the pipeline; other keys the config.
+    // `--set source.…`, `--set subject.…` and `--set name=…` address the pipeline; other
+    // keys the config.
     let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
         anyhow!(
             "{} is not valid TOML: {}",
@@ -332,7 +333,7 @@ fn run_file(a: RunArgs) -> Result<(), Failure> {
     let mut config_sets = Vec::new();
     for s in &a.config.sets {
         let key = s.split('=').next().unwrap_or("");
-        if key.starts_with("source.") || key == "name" {
+        if key.starts_with("source.") || key.starts_with("subject.") || key == "name" {
             let t = dtm_retarget::config::parse_assignment(s)?;
             merge(&mut table, t);
         } else {

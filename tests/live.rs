@@ -552,3 +552,33 @@ fn an_unplugged_mjpeg_camera_still_leaves_a_playable_recording() {
     let (frames, _, _) = ffprobe(&rec);
     assert_eq!(frames, 20, "every captured frame is in the recording");
 }
+
+#[test]
+fn the_webcam_pipelines_are_valid_and_fail_clearly_without_hardware() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let d = tmpdir("live-pipelines");
+    let (clip, still) = inputs(&d, 10);
+    for name in ["webcam-mirror.toml", "webcam-virtual-camera.toml"] {
+        let p = root.join("pipelines").join(name);
+        let o = bin().arg("validate").arg(&p).output().unwrap();
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+    }
+    let run = |name: &str, display: bool| {
+        let mut c = bin();
+        c.arg("run")
+            .arg(root.join("pipelines").join(name))
+            .args(["--set", &format!("source.device={}", s(&clip))])
+            .args(["--set", &format!("subject.image={}", s(&still))])
+            .arg("--quiet");
+        if !display {
+            c.env_remove("DISPLAY");
+        }
+        c.output().unwrap()
+    };
+    // No loopback module on these machines: the virtual camera's device is missing.
+    let o = run("webcam-virtual-camera.toml", true);
+    one_line_error(&o, 2, "/dev/video10");
+    // No display: the window cannot open (everything before it was built).
+    let o = run("webcam-mirror.toml", false);
+    one_line_error(&o, 2, "cannot open the preview window");
+}
