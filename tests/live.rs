@@ -203,13 +203,23 @@ fn sigint_ends_a_looped_run_with_a_playable_recording() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Three loops of a one-second clip.
-    std::thread::sleep(Duration::from_millis(3000));
-    let _ = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status();
+    // Three loops of a one-second clip; the headless controls by signal on the way.
+    let kill = |sig: &str| {
+        let _ = Command::new("kill")
+            .args([sig, &child.id().to_string()])
+            .status();
+    };
+    std::thread::sleep(Duration::from_millis(1500));
+    kill("-USR2");
+    std::thread::sleep(Duration::from_millis(500));
+    kill("-USR1");
+    std::thread::sleep(Duration::from_millis(1000));
+    kill("-INT");
     let o = child.wait_with_output().unwrap();
-    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("control: re-capturing the reference pose"), "{err}");
+    assert!(err.contains("control: re-learning the background"), "{err}");
     let (frames, _, duration) = ffprobe(&out);
     assert!(frames > 40, "{frames} frames");
     assert!(duration > 1.4, "{duration} s");
@@ -581,4 +591,81 @@ fn the_webcam_pipelines_are_valid_and_fail_clearly_without_hardware() {
     // No display: the window cannot open (everything before it was built).
     let o = run("webcam-mirror.toml", false);
     one_line_error(&o, 2, "cannot open the preview window");
+}
+
+/// Per frame: (index, is the reference frame, has a silhouette).
+struct Track(Arc<Mutex<Vec<(u64, bool, bool)>>>);
+
+impl Sink<Frame> for Track {
+    fn consume(&mut self, f: &Frame) -> Result<(), BoxError> {
+        let reference = f.dtm.as_ref().is_some_and(|d| d.is_reference);
+        self.0
+            .lock()
+            .unwrap()
+            .push((f.timing.index, reference, f.silhouette.is_some()));
+        Ok(())
+    }
+}
+
+#[test]
+fn controls_relearn_the_background_and_recapture_the_reference() {
+    let d = tmpdir("live-controls");
+    let (_, still) = inputs(&d, 2);
+    let sc = scene(150);
+    let cfg = CameraConfig {
+        width_px: 320,
+        height_px: 240,
+        ..CameraConfig::default()
+    };
+    let cam = FakeCamera::open("/dev/video7", &typical_webcam(), &cfg, Box::new(move |i| {
+        sc.render(i as u32).0
+    }))
+    .unwrap()
+    .unplug_after(150);
+    let mut config = Config::default();
+    config.live.link_policy = dtm_retarget::runtime::LinkPolicy::Block;
+    let (mut p, info) = pipeline::build_with(
+        &fake_spec(&still, &LiveOutputs::default()),
+        &config,
+        BuildOptions {
+            source: Some(Box::new(CameraSource::new(Box::new(cam)))),
+            ..BuildOptions::default()
+        },
+    )
+    .unwrap();
+    let seen = Arc::new(Mutex::new(Vec::new()));
+    p.sink("track", Box::new(Track(seen.clone())), config.live.link());
+    let controls = info.controls.clone();
+    let progress = p.progress();
+    let mut asked = (false, false);
+    let (_, _err) = p.run_report(&StopToken::new(), |_| {
+        // Ask for a new reference once tracking has gone on a while, then for a new
+        // background.
+        let done = progress.done();
+        if done >= 70 && !asked.0 {
+            controls.recapture_reference();
+            asked.0 = true;
+        }
+        if done >= 110 && !asked.1 {
+            controls.relearn_background();
+            asked.1 = true;
+        }
+    });
+    assert!(asked.0 && asked.1);
+    let seen = seen.lock().unwrap();
+    let refs: Vec<u64> = seen.iter().filter(|f| f.1).map(|f| f.0).collect();
+    assert!(refs.len() >= 2, "reference frames {refs:?}");
+    assert!(refs[1] >= 70, "reference frames {refs:?}");
+    // Re-learning: a run of frames without a silhouette after frame 110 while the
+    // model learns the scene again (with the performer in view it learns them too).
+    let gap: Vec<u64> = seen
+        .iter()
+        .filter(|f| f.0 > 110 && !f.2)
+        .map(|f| f.0)
+        .collect();
+    assert!(
+        gap.len() as u32 >= config.background.learn_frames / 2,
+        "frames without silhouette after the re-learn: {gap:?}"
+    );
+    assert!(seen.iter().filter(|f| f.0 < 110 && f.0 > 40).all(|f| f.2));
 }
