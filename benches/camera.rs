@@ -33,6 +33,16 @@ fn bench(c: &mut Criterion) {
         c.bench_function(&format!("camera/yuyv_to_rgb/{w}x{h}"), |b| {
             b.iter(|| yuyv_to_rgb_into(black_box(&yuyv), w as usize * 2, &mut out).unwrap())
         });
+        c.bench_function(&format!("camera/yuyv_to_rgb_plain/{w}x{h}"), |b| {
+            b.iter(|| {
+                dtm_retarget::camera::convert::yuyv_to_rgb_reference_into(
+                    black_box(&yuyv),
+                    w as usize * 2,
+                    &mut out,
+                )
+                .unwrap()
+            })
+        });
         c.bench_function(&format!("camera/mjpeg_to_rgb/{w}x{h}"), |b| {
             b.iter(|| mjpeg_to_rgb_into(black_box(&jpeg), &mut out).unwrap())
         });

@@ -218,7 +218,10 @@ fn sigint_ends_a_looped_run_with_a_playable_recording() {
     let o = child.wait_with_output().unwrap();
     let err = stderr(&o);
     assert!(o.status.success(), "{err}");
-    assert!(err.contains("control: re-capturing the reference pose"), "{err}");
+    assert!(
+        err.contains("control: re-capturing the reference pose"),
+        "{err}"
+    );
     assert!(err.contains("control: re-learning the background"), "{err}");
     let (frames, _, duration) = ffprobe(&out);
     assert!(frames > 40, "{frames} frames");
@@ -617,9 +620,12 @@ fn controls_relearn_the_background_and_recapture_the_reference() {
         height_px: 240,
         ..CameraConfig::default()
     };
-    let cam = FakeCamera::open("/dev/video7", &typical_webcam(), &cfg, Box::new(move |i| {
-        sc.render(i as u32).0
-    }))
+    let cam = FakeCamera::open(
+        "/dev/video7",
+        &typical_webcam(),
+        &cfg,
+        Box::new(move |i| sc.render(i as u32).0),
+    )
     .unwrap()
     .unplug_after(150);
     let mut config = Config::default();

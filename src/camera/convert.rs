@@ -37,6 +37,9 @@ pub enum ConvertError {
     /// YUYV needs an even width.
     #[error("YUYV needs an even width, got {0}")]
     OddWidth(u32),
+    /// The SIMD converter refused the frame.
+    #[error("YUYV conversion failed: {0}")]
+    Yuv(String),
     /// The JPEG data could not be decoded.
     #[error("cannot decode the MJPEG frame")]
     Jpeg(#[source] image::ImageError),
@@ -80,10 +83,7 @@ fn rgb_to_uv(r: i32, g: i32, b: i32) -> (u8, u8) {
     (clamp8(u), clamp8(v))
 }
 
-/// Converts a packed YUYV frame (`Y0 U Y1 V`, `stride` bytes per row) into `out`, whose
-/// size is the frame's size. Nothing is allocated.
-pub fn yuyv_to_rgb_into(src: &[u8], stride: usize, out: &mut RgbImage) -> Result<(), ConvertError> {
-    let (w, h) = out.dimensions();
+fn check_yuyv(src: &[u8], stride: usize, w: u32, h: u32) -> Result<usize, ConvertError> {
     if w % 2 != 0 {
         return Err(ConvertError::OddWidth(w));
     }
@@ -102,6 +102,48 @@ pub fn yuyv_to_rgb_into(src: &[u8], stride: usize, out: &mut RgbImage) -> Result
             height: h,
         });
     }
+    Ok(stride)
+}
+
+/// Converts a packed YUYV frame (`Y0 U Y1 V`, `stride` bytes per row) into `out`, whose
+/// size is the frame's size. Nothing is allocated. SIMD through the `yuv` crate; checked
+/// against [`yuyv_to_rgb_reference_into`].
+pub fn yuyv_to_rgb_into(src: &[u8], stride: usize, out: &mut RgbImage) -> Result<(), ConvertError> {
+    let (w, h) = out.dimensions();
+    let stride = check_yuyv(src, stride, w, h)?;
+    if w == 0 || h == 0 {
+        return Ok(());
+    }
+    let full = stride * h as usize;
+    if src.len() < full {
+        // The last row is not padded: the SIMD path wants whole rows.
+        return yuyv_to_rgb_reference_into(src, stride, out);
+    }
+    let packed = yuv::YuvPackedImage {
+        yuy: &src[..full],
+        yuy_stride: stride as u32,
+        width: w,
+        height: h,
+    };
+    yuv::yuyv422_to_rgb(
+        &packed,
+        out.as_mut(),
+        w * 3,
+        yuv::YuvRange::Limited,
+        yuv::YuvStandardMatrix::Bt601,
+    )
+    .map_err(|e| ConvertError::Yuv(e.to_string()))
+}
+
+/// The plain integer version of [`yuyv_to_rgb_into`] (BT.601, limited range).
+pub fn yuyv_to_rgb_reference_into(
+    src: &[u8],
+    stride: usize,
+    out: &mut RgbImage,
+) -> Result<(), ConvertError> {
+    let (w, h) = out.dimensions();
+    let stride = check_yuyv(src, stride, w, h)?;
+    let row_bytes = w as usize * 2;
     let dst = out.as_mut();
     for y in 0..h as usize {
         let s = &src[y * stride..y * stride + row_bytes];
@@ -312,6 +354,47 @@ mod tests {
             }
         }
         assert!(worst <= 1.5, "worst error {worst} levels");
+    }
+
+    #[test]
+    fn the_fast_yuyv_path_matches_the_plain_one() {
+        // Random legal limited-range samples (Y in [16, 235], chroma in [16, 240]; the
+        // SIMD path clamps Y outside that range first, the plain one does not), rows
+        // padded like a driver's.
+        let (w, h, stride) = (62u32, 17u32, 140usize);
+        let mut seed = 12345u64;
+        let src: Vec<u8> = (0..stride * h as usize)
+            .map(|i| {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let r = (seed >> 33) as u32;
+                if i % 2 == 0 {
+                    (16 + r % 220) as u8
+                } else {
+                    (16 + r % 225) as u8
+                }
+            })
+            .collect();
+        let mut fast = RgbImage::new(w, h);
+        let mut plain = RgbImage::new(w, h);
+        yuyv_to_rgb_into(&src, stride, &mut fast).unwrap();
+        yuyv_to_rgb_reference_into(&src, stride, &mut plain).unwrap();
+        let diffs: Vec<(i32, usize)> = fast
+            .as_raw()
+            .iter()
+            .zip(plain.as_raw())
+            .enumerate()
+            .map(|(i, (&a, &b))| ((i32::from(a) - i32::from(b)).abs(), i))
+            .collect();
+        let worst = diffs.iter().map(|d| d.0).max().unwrap();
+        let mean = diffs.iter().map(|d| f64::from(d.0)).sum::<f64>() / diffs.len() as f64;
+        assert!(worst <= 2, "fast and plain paths differ by {worst} levels");
+        assert!(mean < 0.8, "mean difference {mean:.2} levels");
+        assert!(matches!(
+            yuyv_to_rgb_into(&src[..100], stride, &mut fast),
+            Err(ConvertError::Short { .. })
+        ));
     }
 
     #[test]

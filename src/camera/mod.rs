@@ -318,6 +318,7 @@ pub struct CameraSource {
     index: u64,
     bad: u64,
     captured: Option<Instant>,
+    waited: Duration,
 }
 
 /// Time base of camera timestamps: microseconds.
@@ -343,6 +344,7 @@ impl CameraSource {
             index: 0,
             bad: 0,
             captured: None,
+            waited: Duration::ZERO,
         }
     }
 
@@ -359,11 +361,15 @@ impl FrameSource for CameraSource {
 
     fn next_frame(&mut self) -> Result<Option<(Timing, RgbImage)>, MediaError> {
         let period_us = (1e6 / self.mode.fps.max(1.0)).round() as i64;
+        self.waited = Duration::ZERO;
         loop {
+            let t0 = Instant::now();
             self.dev
                 .next_buffer(&mut self.buf)
                 .map_err(MediaError::Camera)?;
             let now = Instant::now();
+            // Waiting for the camera is not processing.
+            self.waited += now - t0;
             self.captured = Some(now);
             let start = *self.start.get_or_insert(now);
             let mut img = RgbImage::new(self.mode.width, self.mode.height);
@@ -405,6 +411,10 @@ impl FrameSource for CameraSource {
 
     fn captured_at(&self) -> Option<Instant> {
         self.captured
+    }
+
+    fn waited(&self) -> Duration {
+        self.waited
     }
 }
 

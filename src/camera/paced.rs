@@ -26,6 +26,7 @@ pub struct PacedSource {
     index: u64,
     skipped_before: u64,
     captured: Option<Instant>,
+    waited: std::time::Duration,
 }
 
 impl PacedSource {
@@ -55,6 +56,7 @@ impl PacedSource {
             index: 0,
             skipped_before: 0,
             captured: None,
+            waited: std::time::Duration::ZERO,
         })
     }
 
@@ -75,6 +77,7 @@ impl PacedSource {
             index: 0,
             skipped_before: 0,
             captured: None,
+            waited: std::time::Duration::ZERO,
         }
     }
 }
@@ -111,7 +114,9 @@ impl FrameSource for PacedSource {
             let start = *self.start.get_or_insert_with(Instant::now);
             let secs = ((t.pts - first) as f64 * t.time_base.as_f64()).max(0.0);
             let due = start + std::time::Duration::from_secs_f64(secs);
+            let t0 = Instant::now();
             sleep_until(due);
+            self.waited = t0.elapsed();
             // The frame was "captured" when it was due, even if we are late.
             self.captured = Some(due);
         }
@@ -124,5 +129,9 @@ impl FrameSource for PacedSource {
 
     fn captured_at(&self) -> Option<Instant> {
         self.captured
+    }
+
+    fn waited(&self) -> std::time::Duration {
+        self.waited
     }
 }

@@ -110,6 +110,25 @@ fn capture_formats(dev: &Device) -> Vec<FormatInfo> {
     out
 }
 
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Role {
+    Capture,
+    Output,
+}
+
+/// A device node must capture (a camera) or take video (a loopback device).
+fn check_role(path: &Path, caps: Flags, role: Role) -> Result<(), CameraError> {
+    match role {
+        Role::Capture if !caps.contains(Flags::VIDEO_CAPTURE) => {
+            Err(CameraError::NotCapture(path.to_path_buf()))
+        }
+        Role::Output if !caps.contains(Flags::VIDEO_OUTPUT) => {
+            Err(CameraError::NotOutput(path.to_path_buf()))
+        }
+        _ => Ok(()),
+    }
+}
+
 /// Lists the V4L2 devices (`/dev/video*`) with their capture formats, sizes and rates.
 pub fn list_devices() -> Vec<DeviceInfo> {
     let mut paths: Vec<PathBuf> = std::fs::read_dir("/dev")
@@ -176,9 +195,7 @@ impl V4l2Camera {
     pub fn open(path: &Path, cfg: &CameraConfig) -> Result<Self, CameraError> {
         let dev = open_device(path)?;
         let caps = caps_of(path, &dev)?;
-        if !caps.capabilities.contains(Flags::VIDEO_CAPTURE) {
-            return Err(CameraError::NotCapture(path.to_path_buf()));
-        }
+        check_role(path, caps.capabilities, Role::Capture)?;
         let offered = capture_formats(&dev);
         let (fmt, w, h) = negotiate(path, &offered, cfg)?;
         let got = Capture::set_format(&dev, &Format::new(w, h, FourCC::new(&fmt.fourcc())))
@@ -281,9 +298,7 @@ impl V4l2Output {
     ) -> Result<(Self, u32, u32), CameraError> {
         let dev = open_device(path)?;
         let caps = caps_of(path, &dev)?;
-        if !caps.capabilities.contains(Flags::VIDEO_OUTPUT) {
-            return Err(CameraError::NotOutput(path.to_path_buf()));
-        }
+        check_role(path, caps.capabilities, Role::Output)?;
         let got = Output::set_format(&dev, &Format::new(width, height, FourCC::new(&fourcc)))
             .map_err(|source| CameraError::Driver {
                 path: path.to_path_buf(),
@@ -344,6 +359,23 @@ mod tests {
             .err()
             .expect("not V4L2");
         assert!(matches!(e, CameraError::NotV4l2(_)), "{e}");
+    }
+
+    #[test]
+    fn a_node_without_the_right_capability_is_refused() {
+        let p = Path::new("/dev/video1");
+        // A UVC camera's metadata node: streaming, but no video capture.
+        let meta = Flags::META_CAPTURE | Flags::STREAMING;
+        let e = check_role(p, meta, Role::Capture).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "/dev/video1: not a video capture device (use a camera, not an output or metadata node)"
+        );
+        let cam = Flags::VIDEO_CAPTURE | Flags::STREAMING;
+        assert!(check_role(p, cam, Role::Capture).is_ok());
+        let e = check_role(p, cam, Role::Output).unwrap_err();
+        assert!(e.to_string().contains("not a video output device"), "{e}");
+        assert!(check_role(p, Flags::VIDEO_OUTPUT, Role::Output).is_ok());
     }
 
     #[test]

@@ -91,6 +91,11 @@ pub trait FrameSource: Send {
     fn captured_at(&self) -> Option<std::time::Instant> {
         None
     }
+    /// Time the last `next_frame` spent waiting (pacing, or for the camera's next
+    /// frame) rather than decoding.
+    fn waited(&self) -> std::time::Duration {
+        std::time::Duration::ZERO
+    }
 }
 
 /// A picture to write.

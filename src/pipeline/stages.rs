@@ -74,6 +74,10 @@ impl Source<Frame> for FileSource {
     fn len_hint(&self) -> Option<u64> {
         self.info.frames
     }
+
+    fn waited(&self) -> std::time::Duration {
+        self.inner.waited()
+    }
 }
 
 /// The background model and silhouette (stage `background`).

@@ -71,6 +71,11 @@ pub trait Source<T>: Send {
     fn len_hint(&self) -> Option<u64> {
         None
     }
+    /// Time the last `next` spent waiting for its input (a paced or live source),
+    /// which is not counted as processing time.
+    fn waited(&self) -> Duration {
+        Duration::ZERO
+    }
 }
 
 /// Where a stage puts its results.
@@ -482,7 +487,8 @@ impl<T: Item + Clone> Pipeline<T> {
                         let Some(Some(item)) = shared2.guard(&name, || source.next()) else {
                             break;
                         };
-                        t.ms.push(t0.elapsed().as_secs_f64() * 1e3);
+                        let busy = t0.elapsed().saturating_sub(source.waited());
+                        t.ms.push(busy.as_secs_f64() * 1e3);
                         out.push(item);
                     }
                     t.frames_out = out.emitted;
