@@ -337,10 +337,10 @@ fn type_name(v: &toml::Value) -> &'static str {
 
 fn show(v: &toml::Value) -> String {
     let s = v.to_string();
-    if s.len() > 60 {
-        format!("{}…", &s[..60])
-    } else {
-        s
+    // Cut at a character boundary: a value may hold any UTF-8 (found by fuzzing).
+    match s.char_indices().nth(60) {
+        Some((cut, _)) => format!("{}…", &s[..cut]),
+        None => s,
     }
 }
 
@@ -430,6 +430,19 @@ mod tests {
         assert!(keys.contains(&"nope"), "{keys:?}");
         assert!(keys.contains(&"links.capacity_frames"), "{keys:?}");
         assert!(issues.len() >= 4, "{issues:?}");
+    }
+
+    #[test]
+    fn long_non_ascii_values_are_shortened_without_panicking() {
+        // Found by fuzz/config_toml: the cut fell inside a multi-byte character.
+        let mut l = ConfigLoader::new();
+        let text = format!("[nope]\nx = \"{}\"\n", "a→".repeat(40));
+        l.add_str(&text, "t.toml").unwrap();
+        l.add_set(&format!("links.policy={}", "é".repeat(70))).unwrap();
+        let ConfigError::Invalid(issues) = l.build().unwrap_err() else {
+            panic!("expected Invalid")
+        };
+        assert!(issues.iter().any(|i| i.value.ends_with('…')), "{issues:?}");
     }
 
     #[test]

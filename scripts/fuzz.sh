@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Builds the cargo-fuzz targets (fuzz/) and runs each for a short, fixed time.
+# Usage: scripts/fuzz.sh [seconds per target, default 45] [target...]
+# Installs cargo-fuzz and the nightly toolchain when missing. A crash, a panic or an
+# input slower than FUZZ_TIMEOUT seconds (default 10; an endless loop) fails the run;
+# the reproducer is left in fuzz/artifacts/<target>/.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+secs=${1:-45}
+shift || true
+targets=("$@")
+[ ${#targets[@]} -gt 0 ] || targets=(dtm_sequence correspond config_toml)
+timeout_s=${FUZZ_TIMEOUT:-10}
+lock=()
+[ -e /work/build.lock ] && command -v flock >/dev/null && lock=(flock /work/build.lock)
+
+if ! rustup toolchain list 2>/dev/null | grep -q '^nightly'; then
+  rustup toolchain install nightly --profile minimal
+fi
+if ! cargo fuzz --version >/dev/null 2>&1; then
+  "${lock[@]}" cargo install cargo-fuzz --locked
+fi
+# No sanitizer: the fuzzed code is safe Rust; this doubles the executions per second.
+"${lock[@]}" cargo +nightly fuzz build -s none
+for t in "${targets[@]}"; do
+  corpus=fuzz/corpus/$t
+  mkdir -p "$corpus" "fuzz/artifacts/$t"
+  start=$(date +%s)
+  mkdir -p fuzz/logs; log=fuzz/logs/$t.log
+  mkdir -p "fuzz/regressions/$t"
+  if ! cargo +nightly fuzz run -s none "$t" "$corpus" "fuzz/seeds/$t" "fuzz/regressions/$t" -- \
+      -max_total_time="$secs" -timeout="$timeout_s" -rss_limit_mb=2048 -max_len=8192 \
+      -print_final_stats=1 >"$log" 2>&1; then
+    tail -n 40 "$log" >&2
+    echo "error: fuzz target $t failed (reproducer in fuzz/artifacts/$t/)" >&2
+    exit 1
+  fi
+  execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo '?')
+  cov=$(grep -o 'cov: [0-9]*' "$log" | tail -1 || true)
+  echo "fuzz $t: ${execs} executions in $(( $(date +%s) - start )) s, ${cov:-cov: ?}, no crash"
+done
