@@ -1,0 +1,333 @@
+//! `dtm-scenes`: a helper for the comparison and soak scripts. Renders the built-in
+//! ground-truth scenes to files and times this project's library calls on them, in
+//! the same process, on one core (the library is single-threaded).
+//!
+//! ```text
+//! dtm-scenes list
+//! dtm-scenes render  --clip NAME --output FILE|PATTERN [--truth PATTERN] [--frames N]
+//! dtm-scenes time-background --clip NAME [--frames N]     # one JSON line
+//! dtm-scenes time-warp [--reps N] [--points FILE.json]    # one JSON line
+//! ```
+//!
+//! Clips (`list`) are [`SceneConfig`]s with fixed seeds; the frames a script reads
+//! back from a lossless (`.mkv`, FFV1) file are bit-identical to the ones rendered
+//! here in memory.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use dtm_retarget::config::Config;
+use dtm_retarget::geom::{pt, Point};
+use dtm_retarget::media::{open_writer, MkvCodec, Picture, Rational, Timing};
+use dtm_retarget::scene::{FrameTruth, Motion, Scene, SceneConfig};
+use dtm_retarget::segment::{BackgroundConfig, Segmentation, Segmenter, SilhouetteConfig};
+use dtm_retarget::warp::{WarpConfig, Warper};
+use image::{GrayImage, Rgba, RgbImage, RgbaImage};
+
+#[derive(Parser)]
+#[command(name = "dtm-scenes", about = "Render ground-truth scenes; time the library on them")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// List the clip names.
+    List,
+    /// Render a clip to a video file (.mkv = lossless FFV1, .mp4 = H.264) or a PNG
+    /// pattern, and optionally its ground-truth masks (8-bit PNG, 255 = performer).
+    Render {
+        #[arg(long)]
+        clip: String,
+        #[arg(long)]
+        output: String,
+        #[arg(long)]
+        truth: Option<String>,
+        /// Override the clip's length (the motion is periodic; drift spans the clip).
+        #[arg(long)]
+        frames: Option<u32>,
+    },
+    /// Run the background model + silhouette extraction over a clip; print the mean
+    /// time per frame and the F-measures against the ground truth as one JSON line.
+    TimeBackground {
+        #[arg(long)]
+        clip: String,
+        #[arg(long)]
+        frames: Option<u32>,
+    },
+    /// Time the warp (fit + grid + sampling) of a 640×480 still with 60 control
+    /// points; write the points to `--points` for a peer to use the same ones.
+    TimeWarp {
+        #[arg(long, default_value_t = 200)]
+        reps: u32,
+        #[arg(long)]
+        points: Option<PathBuf>,
+    },
+}
+
+/// The named clips: 640×480, 30 fps, noise σ 3, ±5 % drift, cast shadow.
+fn clip(name: &str) -> Result<SceneConfig> {
+    let base = SceneConfig {
+        still_frames: None,
+        absent_frames: None,
+        exposure_step: None,
+        ..SceneConfig::demo()
+    };
+    Ok(match name {
+        // The demo clip as `dtm-retarget demo` renders it.
+        "demo" => SceneConfig::demo(),
+        "dance" => SceneConfig {
+            frames: 240,
+            ..base
+        },
+        "wave" => SceneConfig {
+            frames: 240,
+            motion: Motion::Wave,
+            seed: 11,
+            ..base
+        },
+        // Stands motionless for 4 s after 1 s of dancing: plain MOG2 absorbs them.
+        "still" => SceneConfig {
+            frames: 240,
+            still_frames: Some((60, 180)),
+            seed: 12,
+            ..base
+        },
+        // An auto-exposure jump of +8 % at frame 120.
+        "exposure" => SceneConfig {
+            frames: 240,
+            motion: Motion::ElbowBend,
+            exposure_step: Some((120, 1.08)),
+            seed: 13,
+            ..base
+        },
+        // The soak clip: dancing, leaving for 2 s every so often is not modelled
+        // (absent_frames is one interval); 10 minutes by default.
+        "soak" => SceneConfig {
+            frames: 18_000,
+            still_frames: Some((3000, 3090)),
+            absent_frames: Some((9000, 9060)),
+            ..base
+        },
+        _ => bail!("unknown clip `{name}` (try `dtm-scenes list`)"),
+    })
+}
+
+const CLIPS: [&str; 6] = ["demo", "dance", "wave", "still", "exposure", "soak"];
+
+fn main() {
+    if let Err(e) = run() {
+        eprintln!("error: {e:#}");
+        std::process::exit(2);
+    }
+}
+
+fn run() -> Result<()> {
+    match Cli::parse().cmd {
+        Cmd::List => {
+            for c in CLIPS {
+                let s = clip(c)?;
+                println!("{c}\t{}x{}\t{} frames\t{:?}", s.width, s.height, s.frames, s.motion);
+            }
+            Ok(())
+        }
+        Cmd::Render {
+            clip: name,
+            output,
+            truth,
+            frames,
+        } => render(&name, &output, truth.as_deref(), frames),
+        Cmd::TimeBackground { clip: name, frames } => time_background(&name, frames),
+        Cmd::TimeWarp { reps, points } => time_warp(reps, points),
+    }
+}
+
+fn scene(name: &str, frames: Option<u32>) -> Result<Scene> {
+    let mut cfg = clip(name)?;
+    if let Some(n) = frames {
+        cfg.frames = n;
+    }
+    Ok(Scene::new(cfg))
+}
+
+fn render(name: &str, output: &str, truth: Option<&str>, frames: Option<u32>) -> Result<()> {
+    let scene = scene(name, frames)?;
+    let sc = scene.config().clone();
+    let mut enc = Config::default().encoder;
+    enc.mkv_codec = MkvCodec::Ffv1;
+    let fps = Rational::new((sc.fps * 1000.0).round() as i32, 1000);
+    let tb = Rational::new(fps.den, fps.num);
+    let mut w = open_writer(output, &enc, fps, tb)?;
+    let mut masks = match truth {
+        Some(p) => Some(open_writer(p, &enc, fps, tb)?),
+        None => None,
+    };
+    let mut rgb = RgbImage::new(sc.width, sc.height);
+    let mut t = FrameTruth::new(sc.width, sc.height);
+    for i in 0..scene.frame_count() {
+        scene.render_into(i, &mut rgb, &mut t);
+        let timing = Timing {
+            index: u64::from(i),
+            pts: i64::from(i),
+            duration: 1,
+            time_base: tb,
+        };
+        w.write(&timing, Picture::Rgb(&rgb))?;
+        if let Some(m) = &mut masks {
+            m.write(&timing, Picture::Gray(&t.mask))?;
+        }
+    }
+    w.finish()?;
+    if let Some(m) = &mut masks {
+        m.finish()?;
+    }
+    Ok(())
+}
+
+#[derive(Default, Clone, Copy)]
+struct Counts {
+    tp: u64,
+    fp: u64,
+    fn_: u64,
+}
+
+impl Counts {
+    fn add(&mut self, got: &GrayImage, truth: &GrayImage) {
+        for (g, t) in got.as_raw().iter().zip(truth.as_raw()) {
+            match (*g >= 128, *t >= 128) {
+                (true, true) => self.tp += 1,
+                (true, false) => self.fp += 1,
+                (false, true) => self.fn_ += 1,
+                _ => {}
+            }
+        }
+    }
+
+    fn f(&self) -> f64 {
+        let d = 2 * self.tp + self.fp + self.fn_;
+        if d == 0 {
+            1.0
+        } else {
+            2.0 * self.tp as f64 / d as f64
+        }
+    }
+}
+
+fn time_background(name: &str, frames: Option<u32>) -> Result<()> {
+    let scene = scene(name, frames)?;
+    let sc = scene.config().clone();
+    let bg = BackgroundConfig::default();
+    let mut seg = Segmenter::new(&bg, &SilhouetteConfig::default(), sc.width, sc.height);
+    // Render everything first so that only the library call is timed.
+    let n = scene.frame_count();
+    let mut clip = Vec::with_capacity(n as usize);
+    for i in 0..n {
+        clip.push(scene.render(i));
+    }
+    let mut out = Segmentation::default();
+    let empty = GrayImage::new(sc.width, sc.height);
+    let (mut raw, mut sil) = (Counts::default(), Counts::default());
+    let mut times = Vec::with_capacity(n as usize);
+    for (i, (rgb, truth)) in clip.iter().enumerate() {
+        let t0 = Instant::now();
+        seg.process_into(rgb, &mut out);
+        times.push(t0.elapsed().as_secs_f64() * 1e3);
+        if i as u32 >= bg.learn_frames {
+            raw.add(&out.foreground, &truth.mask);
+            sil.add(out.silhouette.as_ref().map_or(&empty, |s| &s.mask), &truth.mask);
+        }
+    }
+    // Learning frames only copy the frame into the model: time the frames after them.
+    let timed = &times[(bg.learn_frames as usize).min(times.len())..];
+    let mean = timed.iter().sum::<f64>() / timed.len().max(1) as f64;
+    let mut sorted = timed.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted.get(sorted.len() / 2).copied().unwrap_or(0.0);
+    println!(
+        "{}",
+        serde_json::json!({
+            "clip": name, "frames": n, "width": sc.width, "height": sc.height,
+            "learn_frames": bg.learn_frames, "ms_mean": mean, "ms_median": median,
+            "f_raw": raw.f(), "f_silhouette": sil.f(),
+        })
+    );
+    Ok(())
+}
+
+/// 60 body-like control points in a 640×480 frame (a jittered 6 × 10 lattice) and
+/// their bent, moved positions: the same scene as `benches/warp.rs`.
+fn warp_points(w: u32, h: u32) -> (Vec<Point>, Vec<Point>, Vec<[usize; 3]>) {
+    let (cols, rows) = (6usize, 10usize);
+    let (bw, bh) = (w as f64 * 0.19, h as f64 * 0.62);
+    let (x0, y0) = (w as f64 * 0.4, h as f64 * 0.18);
+    let mut src = Vec::new();
+    for r in 0..rows {
+        for c in 0..cols {
+            let jitter = ((r * 7 + c * 13) % 5) as f64 - 2.0;
+            src.push(pt(
+                x0 + bw * c as f64 / (cols - 1) as f64 + jitter,
+                y0 + bh * r as f64 / (rows - 1) as f64 - jitter,
+            ));
+        }
+    }
+    let dst = src
+        .iter()
+        .map(|p| {
+            pt(
+                p.x + 0.03 * w as f64 + 0.04 * w as f64 * (p.y / (0.12 * h as f64)).sin(),
+                p.y + 0.02 * h as f64,
+            )
+        })
+        .collect();
+    let mut tris = Vec::new();
+    for r in 0..rows - 1 {
+        for c in 0..cols - 1 {
+            let i = r * cols + c;
+            tris.push([i, i + 1, i + cols]);
+            tris.push([i + 1, i + cols + 1, i + cols]);
+        }
+    }
+    (dst, src, tris)
+}
+
+fn time_warp(reps: u32, points: Option<PathBuf>) -> Result<()> {
+    let (w, h) = (640u32, 480u32);
+    let (dst, src, tris) = warp_points(w, h);
+    let still = RgbaImage::from_fn(w, h, |x, y| {
+        Rgba([(x ^ y) as u8, (x * 3) as u8, (y * 5) as u8, 255])
+    });
+    let cfg = WarpConfig::default();
+    let mut warper = Warper::new(&cfg, w, h);
+    let mut out = RgbaImage::new(w, h);
+    warper.warp_into(&still, &dst, &src, &tris, &mut out)?;
+    let (cdst, csrc) = warper.control_points();
+    let n_ctrl = cdst.len();
+    if let Some(p) = points {
+        let j = serde_json::json!({
+            "width": w, "height": h,
+            "dst": cdst.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
+            "src": csrc.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
+            "dtm_vertices": dst.len(),
+        });
+        std::fs::write(&p, j.to_string()).with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    let mut times = Vec::with_capacity(reps as usize);
+    for _ in 0..reps {
+        let t0 = Instant::now();
+        warper.warp_into(&still, &dst, &src, &tris, &mut out)?;
+        times.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+    times.sort_by(f64::total_cmp);
+    println!(
+        "{}",
+        serde_json::json!({
+            "width": w, "height": h, "method": format!("{:?}", cfg.method),
+            "dtm_vertices": dst.len(), "control_points": n_ctrl, "reps": reps,
+            "ms_median": times[times.len() / 2], "ms_min": times[0],
+        })
+    );
+    Ok(())
+}
