@@ -243,22 +243,18 @@ impl ConfigLoader {
         let mut issues = self.issues.clone();
         let mut cfg = Config::default();
         // Deserialise section by section, so that a bad value in one section does not
-        // hide the problems of the others.
+        // hide the problems of the others; within a failing section, key by key, so
+        // that one bad value does not hide the next.
         macro_rules! section {
             ($name:ident) => {
                 if let Some(v) = self.merged.get(stringify!($name)) {
-                    match v.clone().try_into() {
-                        Ok(s) => cfg.$name = s,
-                        Err(e) => {
-                            let e: toml::de::Error = e;
-                            issues.push(ConfigIssue {
-                                key: stringify!($name).into(),
-                                value: "(section)".into(),
-                                expected: e.message().trim().to_string(),
-                                origin: "config".into(),
-                            })
-                        }
-                    }
+                    section_into(
+                        &mut cfg.$name,
+                        stringify!($name),
+                        v,
+                        self.defaults.get(stringify!($name)),
+                        &mut issues,
+                    );
                 }
             };
         }
@@ -291,6 +287,48 @@ impl ConfigLoader {
             l.add_set(s)?;
         }
         l.build()
+    }
+}
+
+/// Deserialises one section into `slot`. When that fails, every key is tried alone
+/// over the defaults, and each key that fails on its own is reported (a section-level
+/// issue only when no single key is to blame).
+fn section_into<T: serde::de::DeserializeOwned>(
+    slot: &mut T,
+    name: &str,
+    merged: &toml::Value,
+    defaults: Option<&toml::Value>,
+    issues: &mut Vec<ConfigIssue>,
+) {
+    let err = match merged.clone().try_into::<T>() {
+        Ok(s) => {
+            *slot = s;
+            return;
+        }
+        Err(e) => e,
+    };
+    let before = issues.len();
+    if let (toml::Value::Table(m), Some(toml::Value::Table(d))) = (merged, defaults) {
+        for (k, v) in m {
+            let mut one = d.clone();
+            one.insert(k.clone(), v.clone());
+            if let Err(e) = toml::Value::Table(one).try_into::<T>() {
+                issues.push(ConfigIssue {
+                    key: format!("{name}.{k}"),
+                    value: show(v),
+                    expected: e.message().trim().to_string(),
+                    origin: "config".into(),
+                });
+            }
+        }
+    }
+    if issues.len() == before {
+        issues.push(ConfigIssue {
+            key: name.into(),
+            value: "(section)".into(),
+            expected: err.message().trim().to_string(),
+            origin: "config".into(),
+        });
     }
 }
 
@@ -430,6 +468,24 @@ mod tests {
         assert!(keys.contains(&"nope"), "{keys:?}");
         assert!(keys.contains(&"links.capacity_frames"), "{keys:?}");
         assert!(issues.len() >= 4, "{issues:?}");
+    }
+
+    #[test]
+    fn every_bad_value_in_one_section_is_reported() {
+        // A negative count used to hide the bad enum after it (one issue per section).
+        let mut l = ConfigLoader::new();
+        l.add_str(
+            "[links]\ncapacity_frames = -1\npolicy = \"sometimes\"\n[background]\nlearn_frames = -5\n",
+            "t.toml",
+        )
+        .unwrap();
+        let ConfigError::Invalid(issues) = l.build().unwrap_err() else {
+            panic!("expected Invalid")
+        };
+        let keys: Vec<&str> = issues.iter().map(|i| i.key.as_str()).collect();
+        for k in ["links.capacity_frames", "links.policy", "background.learn_frames"] {
+            assert!(keys.contains(&k), "{k} in {issues:?}");
+        }
     }
 
     #[test]
