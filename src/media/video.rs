@@ -80,6 +80,11 @@ pub struct VideoFileSource {
     done: bool,
     index: u64,
     skipped: u64,
+    /// Packets the decoder accepted, and frames it reported as undecodable: at the end,
+    /// packets that yielded no frame and no error (a decoder that drops damaged frames
+    /// silently, as H.264 does until the next keyframe) are counted as skipped too.
+    sent: u64,
+    frame_errors: u64,
     read_errors: u32,
     last_pts: Option<i64>,
     nominal_duration: i64,
@@ -164,6 +169,8 @@ impl VideoFileSource {
             done: false,
             index: 0,
             skipped: 0,
+            sent: 0,
+            frame_errors: 0,
             read_errors: 0,
             last_pts: None,
             nominal_duration: nominal,
@@ -247,6 +254,8 @@ impl VideoFileSource {
                 Ok(()) => return self.convert().map(Some),
                 Err(ff::Error::Eof) => {
                     self.done = true;
+                    // One frame per packet for video codecs: the shortfall was lost.
+                    self.skipped += self.sent.saturating_sub(self.index + self.frame_errors);
                     if self.index == 0 {
                         return Err(MediaError::NoFrames(self.path.clone()));
                     }
@@ -256,6 +265,7 @@ impl VideoFileSource {
                 Err(_) => {
                     // A corrupt frame: skip it, count it, keep going.
                     self.skipped += 1;
+                    self.frame_errors += 1;
                     continue;
                 }
             }
@@ -270,10 +280,10 @@ impl VideoFileSource {
                     if pkt.stream() != self.stream_index {
                         continue;
                     }
-                    if let Err(e) = self.decoder.send_packet(&pkt) {
-                        if !is_eagain(&e) {
-                            self.skipped += 1;
-                        }
+                    match self.decoder.send_packet(&pkt) {
+                        Ok(()) => self.sent += 1,
+                        Err(e) if !is_eagain(&e) => self.skipped += 1,
+                        Err(_) => {}
                     }
                 }
                 Err(ff::Error::Eof) => {
