@@ -56,13 +56,52 @@ pub enum SubjectError {
     /// Too small to triangulate.
     #[error("{0}: the subject's silhouette is too small")]
     TooSmall(PathBuf),
+    /// Larger than an output frame may be.
+    #[error("{path}: the subject image is {size:?} pixels; at most {MAX_SUBJECT_SIDE} per side and {MAX_SUBJECT_PIXELS} pixels in all (8K UHD) are supported: scale it down")]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// Its size as its header states it.
+        size: (u32, u32),
+    },
 }
 
+/// Largest subject side, pixels: the output has the still's size, and H.264's highest
+/// level (6.2) stops at 8192 × 4320.
+pub const MAX_SUBJECT_SIDE: u32 = 8192;
+
+/// Largest subject area, pixels (8192 × 4320).
+pub const MAX_SUBJECT_PIXELS: u64 = 8192 * 4320;
+
+/// Reads an image; its size is checked from the header first, so that a huge (or
+/// lying) header is refused before anything is decoded.
 fn read(path: &Path) -> Result<image::DynamicImage, SubjectError> {
-    image::open(path).map_err(|source| SubjectError::Read {
+    let err = |source| SubjectError::Read {
         path: path.to_path_buf(),
         source,
-    })
+    };
+    let reader = image::ImageReader::open(path)
+        .map_err(|e| err(image::ImageError::IoError(e)))?
+        .with_guessed_format()
+        .map_err(|e| err(image::ImageError::IoError(e)))?;
+    let (w, h) = reader.into_dimensions().map_err(err)?;
+    if w > MAX_SUBJECT_SIDE
+        || h > MAX_SUBJECT_SIDE
+        || u64::from(w) * u64::from(h) > MAX_SUBJECT_PIXELS
+    {
+        return Err(SubjectError::TooLarge {
+            path: path.to_path_buf(),
+            size: (w, h),
+        });
+    }
+    // The default allocation limit (512 MiB) holds the largest accepted image at 16
+    // bits per channel with alpha (283 MB).
+    image::ImageReader::open(path)
+        .map_err(|e| err(image::ImageError::IoError(e)))?
+        .with_guessed_format()
+        .map_err(|e| err(image::ImageError::IoError(e)))?
+        .decode()
+        .map_err(err)
 }
 
 /// Loads the subject from `image` (its alpha is the silhouette) or from `image` plus
@@ -88,9 +127,11 @@ pub fn load_subject(
                 && !mk.color().has_color()
                 && mk.to_luma8().pixels().all(|p| p.0[0] == 0)
             {
-                // A grey+alpha mask drawn as alpha only.
+                // A grey+alpha mask drawn as alpha only. (Converted once: converting
+                // per pixel made this quadratic in the image size.)
+                let la = mk.to_luma_alpha8();
                 GrayImage::from_fn(mk.width(), mk.height(), |x, y| {
-                    image::Luma([mk.to_luma_alpha8().get_pixel(x, y).0[1]])
+                    image::Luma([la.get_pixel(x, y).0[1]])
                 })
             } else {
                 mk.to_luma8()
