@@ -340,6 +340,55 @@ pub struct Segmentation {
     pub silhouette: Option<Silhouette>,
     /// True while the model is still learning the empty scene.
     pub learning: bool,
+    /// Fraction of the frame's pixels in the raw foreground mask (0 while learning).
+    pub foreground_fraction: f64,
+    /// Fraction of the tiles of an 8 × 6 grid over the frame in which at least 5 % of
+    /// the (sampled) pixels are foreground: how far the foreground is spread.
+    pub foreground_spread: f64,
+    /// True when the foreground is spread over most of the frame at once (more than
+    /// [`GLOBAL_CHANGE_SPREAD`] of the tiles, and more than
+    /// [`GLOBAL_CHANGE_FRACTION`] of the pixels): the camera moved or shook, or the
+    /// scene changed as a whole. A performer is one compact region and covers a band
+    /// of tiles, not most of them. The silhouette of such a frame is not to be
+    /// trusted; callers should warn.
+    pub global_change: bool,
+}
+
+/// Foreground-tile fraction above which a frame is a global change
+/// ([`Segmentation::global_change`]).
+pub const GLOBAL_CHANGE_SPREAD: f64 = 0.6;
+
+/// Raw-foreground fraction that a global change must also exceed.
+pub const GLOBAL_CHANGE_FRACTION: f64 = 0.1;
+
+/// Fraction of the tiles of an 8 × 6 grid with ≥ 5 % foreground, from every 4th pixel
+/// of every 4th row (≈ 1/16 of the pixels).
+fn foreground_spread(fg: &GrayImage) -> f64 {
+    const TX: usize = 8;
+    const TY: usize = 6;
+    let (w, h) = (fg.width() as usize, fg.height() as usize);
+    if w == 0 || h == 0 {
+        return 0.0;
+    }
+    let mut on = [0u32; TX * TY];
+    let mut all = [0u32; TX * TY];
+    let raw = fg.as_raw();
+    for y in (0..h).step_by(4) {
+        let ty = y * TY / h;
+        let row = &raw[y * w..(y + 1) * w];
+        for x in (0..w).step_by(4) {
+            let t = ty * TX + x * TX / w;
+            all[t] += 1;
+            on[t] += u32::from(row[x] != 0);
+        }
+    }
+    let active = on
+        .iter()
+        .zip(&all)
+        .filter(|&(&o, &a)| a > 0 && o * 20 >= a)
+        .count();
+    let tiles = all.iter().filter(|&&a| a > 0).count().max(1);
+    active as f64 / tiles as f64
 }
 
 impl Default for Segmentation {
@@ -348,6 +397,9 @@ impl Default for Segmentation {
             foreground: GrayImage::new(0, 0),
             silhouette: None,
             learning: true,
+            foreground_fraction: 0.0,
+            foreground_spread: 0.0,
+            global_change: false,
         }
     }
 }
@@ -426,6 +478,19 @@ impl Segmenter {
             self.model
                 .update(frame, exclude, &mut out.foreground, &mut self.scratch.bits);
         out.learning = learning;
+        let n = u64::from(frame.width()) * u64::from(frame.height());
+        out.foreground_fraction = if learning || n == 0 {
+            0.0
+        } else {
+            self.scratch.bits.count_ones() as f64 / n as f64
+        };
+        out.foreground_spread = if learning {
+            0.0
+        } else {
+            foreground_spread(&out.foreground)
+        };
+        out.global_change = out.foreground_fraction > GLOBAL_CHANGE_FRACTION
+            && out.foreground_spread > GLOBAL_CHANGE_SPREAD;
         let mut sil = out
             .silhouette
             .take()
