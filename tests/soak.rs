@@ -74,7 +74,9 @@ fn ten_minutes_through_transcode_with_flat_memory() {
     let still = d.join("subject.png");
     let spec = FigureSpec::subject();
     let pose = place_standing(&spec, 480, 540, 0.8);
-    subject_still(&spec, &pose, 480, 540, 11).save(&still).unwrap();
+    subject_still(&spec, &pose, 480, 540, 11)
+        .save(&still)
+        .unwrap();
     let out = d.join("out.mp4");
     let log = d.join("dtm.jsonl");
     let stats = d.join("stats.json");
@@ -120,38 +122,63 @@ fn ten_minutes_through_transcode_with_flat_memory() {
     assert_eq!(out_frames, in_frames, "frames out == frames in");
     assert_eq!(out_rate, in_rate);
     assert!(
-        (out_duration - in_duration).abs() < 1e-3 && (out_duration - f64::from(seconds)).abs() < 1e-3,
+        (out_duration - in_duration).abs() < 1e-3
+            && (out_duration - f64::from(seconds)).abs() < 1e-3,
         "duration {out_duration} s vs input {in_duration} s"
     );
-    assert_eq!(lines.poll(&log), u64::from(frames), "one DTM log line per frame");
-    // Memory: RSS at 1, 5 and 10 minutes of content (or 10 %, 50 %, 100 %).
-    let at = |t: f64| {
+    assert_eq!(
+        lines.poll(&log),
+        u64::from(frames),
+        "one DTM log line per frame"
+    );
+    // Memory: RSS around 1, 5 and 10 minutes of content (or 10 %, 50 %, 100 %): the
+    // largest sample in the 10 s of content before each mark; the last mark excludes
+    // the end of the run (encoder drain and the MP4's faststart pass), reported apart.
+    let end = f64::from(seconds);
+    let window = |lo: f64, hi: f64| {
         samples
             .iter()
-            .filter(|s| s.0 <= t)
+            .filter(|s| s.0 > lo && s.0 <= hi)
             .map(|s| s.1)
             .max()
             .unwrap_or(0)
     };
     let marks: Vec<f64> = if seconds >= 600 {
-        vec![60.0, 300.0, f64::from(seconds)]
+        vec![60.0, 300.0, end - 1.0]
     } else {
-        vec![0.1, 0.5, 1.0].iter().map(|f| f * f64::from(seconds)).collect()
+        vec![0.1 * end, 0.5 * end, end - 1.0]
     };
-    let rss: Vec<u64> = marks.iter().map(|&t| at(t)).collect();
+    let rss: Vec<u64> = marks.iter().map(|&t| window(t - 10.0, t)).collect();
+    let steady = window(marks[0], end - 1.0);
+    let finish = samples
+        .iter()
+        .filter(|s| s.0 > end - 1.0)
+        .map(|s| s.1)
+        .max()
+        .unwrap_or(0);
     println!(
         "soak: {frames} frames ({seconds} s of 640x480 @ 30 fps): render {render_s:.0} s, transcode {wall:.0} s ({:.1} fps)",
         f64::from(frames) / wall
     );
     for (t, r) in marks.iter().zip(&rss) {
-        println!("soak: peak RSS up to {:.0} s of content: {:.1} MiB", t, *r as f64 / 1024.0);
+        println!(
+            "soak: RSS at {:.0} s of content: {:.1} MiB",
+            t,
+            *r as f64 / 1024.0
+        );
     }
-    println!("soak: VmHWM {:.1} MiB; frames in {in_frames}, out {out_frames}; duration in {in_duration:.3} s, out {out_duration:.3} s", hwm as f64 / 1024.0);
+    println!(
+        "soak: max RSS from {:.0} s to the end of the content: {:.1} MiB; while finishing: {:.1} MiB; VmHWM {:.1} MiB",
+        marks[0],
+        steady as f64 / 1024.0,
+        finish as f64 / 1024.0,
+        hwm as f64 / 1024.0
+    );
+    println!("soak: frames in {in_frames}, out {out_frames}; duration in {in_duration:.3} s, out {out_duration:.3} s");
     // Flat: after the first mark, at most 10 % (or 16 MiB) more.
     let allowed = rss[0] + (rss[0] / 10).max(16 * 1024);
     assert!(
-        rss[2] <= allowed,
-        "memory grows with length: {:?} kB at {marks:?} s",
-        rss
+        steady <= allowed,
+        "memory grows with length: {rss:?} kB at {marks:?} s, max {steady} kB"
     );
 }

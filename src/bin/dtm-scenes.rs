@@ -24,10 +24,13 @@ use dtm_retarget::media::{open_writer, MkvCodec, Picture, Rational, Timing};
 use dtm_retarget::scene::{FrameTruth, Motion, Scene, SceneConfig};
 use dtm_retarget::segment::{BackgroundConfig, Segmentation, Segmenter, SilhouetteConfig};
 use dtm_retarget::warp::{WarpConfig, Warper};
-use image::{GrayImage, Rgba, RgbImage, RgbaImage};
+use image::{GrayImage, RgbImage, Rgba, RgbaImage};
 
 #[derive(Parser)]
-#[command(name = "dtm-scenes", about = "Render ground-truth scenes; time the library on them")]
+#[command(
+    name = "dtm-scenes",
+    about = "Render ground-truth scenes; time the library on them"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -130,7 +133,10 @@ fn run() -> Result<()> {
         Cmd::List => {
             for c in CLIPS {
                 let s = clip(c)?;
-                println!("{c}\t{}x{}\t{} frames\t{:?}", s.width, s.height, s.frames, s.motion);
+                println!(
+                    "{c}\t{}x{}\t{} frames\t{:?}",
+                    s.width, s.height, s.frames, s.motion
+                );
             }
             Ok(())
         }
@@ -237,7 +243,10 @@ fn time_background(name: &str, frames: Option<u32>) -> Result<()> {
         times.push(t0.elapsed().as_secs_f64() * 1e3);
         if i as u32 >= bg.learn_frames {
             raw.add(&out.foreground, &truth.mask);
-            sil.add(out.silhouette.as_ref().map_or(&empty, |s| &s.mask), &truth.mask);
+            sil.add(
+                out.silhouette.as_ref().map_or(&empty, |s| &s.mask),
+                &truth.mask,
+            );
         }
     }
     // Learning frames only copy the frame into the model: time the frames after them.
@@ -312,7 +321,8 @@ fn time_warp(reps: u32, points: Option<PathBuf>) -> Result<()> {
             "src": csrc.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
             "dtm_vertices": dst.len(),
         });
-        std::fs::write(&p, j.to_string()).with_context(|| format!("cannot write {}", p.display()))?;
+        std::fs::write(&p, j.to_string())
+            .with_context(|| format!("cannot write {}", p.display()))?;
     }
     let mut times = Vec::with_capacity(reps as usize);
     for _ in 0..reps {
