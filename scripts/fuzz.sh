@@ -14,21 +14,28 @@ timeout_s=${FUZZ_TIMEOUT:-10}
 lock=()
 [ -e /work/build.lock ] && command -v flock >/dev/null && lock=(flock /work/build.lock)
 
+# cargo-fuzz wants a nightly toolchain; without one (and none to be had), the stable
+# one with RUSTC_BOOTSTRAP=1 builds the same targets.
+tc=+nightly
 if ! rustup toolchain list 2>/dev/null | grep -q '^nightly'; then
-  rustup toolchain install nightly --profile minimal
+  if ! rustup toolchain install nightly --profile minimal >/dev/null 2>&1; then
+    echo "fuzz: no nightly toolchain; using stable with RUSTC_BOOTSTRAP=1" >&2
+    tc=+stable
+    export RUSTC_BOOTSTRAP=1
+  fi
 fi
 if ! cargo fuzz --version >/dev/null 2>&1; then
   "${lock[@]}" cargo install cargo-fuzz --locked
 fi
 # No sanitizer: the fuzzed code is safe Rust; this doubles the executions per second.
-"${lock[@]}" cargo +nightly fuzz build -s none
+"${lock[@]}" cargo "$tc" fuzz build -s none
 for t in "${targets[@]}"; do
   corpus=fuzz/corpus/$t
   mkdir -p "$corpus" "fuzz/artifacts/$t"
   start=$(date +%s)
   mkdir -p fuzz/logs; log=fuzz/logs/$t.log
   mkdir -p "fuzz/regressions/$t"
-  if ! cargo +nightly fuzz run -s none "$t" "$corpus" "fuzz/seeds/$t" "fuzz/regressions/$t" -- \
+  if ! cargo "$tc" fuzz run -s none "$t" "$corpus" "fuzz/seeds/$t" "fuzz/regressions/$t" -- \
       -max_total_time="$secs" -timeout="$timeout_s" -rss_limit_mb=2048 -max_len=8192 \
       -print_final_stats=1 >"$log" 2>&1; then
     tail -n 40 "$log" >&2

@@ -237,10 +237,12 @@ fn time_background(name: &str, frames: Option<u32>) -> Result<()> {
     let empty = GrayImage::new(sc.width, sc.height);
     let (mut raw, mut sil) = (Counts::default(), Counts::default());
     let mut times = Vec::with_capacity(n as usize);
+    let mut global = 0u32;
     for (i, (rgb, truth)) in clip.iter().enumerate() {
         let t0 = Instant::now();
         seg.process_into(rgb, &mut out);
         times.push(t0.elapsed().as_secs_f64() * 1e3);
+        global += u32::from(out.global_change);
         if i as u32 >= bg.learn_frames {
             raw.add(&out.foreground, &truth.mask);
             sil.add(
@@ -260,7 +262,7 @@ fn time_background(name: &str, frames: Option<u32>) -> Result<()> {
         serde_json::json!({
             "clip": name, "frames": n, "width": sc.width, "height": sc.height,
             "learn_frames": bg.learn_frames, "ms_mean": mean, "ms_median": median,
-            "f_raw": raw.f(), "f_silhouette": sil.f(),
+            "f_raw": raw.f(), "f_silhouette": sil.f(), "global_change_frames": global,
         })
     );
     Ok(())
