@@ -483,7 +483,11 @@ mod tests {
             panic!("expected Invalid")
         };
         let keys: Vec<&str> = issues.iter().map(|i| i.key.as_str()).collect();
-        for k in ["links.capacity_frames", "links.policy", "background.learn_frames"] {
+        for k in [
+            "links.capacity_frames",
+            "links.policy",
+            "background.learn_frames",
+        ] {
             assert!(keys.contains(&k), "{k} in {issues:?}");
         }
     }
@@ -494,7 +498,8 @@ mod tests {
         let mut l = ConfigLoader::new();
         let text = format!("[nope]\nx = \"{}\"\n", "a→".repeat(40));
         l.add_str(&text, "t.toml").unwrap();
-        l.add_set(&format!("links.policy={}", "é".repeat(70))).unwrap();
+        l.add_set(&format!("links.policy={}", "é".repeat(70)))
+            .unwrap();
         let ConfigError::Invalid(issues) = l.build().unwrap_err() else {
             panic!("expected Invalid")
         };
