@@ -256,6 +256,16 @@ fn a_resolution_change_mid_stream_is_scaled_to_the_first_size() {
         let m = image::open(d.join(format!("m/{i:05}.png"))).unwrap();
         assert_eq!((m.width(), m.height()), (128, 96), "frame {i}");
     }
+    // The source counts the rescaled frames and knows where the change happened.
+    use dtm_retarget::media::{FrameSource, VideoFileSource};
+    let mut src = VideoFileSource::open(&clip, &Config::default().input).unwrap();
+    let mut n = 0;
+    while let Some((_, img)) = src.next_frame().unwrap() {
+        assert_eq!(img.dimensions(), (128, 96));
+        n += 1;
+    }
+    assert_eq!(n, 60);
+    assert_eq!(src.resized_frames(), (30, Some((30, (160, 120)))));
 }
 
 /// 1×1 frames: accepted (no performer can be found); an H.264 output is padded to 2×2.

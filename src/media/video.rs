@@ -85,6 +85,10 @@ pub struct VideoFileSource {
     /// silently, as H.264 does until the next keyframe) are counted as skipped too.
     sent: u64,
     frame_errors: u64,
+    /// Frames decoded at another size than the stream's first (scaled to it), and the
+    /// first such change: (frame index, decoded size).
+    resized: u64,
+    first_resize: Option<(u64, (u32, u32))>,
     read_errors: u32,
     last_pts: Option<i64>,
     nominal_duration: i64,
@@ -171,6 +175,8 @@ impl VideoFileSource {
             skipped: 0,
             sent: 0,
             frame_errors: 0,
+            resized: 0,
+            first_resize: None,
             read_errors: 0,
             last_pts: None,
             nominal_duration: nominal,
@@ -190,6 +196,11 @@ impl VideoFileSource {
             self.decoded.width(),
             self.decoded.height(),
         );
+        if (src.1, src.2) != (w, h) {
+            self.resized += 1;
+            self.first_resize
+                .get_or_insert((self.index, (src.1, src.2)));
+        }
         let path = self.path.clone();
         let ffe = |what: &str| {
             let path = path.clone();
@@ -224,6 +235,16 @@ impl VideoFileSource {
         };
         self.index += 1;
         Ok((timing, img))
+    }
+}
+
+impl VideoFileSource {
+    /// Frames so far that were decoded at another size than the stream's first and
+    /// scaled to it (a resolution change mid-stream), and the first change: the frame
+    /// index and the decoded size. For a `warning:` line (not wired into the
+    /// [`FrameSource`] trait yet).
+    pub fn resized_frames(&self) -> (u64, Option<(u64, (u32, u32))>) {
+        (self.resized, self.first_resize)
     }
 }
 
