@@ -80,6 +80,15 @@ pub struct VideoFileSource {
     done: bool,
     index: u64,
     skipped: u64,
+    /// Packets the decoder accepted, and frames it reported as undecodable: at the end,
+    /// packets that yielded no frame and no error (a decoder that drops damaged frames
+    /// silently, as H.264 does until the next keyframe) are counted as skipped too.
+    sent: u64,
+    frame_errors: u64,
+    /// Frames decoded at another size than the stream's first (scaled to it), and the
+    /// first such change: (frame index, decoded size).
+    resized: u64,
+    first_resize: Option<(u64, (u32, u32))>,
     read_errors: u32,
     last_pts: Option<i64>,
     nominal_duration: i64,
@@ -164,6 +173,10 @@ impl VideoFileSource {
             done: false,
             index: 0,
             skipped: 0,
+            sent: 0,
+            frame_errors: 0,
+            resized: 0,
+            first_resize: None,
             read_errors: 0,
             last_pts: None,
             nominal_duration: nominal,
@@ -183,6 +196,11 @@ impl VideoFileSource {
             self.decoded.width(),
             self.decoded.height(),
         );
+        if (src.1, src.2) != (w, h) {
+            self.resized += 1;
+            self.first_resize
+                .get_or_insert((self.index, (src.1, src.2)));
+        }
         let path = self.path.clone();
         let ffe = |what: &str| {
             let path = path.clone();
@@ -220,6 +238,16 @@ impl VideoFileSource {
     }
 }
 
+impl VideoFileSource {
+    /// Frames so far that were decoded at another size than the stream's first and
+    /// scaled to it (a resolution change mid-stream), and the first change: the frame
+    /// index and the decoded size. For a `warning:` line (not wired into the
+    /// [`FrameSource`] trait yet).
+    pub fn resized_frames(&self) -> (u64, Option<(u64, (u32, u32))>) {
+        (self.resized, self.first_resize)
+    }
+}
+
 impl FrameSource for VideoFileSource {
     fn info(&self) -> &StreamInfo {
         &self.info
@@ -247,6 +275,8 @@ impl VideoFileSource {
                 Ok(()) => return self.convert().map(Some),
                 Err(ff::Error::Eof) => {
                     self.done = true;
+                    // One frame per packet for video codecs: the shortfall was lost.
+                    self.skipped += self.sent.saturating_sub(self.index + self.frame_errors);
                     if self.index == 0 {
                         return Err(MediaError::NoFrames(self.path.clone()));
                     }
@@ -256,6 +286,7 @@ impl VideoFileSource {
                 Err(_) => {
                     // A corrupt frame: skip it, count it, keep going.
                     self.skipped += 1;
+                    self.frame_errors += 1;
                     continue;
                 }
             }
@@ -270,10 +301,10 @@ impl VideoFileSource {
                     if pkt.stream() != self.stream_index {
                         continue;
                     }
-                    if let Err(e) = self.decoder.send_packet(&pkt) {
-                        if !is_eagain(&e) {
-                            self.skipped += 1;
-                        }
+                    match self.decoder.send_packet(&pkt) {
+                        Ok(()) => self.sent += 1,
+                        Err(e) if !is_eagain(&e) => self.skipped += 1,
+                        Err(_) => {}
                     }
                 }
                 Err(ff::Error::Eof) => {
