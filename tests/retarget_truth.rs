@@ -11,7 +11,7 @@ use std::time::Instant;
 use dtm_retarget::dtm::{DtmConfig, DtmTracker};
 use dtm_retarget::retarget::{RetargetConfig, Retargeter, SubjectPose};
 use dtm_retarget::scene::{
-    figure_mask_into, place_standing, render_figure, retarget_pose, subject_still, FigureSpec,
+    figure_bounds, figure_mask_into, place_standing, render_figure, retarget_pose, subject_still, FigureSpec,
     Motion, Pose, Scene, SceneConfig,
 };
 use dtm_retarget::segment::{Silhouette, SilhouetteConfig};
@@ -32,6 +32,25 @@ fn subject() -> (Pose, RgbaImage, Silhouette) {
     let sil =
         Silhouette::from_mask(&alpha, &SilhouetteConfig::default()).expect("subject silhouette");
     (pose, still, sil)
+}
+
+/// The truth of one frame: [`retarget_pose`] (the subject's skeleton driven by the
+/// performer's joint angles), with the root displacement scaled by the ratio of the two
+/// figures' true standing heights (top of the head to the soles, from the renderer's
+/// geometry). `retarget_pose` scales by the ratio of the `height_px` parameters, which is
+/// not the bodies' height ratio when the proportions differ: the stocky subject stands
+/// 0.955 `height_px` tall, the average performer 0.987, so that convention asks for a
+/// translation 3.3 % larger than the visible height ratio gives.
+fn truth_pose(perf_ref: &Pose, perf_now: &Pose, subj_ref: &Pose) -> Pose {
+    let standing = |spec: &FigureSpec, p: &Pose| {
+        let (lo, hi) = figure_bounds(spec, &Pose::standing(p.root, p.height_px));
+        hi.y - lo.y
+    };
+    let ratio = standing(&FigureSpec::subject(), subj_ref)
+        / standing(&FigureSpec::performer(), perf_ref);
+    let mut t = retarget_pose(perf_ref, perf_now, subj_ref);
+    t.root = subj_ref.root + (perf_now.root - perf_ref.root) * ratio;
+    t
 }
 
 /// One retargeted frame: the subject's pose and the truth.
@@ -87,7 +106,7 @@ fn run(motion: Motion, frames: u32, subj_ref: &Pose, subj_sil: &Silhouette) -> R
         spent += t0.elapsed().as_secs_f64();
         steps.push(Step {
             pose,
-            truth: retarget_pose(perf_ref, &now, subj_ref),
+            truth: truth_pose(perf_ref, &now, subj_ref),
         });
     }
     let n = steps.len().max(1) as f64;
@@ -195,6 +214,27 @@ fn score(run: &Run, still: &RgbaImage, method: WarpMethod, motion_from: usize) -
             uni += (a || b) as usize;
         }
         ious.push(inter as f64 / uni.max(1) as f64);
+        if std::env::var("RT_VERBOSE").is_ok() {
+            let c = |f: &dyn Fn(u32, u32) -> bool| {
+                let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
+                for y in 0..H {
+                    for x in 0..W {
+                        if f(x, y) {
+                            sx += x as f64;
+                            sy += y as f64;
+                            n += 1.0;
+                        }
+                    }
+                }
+                (sx / n, sy / n, n)
+            };
+            let a = c(&|x, y| out.get_pixel(x, y).0[3] >= 128);
+            let b = c(&|x, y| truth_mask.get_pixel(x, y).0[0] > 0);
+            println!(
+                "  iou {:.4} out centroid ({:.1}, {:.1}) area {} truth ({:.1}, {:.1}) area {}",
+                ious.last().unwrap(), a.0, a.1, a.2, b.0, b.1, b.2
+            );
+        }
         // Low-pass PSNR inside the subject (eroded by the blur radius, so that the
         // truth's blur sees only the figure).
         let out_rgb = RgbImage::from_fn(W, H, |x, y| {
@@ -416,4 +456,81 @@ fn diagnose_translate_tracking() {
         println!("  mis-tracked (id, px): {bad:.1?}");
         println!("frame {i}: {:?} verts {} born {:?} died {:?} flipped {} mean disp {:?} truth {:?} k {k:.3} root {root:?} perf disp {:?}", f.state, f.vertices.len(), f.born, f.died, p.flipped, mean, t, now.root - pr.root);
     }
+}
+
+/// Isolates the retarget + warp side: the retargeter is fed the performer's reference
+/// DTM translated by the true displacement (perfect tracking) on the translation clip.
+#[test]
+#[ignore]
+fn diagnose_translate_oracle() {
+    use dtm_retarget::geom::Affine;
+    let (subj_ref, still, subj_sil) = subject();
+    let mut cfg = SceneConfig::small_test();
+    cfg.width = W;
+    cfg.height = H;
+    cfg.motion = Motion::Translate {
+        dx_px_per_s: 45.0,
+        dy_px_per_s: -6.0,
+    };
+    cfg.still_frames = None;
+    cfg.absent_frames = None;
+    cfg.empty_frames = 0;
+    let scene = Scene::new(cfg.clone());
+    let mut tracker = DtmTracker::new(&DtmConfig::default());
+    let mut mask = GrayImage::new(W, H);
+    let mut rt: Option<(Retargeter, Pose, dtm_retarget::dtm::DtmFrame)> = None;
+    let mut steps = Vec::new();
+    for i in 0..40 {
+        let now = scene.pose_at(i).unwrap();
+        figure_mask_into(&cfg.figure, &now, &mut mask);
+        let sil = Silhouette::from_mask(&mask, &SilhouetteConfig::default());
+        let f = tracker.update(sil.as_ref()).clone();
+        if f.is_reference && rt.is_none() {
+            let r = Retargeter::new(&RetargetConfig::default(), &f, sil.as_ref().unwrap(), &subj_sil)
+                .unwrap();
+            println!(
+                "k measured {:.4}, true {:.4}",
+                r.size_ratio(),
+                subj_ref.height_px / now.height_px
+            );
+            rt = Some((r, now, f.clone()));
+        }
+        let Some((r, pr, rf)) = rt.as_mut() else { continue };
+        let d = now.root - pr.root;
+        let mut g = rf.clone();
+        g.is_reference = false;
+        for v in &mut g.vertices {
+            v.pos += d;
+        }
+        for n in &mut g.graph.nodes {
+            *n += d;
+        }
+        for t in &mut g.triangles {
+            t.motion_ref = Affine::translation(d.x, d.y);
+        }
+        let pose = r.update(&g).clone();
+        let mean = pose
+            .now
+            .iter()
+            .zip(&pose.still)
+            .fold(nalgebra::Vector2::zeros(), |a, (n, s)| a + (n - s))
+            / pose.now.len() as f64;
+        let spread = pose
+            .now
+            .iter()
+            .zip(&pose.still)
+            .map(|(n, s)| (n - s - mean).norm())
+            .fold(0.0, f64::max);
+        println!("frame {i}: d {d:?} k*d {:?} mean disp {mean:?} spread {spread:.3}", d * r.size_ratio());
+        steps.push(Step {
+            pose,
+            truth: truth_pose(pr, &now, &subj_ref),
+        });
+    }
+    let run = Run {
+        steps,
+        retarget_ms: 0.0,
+        warnings: vec![],
+    };
+    report("oracle-tr", &run, &still, 1);
 }

@@ -36,6 +36,134 @@ const NONE: usize = usize::MAX;
 /// Whether staying on the contour competes with the candidates in Eq. 2.
 const STAY_OPTION: bool = false;
 
+/// Contour-patch measurement (beyond the paper, see docs/DTM.md): half-length of the
+/// patch around a vertex, in contour steps.
+const PATCH_HALF: usize = 12;
+/// Step between the patch's samples, in contour steps.
+const PATCH_STRIDE: usize = 2;
+/// Contour steps searched on either side of a sample's last match.
+const PATCH_SEARCH: usize = 4;
+/// A patch match is accepted when its RMS residual is at most this, pixels.
+const PATCH_MAX_RMS_PX: f64 = 2.0;
+/// Neighbours (the vertex included) whose patch translations vote for the second pass.
+const CONSENSUS_NEIGHBOURS: usize = 7;
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let k = v.len() / 2;
+    v.select_nth_unstable_by(k, |a, b| a.total_cmp(b));
+    v[k]
+}
+
+/// A patch-measured vertex keeps its sub-pixel position while within this of its
+/// contour pixel's boundary point, pixels.
+const SUBPIXEL_MAX_PX: f64 = 0.75;
+
+/// ICP iterations of the patch measurement (at most).
+const PATCH_ITERATIONS: usize = 6;
+
+/// The index of `cur` nearest to `p`: a coarse pass over every third point, refined
+/// around the best.
+fn nearest_contour_fast(cur: &[[i32; 2]], p: &Point) -> usize {
+    let n = cur.len();
+    let d2 = |i: usize| (cur[i][0] as f64 - p.x).powi(2) + (cur[i][1] as f64 - p.y).powi(2);
+    let mut best = (f64::INFINITY, 0);
+    let mut i = 0;
+    while i < n {
+        let d = d2(i);
+        if d < best.0 {
+            best = (d, i);
+        }
+        i += 3;
+    }
+    let c = best.1;
+    for k in 0..=6 {
+        let j = (c + n + k - 3) % n;
+        let d = d2(j);
+        if d < best.0 {
+            best = (d, j);
+        }
+    }
+    best.1
+}
+
+/// Measurement of a vertex by the shape of its contour neighbourhood: the patch of
+/// `prev` around index `c` is moved by the translation that best lays it onto `cur`
+/// (point-to-point ICP started at `shift`, nearest points searched along `cur` near
+/// the patch's current match). Returns the index of `cur` nearest to the moved
+/// `prev[c]` and the patch's RMS residual. On a curved patch the translation is fixed
+/// in both directions; along a straight one the along-contour part stays the
+/// prediction's.
+fn match_patch(
+    prev: &[[i32; 2]],
+    c: usize,
+    cur: &[[i32; 2]],
+    shift: nalgebra::Vector2<f64>,
+    scratch: &mut Vec<usize>,
+) -> (usize, f64, nalgebra::Vector2<f64>) {
+    let (np, nc) = (prev.len(), cur.len());
+    let h = PATCH_HALF as isize;
+    let at = |k: isize| prev[(c as isize + k).rem_euclid(np as isize) as usize];
+    let d2 = |j: usize, x: f64, y: f64| (cur[j][0] as f64 - x).powi(2) + (cur[j][1] as f64 - y).powi(2);
+    let mut delta = shift;
+    // Initial matches: the nearest contour point of each sample (full search for the
+    // patch centre, then walking along the contour).
+    scratch.clear();
+    let p0 = at(0);
+    let j0 = nearest_contour_fast(cur, &pt(p0[0] as f64 + delta.x, p0[1] as f64 + delta.y));
+    let mut s = -h;
+    while s <= h {
+        scratch.push((j0 as isize + s).rem_euclid(nc as isize) as usize);
+        s += PATCH_STRIDE as isize;
+    }
+    let w = PATCH_SEARCH as isize;
+    let mut rms2 = f64::INFINITY;
+    for _ in 0..PATCH_ITERATIONS {
+        let (mut sx, mut sy, mut se) = (0.0, 0.0, 0.0);
+        let mut k = 0;
+        let mut s = -h;
+        while s <= h {
+            let q = at(s);
+            let (qx, qy) = (q[0] as f64 + delta.x, q[1] as f64 + delta.y);
+            let jc = scratch[k];
+            let mut best = (d2(jc, qx, qy), jc);
+            for dj in -w..=w {
+                let j = (jc as isize + dj).rem_euclid(nc as isize) as usize;
+                let d = d2(j, qx, qy);
+                if d < best.0 {
+                    best = (d, j);
+                }
+            }
+            scratch[k] = best.1;
+            sx += cur[best.1][0] as f64 - qx;
+            sy += cur[best.1][1] as f64 - qy;
+            se += best.0;
+            k += 1;
+            s += PATCH_STRIDE as isize;
+        }
+        let kf = k.max(1) as f64;
+        rms2 = se / kf;
+        let step = nalgebra::Vector2::new(sx / kf, sy / kf);
+        delta += step;
+        if step.norm_squared() < 1e-4 {
+            break;
+        }
+    }
+    let centre = pt(p0[0] as f64 + delta.x, p0[1] as f64 + delta.y);
+    let jc = scratch[scratch.len() / 2];
+    let mut best = (d2(jc, centre.x, centre.y), jc);
+    for dj in -w..=w {
+        let j = (jc as isize + dj).rem_euclid(nc as isize) as usize;
+        let d = d2(j, centre.x, centre.y);
+        if d < best.0 {
+            best = (d, j);
+        }
+    }
+    (best.1, rms2.sqrt(), delta)
+}
+
 #[derive(Clone, Copy, Debug)]
 struct TVert {
     id: u32,
@@ -69,6 +197,16 @@ pub struct DtmTracker {
     recapture: bool,
     predict_ok: bool,
     root_key: Option<[u32; 3]>,
+    /// The last contour tracked (for the patch measurement) and its centroid.
+    prev_contour: Vec<[i32; 2]>,
+    prev_centroid: Option<Point>,
+    /// Scratch: each vertex's patch match (contour index), or `NONE`.
+    shape: Vec<usize>,
+    patch: Vec<usize>,
+    deltas: Vec<nalgebra::Vector2<f64>>,
+    sub: Vec<nalgebra::Vector2<f64>>,
+    near: Vec<(f64, usize)>,
+    med: Vec<f64>,
     // Scratch.
     cs: CriticalScratch,
     cp: CriticalPoints,
@@ -142,6 +280,14 @@ impl DtmTracker {
             recapture: false,
             predict_ok: false,
             root_key: None,
+            prev_contour: Vec::new(),
+            prev_centroid: None,
+            shape: Vec::new(),
+            patch: Vec::new(),
+            deltas: Vec::new(),
+            sub: Vec::new(),
+            near: Vec::new(),
+            med: Vec::new(),
             cs: CriticalScratch::default(),
             cp: CriticalPoints::default(),
             tri_motion: Vec::new(),
@@ -344,6 +490,7 @@ impl DtmTracker {
         }
         self.predict_ok = false;
         self.root_key = None;
+        self.remember_contour(&s.contour);
         true
     }
 
@@ -420,8 +567,23 @@ impl DtmTracker {
                 v.pred = p;
             }
         } else {
+            // No motion known yet (the first tracked frame): the silhouette's centroid
+            // shift.
+            let shift = match self.prev_centroid {
+                Some(g) if self.prev_contour.len() >= 3 => {
+                    let d = centroid(contour) - g;
+                    if finite(&pt(d.x, d.y))
+                        && d.norm() <= self.cfg.search_radius_frac_size * size
+                    {
+                        d
+                    } else {
+                        nalgebra::Vector2::zeros()
+                    }
+                }
+                _ => nalgebra::Vector2::zeros(),
+            };
             for v in &mut self.ring {
-                v.pred = v.pos;
+                v.pred = v.pos + shift;
             }
         }
         for v in &mut self.ring {
@@ -438,8 +600,76 @@ impl DtmTracker {
         };
         let radius = frac * size;
         let r2 = radius * radius;
+        // 2a. The contour-patch measurement (beyond the paper): the vertex's contour
+        //     neighbourhood in the previous frame, moved by the prediction, is found
+        //     again on the new contour. Vertices it cannot place fall back to Eq. 2.
+        self.shape.clear();
+        self.shape.resize(m, NONE);
+        let np = self.prev_contour.len();
+        if !reacquire && np >= 2 * PATCH_HALF + 1 && n >= 2 * PATCH_HALF + 1 {
+            let max_ms = PATCH_MAX_RMS_PX * PATCH_MAX_RMS_PX;
+            // Pass 1 from the prediction; pass 2 from the median of the pass-1
+            // translations of the vertex's nearest neighbours (itself included), so
+            // that a patch on a straight stretch (whose along-contour translation the
+            // patch cannot tell) moves with the curved ones around it.
+            self.deltas.clear();
+            self.sub.clear();
+            self.sub.resize(m, nalgebra::Vector2::zeros());
+            for v in &self.ring {
+                let shift = v.pred - v.pos;
+                let ok = v.cidx < np && shift.x.is_finite() && shift.y.is_finite();
+                let d = if ok {
+                    match_patch(&self.prev_contour, v.cidx, contour, shift, &mut self.patch).2
+                } else {
+                    shift
+                };
+                self.deltas.push(if finite(&pt(d.x, d.y)) { d } else { nalgebra::Vector2::zeros() });
+            }
+            for i in 0..m {
+                let p = self.ring[i].pos;
+                self.near.clear();
+                self.near
+                    .extend((0..m).map(|j| ((self.ring[j].pos - p).norm_squared(), j)));
+                let k = CONSENSUS_NEIGHBOURS.min(m);
+                self.near
+                    .select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
+                self.near.truncate(k);
+                self.med.clear();
+                self.med.extend(self.near.iter().map(|&(_, j)| self.deltas[j].x));
+                let mx = median(&mut self.med);
+                self.med.clear();
+                self.med.extend(self.near.iter().map(|&(_, j)| self.deltas[j].y));
+                let my = median(&mut self.med);
+                let v = &self.ring[i];
+                if v.cidx >= np {
+                    continue;
+                }
+                let (j, rms, d) = match_patch(
+                    &self.prev_contour,
+                    v.cidx,
+                    contour,
+                    nalgebra::Vector2::new(mx, my),
+                    &mut self.patch,
+                );
+                if rms * rms <= max_ms {
+                    self.shape[i] = j;
+                    // Sub-pixel: the vertex moves by the patch's translation (snapping
+                    // to contour pixels every frame would lose slow motions).
+                    let q = v.pos + d;
+                    let b = boundary_point(contour, j, self.cfg.boundary_offset_px);
+                    self.sub[i] = if finite(&q) && (q - b).norm() <= SUBPIXEL_MAX_PX {
+                        q - b
+                    } else {
+                        nalgebra::Vector2::zeros()
+                    };
+                }
+            }
+        }
         self.pairs.clear();
         for (i, v) in self.ring.iter().enumerate() {
+            if self.shape[i] != NONE {
+                continue;
+            }
             for (k, c) in self.cp.pseudo.iter().enumerate() {
                 let d2 = (c.pos - v.pred).norm_squared();
                 if d2 <= r2 {
@@ -476,8 +706,26 @@ impl DtmTracker {
                 self.taken[k] = true;
             }
         }
+        // Candidates next to a patch-measured vertex are that vertex's feature: they are
+        // not new features.
+        for (k, c) in self.cp.pseudo.iter().enumerate() {
+            if self.taken[k] {
+                continue;
+            }
+            let ci = c.contour_index;
+            self.taken[k] = self.shape.iter().any(|&j| {
+                j != NONE && {
+                    let d = (ci + n - j) % n;
+                    d.min(n - d) <= PATCH_HALF
+                }
+            });
+        }
         for (i, v) in self.ring.iter_mut().enumerate() {
-            if v.claim != NONE {
+            if self.shape[i] != NONE {
+                v.cidx = self.shape[i];
+                v.pos = boundary_point(contour, v.cidx, self.cfg.boundary_offset_px) + self.sub[i];
+                v.measured = true;
+            } else if v.claim != NONE {
                 let c = self.cp.pseudo[v.claim];
                 v.pos = c.pos;
                 v.cidx = c.contour_index;
@@ -661,7 +909,13 @@ impl DtmTracker {
         }
         self.emit(TrackState::Tracking);
         self.predict_ok = !reacquire;
-        let _ = n;
+        self.remember_contour(contour);
+    }
+
+    fn remember_contour(&mut self, contour: &[[i32; 2]]) {
+        self.prev_contour.clear();
+        self.prev_contour.extend_from_slice(contour);
+        self.prev_centroid = (contour.len() >= 3).then(|| centroid(contour));
     }
 
     /// Makes the ring simple (dropping vertices: deaths) and re-triangulates it.
