@@ -454,6 +454,23 @@ fn diagnose_translate_tracking() {
             .filter(|x| x.1 > 3.0)
             .collect();
         println!("  mis-tracked (id, px): {bad:.1?}");
+        let (mut sum, mut cnt) = (nalgebra::Vector2::zeros(), 0.0);
+        for v in &f.vertices {
+            if let Some(r) = tracker.reference_position(v.id) {
+                sum += v.pos - r;
+                cnt += 1.0;
+            }
+        }
+        println!("  performer mean disp (tracker refp) {:?} over {cnt}", sum / cnt);
+        let kd = d * r.size_ratio();
+        let errs: Vec<(u32, f64)> = p
+            .ids
+            .iter()
+            .zip(p.now.iter().zip(&p.still))
+            .map(|(&id, (n, s))| (id, (n - s - kd).norm()))
+            .filter(|e| e.1 > 1.0)
+            .collect();
+        println!("  subject vertex errors > 1 px (id, px): {errs:.1?}");
         println!("frame {i}: {:?} verts {} born {:?} died {:?} flipped {} mean disp {:?} truth {:?} k {k:.3} root {root:?} perf disp {:?}", f.state, f.vertices.len(), f.born, f.died, p.flipped, mean, t, now.root - pr.root);
     }
 }

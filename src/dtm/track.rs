@@ -58,8 +58,16 @@ fn median(v: &mut [f64]) -> f64 {
 }
 
 /// A patch-measured vertex keeps its sub-pixel position while within this of its
-/// contour pixel's boundary point, pixels.
-const SUBPIXEL_MAX_PX: f64 = 0.75;
+/// contour pixel's boundary point, pixels. 0 = off (snapped to the contour pixel): at
+/// 0.75 the translation clip gained 0.02 IoU but Wave lost 0.01 and fewer ids survived
+/// on rectilinear shapes (docs/DTM.md).
+const SUBPIXEL_MAX_PX: f64 = 0.0;
+
+/// The centroid correction of the predictions is fully trusted while the predicted
+/// motions differ from their mean by at most this (RMS, pixels per frame) ...
+const GLOBAL_SPREAD_FULL_PX: f64 = 0.5;
+/// ... and not at all beyond this.
+const GLOBAL_SPREAD_MAX_PX: f64 = 1.5;
 
 /// ICP iterations of the patch measurement (at most).
 const PATCH_ITERATIONS: usize = 6;
@@ -615,8 +623,46 @@ impl DtmTracker {
             self.deltas.clear();
             self.sub.clear();
             self.sub.resize(m, nalgebra::Vector2::zeros());
+            // The silhouette's centroid moves by sub-pixel amounts even when few
+            // contour pixels change: it replaces the predictions' mean translation
+            // (whatever the patches cannot observe, e.g. the along-edge motion of
+            // straight stretches, then follows the whole body).
+            let mean_pred = self
+                .ring
+                .iter()
+                .fold(nalgebra::Vector2::zeros(), |a, v| a + (v.pred - v.pos))
+                / m as f64;
+            let global = match self.prev_centroid {
+                Some(g) => {
+                    let d = centroid(contour) - g;
+                    if d.x.is_finite() && d.y.is_finite() && d.norm() <= radius {
+                        d - mean_pred
+                    } else {
+                        nalgebra::Vector2::zeros()
+                    }
+                }
+                None => nalgebra::Vector2::zeros(),
+            };
+            // Trusted only while the body moves (nearly) as a whole: with articulated
+            // motion the centroid also follows the limbs.
+            let spread = (self
+                .ring
+                .iter()
+                .map(|v| (v.pred - v.pos - mean_pred).norm_squared())
+                .sum::<f64>()
+                / m as f64)
+                .sqrt();
+            let trust = ((GLOBAL_SPREAD_MAX_PX - spread)
+                / (GLOBAL_SPREAD_MAX_PX - GLOBAL_SPREAD_FULL_PX))
+                .clamp(0.0, 1.0);
+            let global = global * trust;
+            let global = if global.x.is_finite() && global.y.is_finite() {
+                global
+            } else {
+                nalgebra::Vector2::zeros()
+            };
             for v in &self.ring {
-                let shift = v.pred - v.pos;
+                let shift = v.pred - v.pos + global;
                 let ok = v.cidx < np && shift.x.is_finite() && shift.y.is_finite();
                 let d = if ok {
                     match_patch(&self.prev_contour, v.cidx, contour, shift, &mut self.patch).2
@@ -652,11 +698,24 @@ impl DtmTracker {
                     &mut self.patch,
                 );
                 if rms * rms <= max_ms {
-                    self.shape[i] = j;
                     // Sub-pixel: the vertex moves by the patch's translation (snapping
-                    // to contour pixels every frame would lose slow motions).
+                    // to contour pixels every frame would lose slow motions); its
+                    // contour index is the nearest boundary point's.
                     let q = v.pos + d;
-                    let b = boundary_point(contour, j, self.cfg.boundary_offset_px);
+                    let off = self.cfg.boundary_offset_px;
+                    let mut best = (f64::INFINITY, j);
+                    if finite(&q) {
+                        for dj in 0..=6 {
+                            let jj = (j + n + dj - 3) % n;
+                            let e = (boundary_point(contour, jj, off) - q).norm_squared();
+                            if e < best.0 {
+                                best = (e, jj);
+                            }
+                        }
+                    }
+                    let j = best.1;
+                    self.shape[i] = j;
+                    let b = boundary_point(contour, j, off);
                     self.sub[i] = if finite(&q) && (q - b).norm() <= SUBPIXEL_MAX_PX {
                         q - b
                     } else {
