@@ -214,27 +214,6 @@ fn score(run: &Run, still: &RgbaImage, method: WarpMethod, motion_from: usize) -
             uni += (a || b) as usize;
         }
         ious.push(inter as f64 / uni.max(1) as f64);
-        if std::env::var("RT_VERBOSE").is_ok() {
-            let c = |f: &dyn Fn(u32, u32) -> bool| {
-                let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
-                for y in 0..H {
-                    for x in 0..W {
-                        if f(x, y) {
-                            sx += x as f64;
-                            sy += y as f64;
-                            n += 1.0;
-                        }
-                    }
-                }
-                (sx / n, sy / n, n)
-            };
-            let a = c(&|x, y| out.get_pixel(x, y).0[3] >= 128);
-            let b = c(&|x, y| truth_mask.get_pixel(x, y).0[0] > 0);
-            println!(
-                "  iou {:.4} out centroid ({:.1}, {:.1}) area {} truth ({:.1}, {:.1}) area {}",
-                ious.last().unwrap(), a.0, a.1, a.2, b.0, b.1, b.2
-            );
-        }
         // Low-pass PSNR inside the subject (eroded by the blur radius, so that the
         // truth's blur sees only the figure).
         let out_rgb = RgbImage::from_fn(W, H, |x, y| {
@@ -307,18 +286,19 @@ fn check(name: &str, motion: Motion, frames: u32, min_iou: f64, min_psnr: f64) {
     }
 }
 
-// The issue's targets. Not met yet: the DTM tracker's vertex identities drift on the
-// moving body (see docs/RETARGET.md), which the retargeting turns into motion. Run them
-// with `cargo test --test retarget_truth -- --ignored --nocapture`.
+// The issue's targets. Not met yet: the DTM tracker's vertex identities still drift on
+// the moving body (see docs/RETARGET.md), which the retargeting turns into motion; with
+// perfect tracking a translation reaches 0.97 (`translation_with_perfect_tracking_…`).
+// Run them with `cargo test --test retarget_truth -- --ignored --nocapture`.
 
 #[test]
-#[ignore = "issue 4 target (mean IoU >= 0.9) not met yet: measured 0.66"]
+#[ignore = "issue 4 target (mean IoU >= 0.9) not met yet: measured 0.80"]
 fn wave_matches_the_truth() {
     check("wave", Motion::Wave, 64, MIN_MEAN_IOU, MIN_PSNR_DB);
 }
 
 #[test]
-#[ignore = "issue 4 target (mean IoU >= 0.9) not met yet: measured 0.58"]
+#[ignore = "issue 4 target (mean IoU >= 0.9) not met yet: measured 0.78"]
 fn dance_matches_the_truth() {
     check("dance", Motion::Dance, 64, MIN_MEAN_IOU, MIN_PSNR_DB);
 }
@@ -328,12 +308,12 @@ fn dance_matches_the_truth() {
 
 #[test]
 fn wave_does_not_regress() {
-    check("wave", Motion::Wave, 64, 0.6, 21.0);
+    check("wave", Motion::Wave, 64, 0.77, 24.0);
 }
 
 #[test]
 fn dance_does_not_regress() {
-    check("dance", Motion::Dance, 64, 0.5, 19.5);
+    check("dance", Motion::Dance, 64, 0.74, 24.0);
 }
 
 #[test]
@@ -387,14 +367,14 @@ fn translation(min_iou: f64) {
 }
 
 #[test]
-#[ignore = "issue 4 target (IoU >= 0.97 for a whole-body translation) not met yet: measured 0.79"]
+#[ignore = "issue 4 target (IoU >= 0.97 for a whole-body translation) not met yet: measured 0.89"]
 fn whole_body_translation_is_reproduced() {
     translation(0.97);
 }
 
 #[test]
 fn whole_body_translation_does_not_regress() {
-    translation(0.72);
+    translation(0.85);
 }
 
 #[test]
@@ -477,9 +457,11 @@ fn diagnose_translate_tracking() {
 
 /// Isolates the retarget + warp side: the retargeter is fed the performer's reference
 /// DTM translated by the true displacement (perfect tracking) on the translation clip.
+/// What is left is the size ratio (measured on the silhouettes) and the binary matte's
+/// half-pixel quantisation. Measured: IoU mean 0.970 (tps) / 0.971 (piecewise_affine),
+/// min 0.952.
 #[test]
-#[ignore]
-fn diagnose_translate_oracle() {
+fn translation_with_perfect_tracking_is_reproduced() {
     use dtm_retarget::geom::Affine;
     let (subj_ref, still, subj_sil) = subject();
     let mut cfg = SceneConfig::small_test();
@@ -503,16 +485,18 @@ fn diagnose_translate_oracle() {
         let sil = Silhouette::from_mask(&mask, &SilhouetteConfig::default());
         let f = tracker.update(sil.as_ref()).clone();
         if f.is_reference && rt.is_none() {
-            let r = Retargeter::new(&RetargetConfig::default(), &f, sil.as_ref().unwrap(), &subj_sil)
-                .unwrap();
-            println!(
-                "k measured {:.4}, true {:.4}",
-                r.size_ratio(),
-                subj_ref.height_px / now.height_px
-            );
+            let r = Retargeter::new(
+                &RetargetConfig::default(),
+                &f,
+                sil.as_ref().unwrap(),
+                &subj_sil,
+            )
+            .unwrap();
             rt = Some((r, now, f.clone()));
         }
-        let Some((r, pr, rf)) = rt.as_mut() else { continue };
+        let Some((r, pr, rf)) = rt.as_mut() else {
+            continue;
+        };
         let d = now.root - pr.root;
         let mut g = rf.clone();
         g.is_reference = false;
@@ -526,19 +510,11 @@ fn diagnose_translate_oracle() {
             t.motion_ref = Affine::translation(d.x, d.y);
         }
         let pose = r.update(&g).clone();
-        let mean = pose
-            .now
-            .iter()
-            .zip(&pose.still)
-            .fold(nalgebra::Vector2::zeros(), |a, (n, s)| a + (n - s))
-            / pose.now.len() as f64;
-        let spread = pose
-            .now
-            .iter()
-            .zip(&pose.still)
-            .map(|(n, s)| (n - s - mean).norm())
-            .fold(0.0, f64::max);
-        println!("frame {i}: d {d:?} k*d {:?} mean disp {mean:?} spread {spread:.3}", d * r.size_ratio());
+        // The subject moves as a whole by k·d.
+        let kd = d * r.size_ratio();
+        for (n, s) in pose.now.iter().zip(&pose.still) {
+            assert!((n - s - kd).norm() < 1e-6, "{n:?} {s:?} {kd:?}");
+        }
         steps.push(Step {
             pose,
             truth: truth_pose(pr, &now, &subj_ref),
@@ -549,5 +525,9 @@ fn diagnose_translate_oracle() {
         retarget_ms: 0.0,
         warnings: vec![],
     };
-    report("oracle-tr", &run, &still, 1);
+    assert!(run.steps.len() > 30);
+    for (m, s) in report("perfect", &run, &still, 1) {
+        assert!(s.mean_iou >= 0.96, "{m:?}: {s:?}");
+        assert!(s.min_iou >= 0.94, "{m:?}: {s:?}");
+    }
 }

@@ -109,6 +109,7 @@ fn match_patch(
     c: usize,
     cur: &[[i32; 2]],
     shift: nalgebra::Vector2<f64>,
+    hint: Option<usize>,
     scratch: &mut Vec<usize>,
 ) -> (usize, f64, nalgebra::Vector2<f64>) {
     let (np, nc) = (prev.len(), cur.len());
@@ -120,7 +121,23 @@ fn match_patch(
     // patch centre, then walking along the contour).
     scratch.clear();
     let p0 = at(0);
-    let j0 = nearest_contour_fast(cur, &pt(p0[0] as f64 + delta.x, p0[1] as f64 + delta.y));
+    let c0 = pt(p0[0] as f64 + delta.x, p0[1] as f64 + delta.y);
+    let j0 = match hint {
+        // A nearby match is known (the first pass): search around it only.
+        Some(h) if h < nc => {
+            let r = (4 * PATCH_SEARCH) as isize;
+            let mut best = (f64::INFINITY, h);
+            for dj in -r..=r {
+                let j = (h as isize + dj).rem_euclid(nc as isize) as usize;
+                let d = d2(j, c0.x, c0.y);
+                if d < best.0 {
+                    best = (d, j);
+                }
+            }
+            best.1
+        }
+        _ => nearest_contour_fast(cur, &c0),
+    };
     let mut s = -h;
     while s <= h {
         scratch.push((j0 as isize + s).rem_euclid(nc as isize) as usize);
@@ -213,6 +230,7 @@ pub struct DtmTracker {
     patch: Vec<usize>,
     deltas: Vec<nalgebra::Vector2<f64>>,
     sub: Vec<nalgebra::Vector2<f64>>,
+    hints: Vec<usize>,
     near: Vec<(f64, usize)>,
     med: Vec<f64>,
     // Scratch.
@@ -294,6 +312,7 @@ impl DtmTracker {
             patch: Vec::new(),
             deltas: Vec::new(),
             sub: Vec::new(),
+            hints: Vec::new(),
             near: Vec::new(),
             med: Vec::new(),
             cs: CriticalScratch::default(),
@@ -621,6 +640,7 @@ impl DtmTracker {
             // that a patch on a straight stretch (whose along-contour translation the
             // patch cannot tell) moves with the curved ones around it.
             self.deltas.clear();
+            self.hints.clear();
             self.sub.clear();
             self.sub.resize(m, nalgebra::Vector2::zeros());
             // The silhouette's centroid moves by sub-pixel amounts even when few
@@ -664,11 +684,14 @@ impl DtmTracker {
             for v in &self.ring {
                 let shift = v.pred - v.pos + global;
                 let ok = v.cidx < np && shift.x.is_finite() && shift.y.is_finite();
-                let d = if ok {
-                    match_patch(&self.prev_contour, v.cidx, contour, shift, &mut self.patch).2
+                let (j, d) = if ok {
+                    let (j, _, d) =
+                        match_patch(&self.prev_contour, v.cidx, contour, shift, None, &mut self.patch);
+                    (j, d)
                 } else {
-                    shift
+                    (NONE, shift)
                 };
+                self.hints.push(j);
                 self.deltas.push(if finite(&pt(d.x, d.y)) { d } else { nalgebra::Vector2::zeros() });
             }
             for i in 0..m {
@@ -695,6 +718,7 @@ impl DtmTracker {
                     v.cidx,
                     contour,
                     nalgebra::Vector2::new(mx, my),
+                    (self.hints[i] != NONE).then_some(self.hints[i]),
                     &mut self.patch,
                 );
                 if rms * rms <= max_ms {
