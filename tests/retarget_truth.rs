@@ -11,8 +11,8 @@ use std::time::Instant;
 use dtm_retarget::dtm::{DtmConfig, DtmTracker};
 use dtm_retarget::retarget::{RetargetConfig, Retargeter, SubjectPose};
 use dtm_retarget::scene::{
-    figure_bounds, figure_mask_into, place_standing, render_figure, retarget_pose, subject_still, FigureSpec,
-    Motion, Pose, Scene, SceneConfig,
+    figure_bounds, figure_mask_into, place_standing, render_figure, retarget_pose, subject_still,
+    FigureSpec, Motion, Pose, Scene, SceneConfig,
 };
 use dtm_retarget::segment::{Silhouette, SilhouetteConfig};
 use dtm_retarget::warp::{WarpConfig, WarpMethod, Warper};
@@ -46,8 +46,8 @@ fn truth_pose(perf_ref: &Pose, perf_now: &Pose, subj_ref: &Pose) -> Pose {
         let (lo, hi) = figure_bounds(spec, &Pose::standing(p.root, p.height_px));
         hi.y - lo.y
     };
-    let ratio = standing(&FigureSpec::subject(), subj_ref)
-        / standing(&FigureSpec::performer(), perf_ref);
+    let ratio =
+        standing(&FigureSpec::subject(), subj_ref) / standing(&FigureSpec::performer(), perf_ref);
     let mut t = retarget_pose(perf_ref, perf_now, subj_ref);
     t.root = subj_ref.root + (perf_now.root - perf_ref.root) * ratio;
     t
@@ -441,7 +441,10 @@ fn diagnose_translate_tracking() {
                 cnt += 1.0;
             }
         }
-        println!("  performer mean disp (tracker refp) {:?} over {cnt}", sum / cnt);
+        println!(
+            "  performer mean disp (tracker refp) {:?} over {cnt}",
+            sum / cnt
+        );
         let kd = d * r.size_ratio();
         let errs: Vec<(u32, f64)> = p
             .ids

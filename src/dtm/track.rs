@@ -5,11 +5,15 @@
 //! 1. critical points of the new contour (all pseudo critical points are the
 //!    measurement candidates);
 //! 2. each vertex is predicted by the mean of the last affine motions of the
-//!    triangles that share it;
-//! 3. measurements: all (vertex, candidate) pairs inside the search window are ranked
-//!    by Eq. 2 and assigned greedily, so that no candidate is claimed twice; a vertex
-//!    without a candidate keeps its prediction moved onto the nearest contour point
-//!    (`measured = false`);
+//!    triangles that share it (on the first tracked frame: the silhouette's centroid
+//!    shift), corrected by the centroid shift while the body moves as a whole;
+//! 3. measurements (beyond the paper): each vertex's contour neighbourhood in the
+//!    previous frame is laid onto the new contour by ICP from the prediction, then
+//!    again from the median translation of its nearest vertices; the vertices this
+//!    cannot place fall back to Eq. 2: all (vertex, candidate) pairs inside the search
+//!    window are ranked and assigned greedily, so that no candidate is claimed twice;
+//!    a vertex without a candidate keeps its prediction moved onto the nearest contour
+//!    point (`measured = false`);
 //! 4. the vertices' contour indices must stay in cyclic order (otherwise the polygon
 //!    folds): the longest cyclically increasing subsequence is kept, the others are
 //!    put back on the contour between their neighbours (or dropped if there is no room);
@@ -115,7 +119,8 @@ fn match_patch(
     let (np, nc) = (prev.len(), cur.len());
     let h = PATCH_HALF as isize;
     let at = |k: isize| prev[(c as isize + k).rem_euclid(np as isize) as usize];
-    let d2 = |j: usize, x: f64, y: f64| (cur[j][0] as f64 - x).powi(2) + (cur[j][1] as f64 - y).powi(2);
+    let d2 =
+        |j: usize, x: f64, y: f64| (cur[j][0] as f64 - x).powi(2) + (cur[j][1] as f64 - y).powi(2);
     let mut delta = shift;
     // Initial matches: the nearest contour point of each sample (full search for the
     // patch centre, then walking along the contour).
@@ -599,8 +604,7 @@ impl DtmTracker {
             let shift = match self.prev_centroid {
                 Some(g) if self.prev_contour.len() >= 3 => {
                     let d = centroid(contour) - g;
-                    if finite(&pt(d.x, d.y))
-                        && d.norm() <= self.cfg.search_radius_frac_size * size
+                    if finite(&pt(d.x, d.y)) && d.norm() <= self.cfg.search_radius_frac_size * size
                     {
                         d
                     } else {
@@ -633,7 +637,7 @@ impl DtmTracker {
         self.shape.clear();
         self.shape.resize(m, NONE);
         let np = self.prev_contour.len();
-        if !reacquire && np >= 2 * PATCH_HALF + 1 && n >= 2 * PATCH_HALF + 1 {
+        if !reacquire && np > 2 * PATCH_HALF && n > 2 * PATCH_HALF {
             let max_ms = PATCH_MAX_RMS_PX * PATCH_MAX_RMS_PX;
             // Pass 1 from the prediction; pass 2 from the median of the pass-1
             // translations of the vertex's nearest neighbours (itself included), so
@@ -685,14 +689,24 @@ impl DtmTracker {
                 let shift = v.pred - v.pos + global;
                 let ok = v.cidx < np && shift.x.is_finite() && shift.y.is_finite();
                 let (j, d) = if ok {
-                    let (j, _, d) =
-                        match_patch(&self.prev_contour, v.cidx, contour, shift, None, &mut self.patch);
+                    let (j, _, d) = match_patch(
+                        &self.prev_contour,
+                        v.cidx,
+                        contour,
+                        shift,
+                        None,
+                        &mut self.patch,
+                    );
                     (j, d)
                 } else {
                     (NONE, shift)
                 };
                 self.hints.push(j);
-                self.deltas.push(if finite(&pt(d.x, d.y)) { d } else { nalgebra::Vector2::zeros() });
+                self.deltas.push(if finite(&pt(d.x, d.y)) {
+                    d
+                } else {
+                    nalgebra::Vector2::zeros()
+                });
             }
             for i in 0..m {
                 let p = self.ring[i].pos;
@@ -704,10 +718,12 @@ impl DtmTracker {
                     .select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
                 self.near.truncate(k);
                 self.med.clear();
-                self.med.extend(self.near.iter().map(|&(_, j)| self.deltas[j].x));
+                self.med
+                    .extend(self.near.iter().map(|&(_, j)| self.deltas[j].x));
                 let mx = median(&mut self.med);
                 self.med.clear();
-                self.med.extend(self.near.iter().map(|&(_, j)| self.deltas[j].y));
+                self.med
+                    .extend(self.near.iter().map(|&(_, j)| self.deltas[j].y));
                 let my = median(&mut self.med);
                 let v = &self.ring[i];
                 if v.cidx >= np {
