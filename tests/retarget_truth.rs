@@ -11,8 +11,8 @@ use std::time::Instant;
 use dtm_retarget::dtm::{DtmConfig, DtmTracker};
 use dtm_retarget::retarget::{RetargetConfig, Retargeter, SubjectPose};
 use dtm_retarget::scene::{
-    figure_mask_into, place_standing, render_figure, retarget_pose, subject_still, FigureSpec,
-    Motion, Pose, Scene, SceneConfig,
+    figure_bounds, figure_mask_into, place_standing, render_figure, retarget_pose, subject_still,
+    FigureSpec, Motion, Pose, Scene, SceneConfig,
 };
 use dtm_retarget::segment::{Silhouette, SilhouetteConfig};
 use dtm_retarget::warp::{WarpConfig, WarpMethod, Warper};
@@ -32,6 +32,25 @@ fn subject() -> (Pose, RgbaImage, Silhouette) {
     let sil =
         Silhouette::from_mask(&alpha, &SilhouetteConfig::default()).expect("subject silhouette");
     (pose, still, sil)
+}
+
+/// The truth of one frame: [`retarget_pose`] (the subject's skeleton driven by the
+/// performer's joint angles), with the root displacement scaled by the ratio of the two
+/// figures' true standing heights (top of the head to the soles, from the renderer's
+/// geometry). `retarget_pose` scales by the ratio of the `height_px` parameters, which is
+/// not the bodies' height ratio when the proportions differ: the stocky subject stands
+/// 0.955 `height_px` tall, the average performer 0.987, so that convention asks for a
+/// translation 3.3 % larger than the visible height ratio gives.
+fn truth_pose(perf_ref: &Pose, perf_now: &Pose, subj_ref: &Pose) -> Pose {
+    let standing = |spec: &FigureSpec, p: &Pose| {
+        let (lo, hi) = figure_bounds(spec, &Pose::standing(p.root, p.height_px));
+        hi.y - lo.y
+    };
+    let ratio =
+        standing(&FigureSpec::subject(), subj_ref) / standing(&FigureSpec::performer(), perf_ref);
+    let mut t = retarget_pose(perf_ref, perf_now, subj_ref);
+    t.root = subj_ref.root + (perf_now.root - perf_ref.root) * ratio;
+    t
 }
 
 /// One retargeted frame: the subject's pose and the truth.
@@ -87,7 +106,7 @@ fn run(motion: Motion, frames: u32, subj_ref: &Pose, subj_sil: &Silhouette) -> R
         spent += t0.elapsed().as_secs_f64();
         steps.push(Step {
             pose,
-            truth: retarget_pose(perf_ref, &now, subj_ref),
+            truth: truth_pose(perf_ref, &now, subj_ref),
         });
     }
     let n = steps.len().max(1) as f64;
@@ -267,18 +286,19 @@ fn check(name: &str, motion: Motion, frames: u32, min_iou: f64, min_psnr: f64) {
     }
 }
 
-// The issue's targets. Not met yet: the DTM tracker's vertex identities drift on the
-// moving body (see docs/RETARGET.md), which the retargeting turns into motion. Run them
-// with `cargo test --test retarget_truth -- --ignored --nocapture`.
+// The issue's targets. Not met yet: the DTM tracker's vertex identities still drift on
+// the moving body (see docs/RETARGET.md), which the retargeting turns into motion; with
+// perfect tracking a translation reaches 0.97 (`translation_with_perfect_tracking_…`).
+// Run them with `cargo test --test retarget_truth -- --ignored --nocapture`.
 
 #[test]
-#[ignore = "issue 4 target (mean IoU >= 0.9) not met yet: measured 0.66"]
+#[ignore = "issue 4 target (mean IoU >= 0.9) not met yet: measured 0.80"]
 fn wave_matches_the_truth() {
     check("wave", Motion::Wave, 64, MIN_MEAN_IOU, MIN_PSNR_DB);
 }
 
 #[test]
-#[ignore = "issue 4 target (mean IoU >= 0.9) not met yet: measured 0.58"]
+#[ignore = "issue 4 target (mean IoU >= 0.9) not met yet: measured 0.78"]
 fn dance_matches_the_truth() {
     check("dance", Motion::Dance, 64, MIN_MEAN_IOU, MIN_PSNR_DB);
 }
@@ -288,12 +308,12 @@ fn dance_matches_the_truth() {
 
 #[test]
 fn wave_does_not_regress() {
-    check("wave", Motion::Wave, 64, 0.6, 21.0);
+    check("wave", Motion::Wave, 64, 0.77, 24.0);
 }
 
 #[test]
 fn dance_does_not_regress() {
-    check("dance", Motion::Dance, 64, 0.5, 19.5);
+    check("dance", Motion::Dance, 64, 0.74, 24.0);
 }
 
 #[test]
@@ -347,14 +367,14 @@ fn translation(min_iou: f64) {
 }
 
 #[test]
-#[ignore = "issue 4 target (IoU >= 0.97 for a whole-body translation) not met yet: measured 0.79"]
+#[ignore = "issue 4 target (IoU >= 0.97 for a whole-body translation) not met yet: measured 0.89"]
 fn whole_body_translation_is_reproduced() {
     translation(0.97);
 }
 
 #[test]
 fn whole_body_translation_does_not_regress() {
-    translation(0.72);
+    translation(0.85);
 }
 
 #[test]
@@ -414,6 +434,103 @@ fn diagnose_translate_tracking() {
             .filter(|x| x.1 > 3.0)
             .collect();
         println!("  mis-tracked (id, px): {bad:.1?}");
+        let (mut sum, mut cnt) = (nalgebra::Vector2::zeros(), 0.0);
+        for v in &f.vertices {
+            if let Some(r) = tracker.reference_position(v.id) {
+                sum += v.pos - r;
+                cnt += 1.0;
+            }
+        }
+        println!(
+            "  performer mean disp (tracker refp) {:?} over {cnt}",
+            sum / cnt
+        );
+        let kd = d * r.size_ratio();
+        let errs: Vec<(u32, f64)> = p
+            .ids
+            .iter()
+            .zip(p.now.iter().zip(&p.still))
+            .map(|(&id, (n, s))| (id, (n - s - kd).norm()))
+            .filter(|e| e.1 > 1.0)
+            .collect();
+        println!("  subject vertex errors > 1 px (id, px): {errs:.1?}");
         println!("frame {i}: {:?} verts {} born {:?} died {:?} flipped {} mean disp {:?} truth {:?} k {k:.3} root {root:?} perf disp {:?}", f.state, f.vertices.len(), f.born, f.died, p.flipped, mean, t, now.root - pr.root);
+    }
+}
+
+/// Isolates the retarget + warp side: the retargeter is fed the performer's reference
+/// DTM translated by the true displacement (perfect tracking) on the translation clip.
+/// What is left is the size ratio (measured on the silhouettes) and the binary matte's
+/// half-pixel quantisation. Measured: IoU mean 0.970 (tps) / 0.971 (piecewise_affine),
+/// min 0.952.
+#[test]
+fn translation_with_perfect_tracking_is_reproduced() {
+    use dtm_retarget::geom::Affine;
+    let (subj_ref, still, subj_sil) = subject();
+    let mut cfg = SceneConfig::small_test();
+    cfg.width = W;
+    cfg.height = H;
+    cfg.motion = Motion::Translate {
+        dx_px_per_s: 45.0,
+        dy_px_per_s: -6.0,
+    };
+    cfg.still_frames = None;
+    cfg.absent_frames = None;
+    cfg.empty_frames = 0;
+    let scene = Scene::new(cfg.clone());
+    let mut tracker = DtmTracker::new(&DtmConfig::default());
+    let mut mask = GrayImage::new(W, H);
+    let mut rt: Option<(Retargeter, Pose, dtm_retarget::dtm::DtmFrame)> = None;
+    let mut steps = Vec::new();
+    for i in 0..40 {
+        let now = scene.pose_at(i).unwrap();
+        figure_mask_into(&cfg.figure, &now, &mut mask);
+        let sil = Silhouette::from_mask(&mask, &SilhouetteConfig::default());
+        let f = tracker.update(sil.as_ref()).clone();
+        if f.is_reference && rt.is_none() {
+            let r = Retargeter::new(
+                &RetargetConfig::default(),
+                &f,
+                sil.as_ref().unwrap(),
+                &subj_sil,
+            )
+            .unwrap();
+            rt = Some((r, now, f.clone()));
+        }
+        let Some((r, pr, rf)) = rt.as_mut() else {
+            continue;
+        };
+        let d = now.root - pr.root;
+        let mut g = rf.clone();
+        g.is_reference = false;
+        for v in &mut g.vertices {
+            v.pos += d;
+        }
+        for n in &mut g.graph.nodes {
+            *n += d;
+        }
+        for t in &mut g.triangles {
+            t.motion_ref = Affine::translation(d.x, d.y);
+        }
+        let pose = r.update(&g).clone();
+        // The subject moves as a whole by k·d.
+        let kd = d * r.size_ratio();
+        for (n, s) in pose.now.iter().zip(&pose.still) {
+            assert!((n - s - kd).norm() < 1e-6, "{n:?} {s:?} {kd:?}");
+        }
+        steps.push(Step {
+            pose,
+            truth: truth_pose(pr, &now, &subj_ref),
+        });
+    }
+    let run = Run {
+        steps,
+        retarget_ms: 0.0,
+        warnings: vec![],
+    };
+    assert!(run.steps.len() > 30);
+    for (m, s) in report("perfect", &run, &still, 1) {
+        assert!(s.mean_iou >= 0.96, "{m:?}: {s:?}");
+        assert!(s.min_iou >= 0.94, "{m:?}: {s:?}");
     }
 }
