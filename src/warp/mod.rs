@@ -62,10 +62,10 @@ use tps::TpsScratch;
 #[serde(rename_all = "snake_case")]
 pub enum WarpMethod {
     /// One thin-plate spline for the whole frame (`"tps"`).
-    #[default]
     Tps,
     /// Each DTM triangle by its own affine map, the spline outside the triangles
-    /// (`"piecewise_affine"`).
+    /// (`"piecewise_affine"`; the default, see docs/WARP.md).
+    #[default]
     PiecewiseAffine,
 }
 
@@ -98,7 +98,7 @@ pub struct WarpConfig {
 impl Default for WarpConfig {
     fn default() -> Self {
         Self {
-            method: WarpMethod::Tps,
+            method: WarpMethod::PiecewiseAffine,
             grid_step_px: 8,
             regularization: 1e-6,
             border_anchors_per_side: 4,
