@@ -86,6 +86,8 @@ pub struct BackgroundStage {
     sil: SilhouetteConfig,
     seg: Option<Segmenter>,
     controls: Option<ControlWatch>,
+    /// Input time (s) of the last global-motion warning.
+    warned_global: Option<f64>,
 }
 
 impl BackgroundStage {
@@ -96,6 +98,7 @@ impl BackgroundStage {
             sil: sil.clone(),
             seg: None,
             controls: None,
+            warned_global: None,
         }
     }
 
@@ -127,6 +130,17 @@ impl Stage<Frame> for BackgroundStage {
             self.seg = Some(Segmenter::new(&self.bg, &self.sil, w, h));
         }
         let seg = self.seg.as_mut().expect("segmenter").process(&f.image);
+        if seg.global_change {
+            // Warn at the first such frame, then at most every 10 s of input.
+            let t = f.timing.seconds();
+            if self.warned_global.is_none_or(|w| t - w >= 10.0 || t < w) {
+                self.warned_global = Some(t);
+                eprintln!(
+                    "warning: frame {}: most of the picture changed at once (a shaking or moved camera?): the silhouette is not reliable; keep the camera still, then re-learn the background (key B, SIGUSR1)",
+                    f.timing.index
+                );
+            }
+        }
         f.foreground = Some(Arc::new(seg.foreground));
         f.silhouette = seg.silhouette.map(Arc::new);
         out.push(f);
