@@ -181,4 +181,6 @@ fn ten_minutes_through_transcode_with_flat_memory() {
         steady <= allowed,
         "memory grows with length: {rss:?} kB at {marks:?} s, max {steady} kB"
     );
+    // The clip and the output are ~700 MB: keep them only when something failed.
+    let _ = std::fs::remove_dir_all(&d);
 }
