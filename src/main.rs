@@ -693,6 +693,15 @@ fn execute_with(
             report.frames
         );
     }
+    let (resized, first) = *info.resized.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some((at, (w, h))) = first {
+        eprintln!(
+            "warning: {}: the frame size changed to {w}×{h} at frame {at}; {resized} frame(s) scaled to the first size {}×{}",
+            spec.source.name(),
+            info.stream.width,
+            info.stream.height
+        );
+    }
     if stop.is_stopped() && !opts.quiet {
         eprintln!(
             "interrupted: stopped after {} frames; outputs finalised",

@@ -243,14 +243,20 @@ fn a_resolution_change_mid_stream_is_scaled_to_the_first_size() {
     let clip = d.join("both.ts");
     std::fs::write(&clip, both).unwrap();
     let masks = d.join("m/%05d.png");
-    ok(&run(&[
+    let o = run(&[
         "analyze",
         "--performer",
         s(&clip),
         "--performer-masks",
         s(&masks),
         "--quiet",
-    ]));
+    ]);
+    ok(&o);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("the frame size changed to 160×120 at frame 30; 30 frame(s) scaled to the first size 128×96"),
+        "{err}"
+    );
     assert_eq!(count_files(&d.join("m")), 60);
     for i in [0, 29, 30, 59] {
         let m = image::open(d.join(format!("m/{i:05}.png"))).unwrap();

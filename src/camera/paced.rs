@@ -127,6 +127,10 @@ impl FrameSource for PacedSource {
         self.skipped_before + self.inner.skipped()
     }
 
+    fn resized(&self) -> (u64, Option<(u64, (u32, u32))>) {
+        self.inner.resized()
+    }
+
     fn captured_at(&self) -> Option<Instant> {
         self.captured
     }

@@ -91,6 +91,11 @@ pub trait FrameSource: Send {
     fn captured_at(&self) -> Option<std::time::Instant> {
         None
     }
+    /// Frames scaled to the first frame's size after a resolution change mid-stream,
+    /// and the first change (frame index, decoded size).
+    fn resized(&self) -> (u64, Option<(u64, (u32, u32))>) {
+        (0, None)
+    }
     /// Time the last `next_frame` spent waiting (pacing, or for the camera's next
     /// frame) rather than decoding.
     fn waited(&self) -> std::time::Duration {

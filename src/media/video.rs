@@ -241,8 +241,8 @@ impl VideoFileSource {
 impl VideoFileSource {
     /// Frames so far that were decoded at another size than the stream's first and
     /// scaled to it (a resolution change mid-stream), and the first change: the frame
-    /// index and the decoded size. For a `warning:` line (not wired into the
-    /// [`FrameSource`] trait yet).
+    /// index and the decoded size. For the `warning:` line (through
+    /// [`FrameSource::resized`]).
     pub fn resized_frames(&self) -> (u64, Option<(u64, (u32, u32))>) {
         (self.resized, self.first_resize)
     }
@@ -251,6 +251,10 @@ impl VideoFileSource {
 impl FrameSource for VideoFileSource {
     fn info(&self) -> &StreamInfo {
         &self.info
+    }
+
+    fn resized(&self) -> (u64, Option<(u64, (u32, u32))>) {
+        self.resized_frames()
     }
 
     fn skipped(&self) -> u64 {

@@ -482,6 +482,8 @@ pub struct BuildInfo {
     pub stream: media::StreamInfo,
     /// Undecodable packets skipped by the source so far.
     pub skipped: Arc<AtomicU64>,
+    /// Frames scaled to the first size after a resolution change, and the first change.
+    pub resized: Arc<std::sync::Mutex<(u64, Option<(u64, (u32, u32))>)>>,
     /// The controls reaching the running stages (re-learn, re-capture, new config).
     pub controls: Arc<Controls>,
     /// The preview window's frame slot, when the pipeline has a window sink.
@@ -603,6 +605,7 @@ pub fn build_with(
     let mut built = BuildInfo {
         stream: info.clone(),
         skipped: source.skipped_counter(),
+        resized: source.resized_counter(),
         controls: controls.clone(),
         preview: None,
         output_size,

@@ -23,6 +23,7 @@ pub struct FileSource {
     inner: Box<dyn FrameSource>,
     info: StreamInfo,
     skipped: Arc<AtomicU64>,
+    resized: Arc<std::sync::Mutex<(u64, Option<(u64, (u32, u32))>)>>,
 }
 
 impl FileSource {
@@ -38,7 +39,14 @@ impl FileSource {
             inner,
             info,
             skipped: Arc::default(),
+            resized: Arc::default(),
         }
+    }
+
+    /// Frames scaled after a resolution change, and the first change (readable while
+    /// running).
+    pub fn resized_counter(&self) -> Arc<std::sync::Mutex<(u64, Option<(u64, (u32, u32))>)>> {
+        self.resized.clone()
     }
 
     /// A counter of undecodable packets skipped so far (readable while running).
@@ -59,6 +67,10 @@ impl Source<Frame> for FileSource {
         // converted): waiting for a paced or live source is not latency.
         let entered = self.inner.captured_at().unwrap_or_else(Instant::now);
         self.skipped.store(self.inner.skipped(), Ordering::Relaxed);
+        let r = self.inner.resized();
+        if r.0 > 0 {
+            *self.resized.lock().unwrap_or_else(|p| p.into_inner()) = r;
+        }
         Ok(next?.map(|(timing, img)| Frame {
             timing,
             entered,
