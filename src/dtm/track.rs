@@ -76,6 +76,16 @@ const GLOBAL_SPREAD_MAX_PX: f64 = 1.5;
 /// ICP iterations of the patch measurement (at most).
 const PATCH_ITERATIONS: usize = 6;
 
+/// `i` modulo `n` (n > 0), without a division in the common in-range case.
+#[inline(always)]
+fn wrap(i: isize, n: isize) -> usize {
+    if (0..n).contains(&i) {
+        i as usize
+    } else {
+        i.rem_euclid(n) as usize
+    }
+}
+
 /// The index of `cur` nearest to `p`: a coarse pass over every third point, refined
 /// around the best.
 fn nearest_contour_fast(cur: &[[i32; 2]], p: &Point) -> usize {
@@ -118,7 +128,7 @@ fn match_patch(
 ) -> (usize, f64, nalgebra::Vector2<f64>) {
     let (np, nc) = (prev.len(), cur.len());
     let h = PATCH_HALF as isize;
-    let at = |k: isize| prev[(c as isize + k).rem_euclid(np as isize) as usize];
+    let at = |k: isize| prev[wrap(c as isize + k, np as isize)];
     let d2 =
         |j: usize, x: f64, y: f64| (cur[j][0] as f64 - x).powi(2) + (cur[j][1] as f64 - y).powi(2);
     let mut delta = shift;
@@ -133,7 +143,7 @@ fn match_patch(
             let r = (4 * PATCH_SEARCH) as isize;
             let mut best = (f64::INFINITY, h);
             for dj in -r..=r {
-                let j = (h as isize + dj).rem_euclid(nc as isize) as usize;
+                let j = wrap(h as isize + dj, nc as isize);
                 let d = d2(j, c0.x, c0.y);
                 if d < best.0 {
                     best = (d, j);
@@ -145,7 +155,7 @@ fn match_patch(
     };
     let mut s = -h;
     while s <= h {
-        scratch.push((j0 as isize + s).rem_euclid(nc as isize) as usize);
+        scratch.push(wrap(j0 as isize + s, nc as isize));
         s += PATCH_STRIDE as isize;
     }
     let w = PATCH_SEARCH as isize;
@@ -160,7 +170,7 @@ fn match_patch(
             let jc = scratch[k];
             let mut best = (d2(jc, qx, qy), jc);
             for dj in -w..=w {
-                let j = (jc as isize + dj).rem_euclid(nc as isize) as usize;
+                let j = wrap(jc as isize + dj, nc as isize);
                 let d = d2(j, qx, qy);
                 if d < best.0 {
                     best = (d, j);
@@ -185,7 +195,7 @@ fn match_patch(
     let jc = scratch[scratch.len() / 2];
     let mut best = (d2(jc, centre.x, centre.y), jc);
     for dj in -w..=w {
-        let j = (jc as isize + dj).rem_euclid(nc as isize) as usize;
+        let j = wrap(jc as isize + dj, nc as isize);
         let d = d2(j, centre.x, centre.y);
         if d < best.0 {
             best = (d, j);
