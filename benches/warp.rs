@@ -5,45 +5,8 @@
 //! `cargo bench --bench warp`
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use dtm_retarget::geom::{pt, Point};
 use dtm_retarget::warp::{Tps, WarpConfig, WarpMethod, Warper};
 use image::{Rgba, RgbaImage};
-
-/// A body-like mesh of 60 vertices (a jittered 6 × 10 lattice, 90 triangles) in a
-/// `w × h` frame, in the still (`src`) and bent and moved in the output (`dst`).
-fn scene(w: u32, h: u32) -> (Vec<Point>, Vec<Point>, Vec<[usize; 3]>) {
-    let (cols, rows) = (6usize, 10usize);
-    let (bw, bh) = (w as f64 * 0.19, h as f64 * 0.62);
-    let (x0, y0) = (w as f64 * 0.4, h as f64 * 0.18);
-    let mut src = Vec::new();
-    for r in 0..rows {
-        for c in 0..cols {
-            let jitter = ((r * 7 + c * 13) % 5) as f64 - 2.0;
-            src.push(pt(
-                x0 + bw * c as f64 / (cols - 1) as f64 + jitter,
-                y0 + bh * r as f64 / (rows - 1) as f64 - jitter,
-            ));
-        }
-    }
-    let dst = src
-        .iter()
-        .map(|p| {
-            pt(
-                p.x + 0.03 * w as f64 + 0.04 * w as f64 * (p.y / (0.12 * h as f64)).sin(),
-                p.y + 0.02 * h as f64,
-            )
-        })
-        .collect();
-    let mut tris = Vec::new();
-    for r in 0..rows - 1 {
-        for c in 0..cols - 1 {
-            let i = r * cols + c;
-            tris.push([i, i + 1, i + cols]);
-            tris.push([i + 1, i + cols + 1, i + cols]);
-        }
-    }
-    (dst, src, tris)
-}
 
 fn still(w: u32, h: u32) -> RgbaImage {
     RgbaImage::from_fn(w, h, |x, y| {
@@ -53,7 +16,7 @@ fn still(w: u32, h: u32) -> RgbaImage {
 
 fn benches(c: &mut Criterion) {
     for (w, h, stages) in [(640u32, 480u32, true), (1280, 720, false)] {
-        let (dst, src, tris) = scene(w, h);
+        let (dst, src, tris) = dtm_retarget::scene::warp_fixture(w, h);
         let img = still(w, h);
         let mut out = RgbaImage::new(w, h);
         for method in [WarpMethod::Tps, WarpMethod::PiecewiseAffine] {

@@ -329,16 +329,11 @@ fn sigint_leaves_a_playable_file() {
 
 #[test]
 fn a_shaking_camera_is_warned_about() {
-    use dtm_retarget::media::{open_writer, Picture, Rational, Timing};
     let d = tmpdir("cli-shake");
     let clip = d.join("shake.mkv");
-    let mut enc = dtm_retarget::config::Config::default().encoder;
-    enc.mkv_codec = dtm_retarget::media::MkvCodec::Ffv1;
-    let tb = Rational::new(1, 30);
-    let mut w = open_writer(s(&clip), &enc, Rational::new(30, 1), tb).unwrap();
     let base = pattern_frame(0, 320, 240);
-    for i in 0..70u32 {
-        // Steady for 40 frames (the model learns), then the whole view jumps around.
+    // Steady for 40 frames (the model learns), then the whole view jumps around.
+    let frames = (0..70u32).map(|i| {
         let (dx, dy) = if i < 40 {
             (0, 0)
         } else {
@@ -347,20 +342,13 @@ fn a_shaking_camera_is_warned_about() {
                 [-6i64, 8, -9, 4, 7][i as usize % 5],
             )
         };
-        let img = image::RgbImage::from_fn(320, 240, |x, y| {
+        image::RgbImage::from_fn(320, 240, |x, y| {
             let sx = (i64::from(x) + dx).clamp(0, 319) as u32;
             let sy = (i64::from(y) + dy).clamp(0, 239) as u32;
             *base.get_pixel(sx, sy)
-        });
-        let t = Timing {
-            index: u64::from(i),
-            pts: i64::from(i),
-            duration: 1,
-            time_base: tb,
-        };
-        w.write(&t, Picture::Rgb(&img)).unwrap();
-    }
-    w.finish().unwrap();
+        })
+    });
+    write_frames(&clip, 30, true, frames);
     let o = bin()
         .args(["analyze", "--performer", s(&clip), "--quiet"])
         .output()

@@ -13,12 +13,11 @@ use common::*;
 use dtm_retarget::camera::fake::{typical_webcam, FakeCamera, FakeOutput};
 use dtm_retarget::camera::{CameraConfig, CameraSource, VirtualCamera, VirtualFormat};
 use dtm_retarget::config::Config;
-use dtm_retarget::media::{open_writer, Picture, Rational, Timing};
 use dtm_retarget::pipeline::{
     self, BuildOptions, Frame, LiveOutputs, SubjectSpec, VirtualCameraSink,
 };
 use dtm_retarget::runtime::{BoxError, LinkSpec, Sink, StopToken};
-use dtm_retarget::scene::{place_standing, subject_still, FigureSpec, Motion, Scene, SceneConfig};
+use dtm_retarget::scene::{Motion, Scene, SceneConfig};
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_dtm-retarget"))
@@ -44,31 +43,14 @@ fn scene(frames: u32) -> Scene {
 fn inputs(dir: &Path, frames: u32) -> (PathBuf, PathBuf) {
     let sc = scene(frames);
     let clip = dir.join("performer.mp4");
-    let tb = Rational::new(1, 30);
-    let mut w = open_writer(
-        s(&clip),
-        &Config::default().encoder,
-        Rational::new(30, 1),
-        tb,
-    )
-    .unwrap();
-    for i in 0..sc.frame_count() {
-        let (img, _) = sc.render(i);
-        let t = Timing {
-            index: u64::from(i),
-            pts: i64::from(i),
-            duration: 1,
-            time_base: tb,
-        };
-        w.write(&t, Picture::Rgb(&img)).unwrap();
-    }
-    w.finish().unwrap();
-    let spec = FigureSpec::subject();
-    let pose = place_standing(&spec, 240, 270, 0.8);
+    write_frames(
+        &clip,
+        30,
+        false,
+        (0..sc.frame_count()).map(|i| sc.render(i).0),
+    );
     let still = dir.join("subject.png");
-    subject_still(&spec, &pose, 240, 270, 3)
-        .save(&still)
-        .unwrap();
+    write_subject(&still);
     (clip, still)
 }
 

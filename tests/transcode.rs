@@ -7,9 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use common::*;
-use dtm_retarget::config::Config;
-use dtm_retarget::media::{open_writer, Picture, Rational, Timing};
-use dtm_retarget::scene::{place_standing, subject_still, FigureSpec, Motion, Scene, SceneConfig};
+use dtm_retarget::scene::{Motion, Scene, SceneConfig};
 use image::{GrayImage, Luma, Rgba, RgbaImage};
 
 fn bin() -> Command {
@@ -28,27 +26,9 @@ fn stderr(o: &Output) -> String {
 fn inputs(dir: &Path, cfg: SceneConfig) -> (PathBuf, PathBuf) {
     let scene = Scene::new(cfg);
     let clip = dir.join("performer.mkv");
-    let mut enc = Config::default().encoder;
-    enc.mkv_codec = dtm_retarget::media::MkvCodec::Ffv1;
-    let tb = Rational::new(1, 30);
-    let mut w = open_writer(s(&clip), &enc, Rational::new(30, 1), tb).unwrap();
-    for i in 0..scene.frame_count() {
-        let (img, _) = scene.render(i);
-        let t = Timing {
-            index: u64::from(i),
-            pts: i64::from(i),
-            duration: 1,
-            time_base: tb,
-        };
-        w.write(&t, Picture::Rgb(&img)).unwrap();
-    }
-    w.finish().unwrap();
-    let spec = FigureSpec::subject();
-    let pose = place_standing(&spec, 240, 270, 0.8);
+    write_scene(&clip, &scene);
     let still = dir.join("subject.png");
-    subject_still(&spec, &pose, 240, 270, 3)
-        .save(&still)
-        .unwrap();
+    write_subject(&still);
     (clip, still)
 }
 

@@ -19,7 +19,6 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use dtm_retarget::config::Config;
-use dtm_retarget::geom::{pt, Point};
 use dtm_retarget::media::{open_writer, MkvCodec, Picture, Rational, Timing};
 use dtm_retarget::scene::{FrameTruth, Motion, Scene, SceneConfig};
 use dtm_retarget::segment::{BackgroundConfig, Segmentation, Segmenter, SilhouetteConfig};
@@ -268,45 +267,9 @@ fn time_background(name: &str, frames: Option<u32>) -> Result<()> {
     Ok(())
 }
 
-/// 60 body-like control points in a 640×480 frame (a jittered 6 × 10 lattice) and
-/// their bent, moved positions: the same scene as `benches/warp.rs`.
-fn warp_points(w: u32, h: u32) -> (Vec<Point>, Vec<Point>, Vec<[usize; 3]>) {
-    let (cols, rows) = (6usize, 10usize);
-    let (bw, bh) = (w as f64 * 0.19, h as f64 * 0.62);
-    let (x0, y0) = (w as f64 * 0.4, h as f64 * 0.18);
-    let mut src = Vec::new();
-    for r in 0..rows {
-        for c in 0..cols {
-            let jitter = ((r * 7 + c * 13) % 5) as f64 - 2.0;
-            src.push(pt(
-                x0 + bw * c as f64 / (cols - 1) as f64 + jitter,
-                y0 + bh * r as f64 / (rows - 1) as f64 - jitter,
-            ));
-        }
-    }
-    let dst = src
-        .iter()
-        .map(|p| {
-            pt(
-                p.x + 0.03 * w as f64 + 0.04 * w as f64 * (p.y / (0.12 * h as f64)).sin(),
-                p.y + 0.02 * h as f64,
-            )
-        })
-        .collect();
-    let mut tris = Vec::new();
-    for r in 0..rows - 1 {
-        for c in 0..cols - 1 {
-            let i = r * cols + c;
-            tris.push([i, i + 1, i + cols]);
-            tris.push([i + 1, i + cols + 1, i + cols]);
-        }
-    }
-    (dst, src, tris)
-}
-
 fn time_warp(reps: u32, points: Option<PathBuf>) -> Result<()> {
     let (w, h) = (640u32, 480u32);
-    let (dst, src, tris) = warp_points(w, h);
+    let (dst, src, tris) = dtm_retarget::scene::warp_fixture(w, h);
     let still = RgbaImage::from_fn(w, h, |x, y| {
         Rgba([(x ^ y) as u8, (x * 3) as u8, (y * 5) as u8, 255])
     });

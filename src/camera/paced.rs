@@ -37,31 +37,22 @@ impl PacedSource {
         realtime: bool,
         looped: bool,
     ) -> Result<Self, MediaError> {
-        let inner = open_source(path, cfg)?;
-        let mut info = inner.info().clone();
+        let mut s = Self::new(open_source(path, cfg)?, realtime);
+        s.path = path.into();
+        s.cfg = cfg.clone();
+        s.looped = looped;
         if looped {
-            info.frames = None;
+            s.info.frames = None;
         }
-        Ok(Self {
-            path: path.into(),
-            cfg: cfg.clone(),
-            inner,
-            info,
-            realtime,
-            looped,
-            start: None,
-            offset: 0,
-            end: 0,
-            first_pts: None,
-            index: 0,
-            skipped_before: 0,
-            captured: None,
-            waited: std::time::Duration::ZERO,
-        })
+        Ok(s)
     }
 
     /// Wraps an already opened source (no looping: there is nothing to re-open).
     pub fn wrap(inner: Box<dyn FrameSource>, realtime: bool) -> Self {
+        Self::new(inner, realtime)
+    }
+
+    fn new(inner: Box<dyn FrameSource>, realtime: bool) -> Self {
         let info = inner.info().clone();
         Self {
             path: String::new(),

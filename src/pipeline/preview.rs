@@ -80,32 +80,49 @@ fn scaled_width(sw: u32, sh: u32, h: usize) -> usize {
 
 /// Nearest-neighbour copy of `img` into the `dw × dh` box at column `x0`.
 fn blit_rgb(img: &RgbImage, buf: &mut [u32], stride: usize, x0: usize, dw: usize, dh: usize) {
-    let (sw, sh) = (img.width() as usize, img.height() as usize);
-    if sw == 0 || sh == 0 {
-        return;
-    }
-    let raw = img.as_raw();
-    for y in 0..dh {
-        let sy = (y * sh / dh).min(sh - 1);
-        let row = &mut buf[y * stride + x0..y * stride + x0 + dw];
-        for (x, px) in row.iter_mut().enumerate() {
-            let o = (sy * sw + (x * sw / dw).min(sw - 1)) * 3;
-            *px = rgb_u32(raw[o], raw[o + 1], raw[o + 2]);
-        }
-    }
+    let (w, h) = img.dimensions();
+    blit(
+        img.as_raw(),
+        3,
+        (w as usize, h as usize),
+        buf,
+        stride,
+        x0,
+        (dw, dh),
+    );
 }
 
 fn blit_rgba(img: &RgbaImage, buf: &mut [u32], stride: usize, x0: usize, dw: usize, dh: usize) {
-    let (sw, sh) = (img.width() as usize, img.height() as usize);
+    let (w, h) = img.dimensions();
+    blit(
+        img.as_raw(),
+        4,
+        (w as usize, h as usize),
+        buf,
+        stride,
+        x0,
+        (dw, dh),
+    );
+}
+
+/// `raw`: `sw × sh` pixels of `ch` bytes (RGB first).
+fn blit(
+    raw: &[u8],
+    ch: usize,
+    (sw, sh): (usize, usize),
+    buf: &mut [u32],
+    stride: usize,
+    x0: usize,
+    (dw, dh): (usize, usize),
+) {
     if sw == 0 || sh == 0 {
         return;
     }
-    let raw = img.as_raw();
     for y in 0..dh {
         let sy = (y * sh / dh).min(sh - 1);
         let row = &mut buf[y * stride + x0..y * stride + x0 + dw];
         for (x, px) in row.iter_mut().enumerate() {
-            let o = (sy * sw + (x * sw / dw).min(sw - 1)) * 4;
+            let o = (sy * sw + (x * sw / dw).min(sw - 1)) * ch;
             *px = rgb_u32(raw[o], raw[o + 1], raw[o + 2]);
         }
     }

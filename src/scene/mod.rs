@@ -531,6 +531,50 @@ pub fn subject_still(
     out
 }
 
+/// A warp fixture for benchmarks and peer comparisons: 60 body-like control points in a
+/// `w × h` frame (a jittered 6 × 10 lattice, 90 triangles) as they are in the output
+/// (bent and moved) and in the still: `(output, still, triangles)`.
+pub fn warp_fixture(
+    w: u32,
+    h: u32,
+) -> (
+    Vec<crate::geom::Point>,
+    Vec<crate::geom::Point>,
+    Vec<[usize; 3]>,
+) {
+    let (cols, rows) = (6usize, 10usize);
+    let (bw, bh) = (w as f64 * 0.19, h as f64 * 0.62);
+    let (x0, y0) = (w as f64 * 0.4, h as f64 * 0.18);
+    let mut src = Vec::new();
+    for r in 0..rows {
+        for c in 0..cols {
+            let jitter = ((r * 7 + c * 13) % 5) as f64 - 2.0;
+            src.push(crate::geom::pt(
+                x0 + bw * c as f64 / (cols - 1) as f64 + jitter,
+                y0 + bh * r as f64 / (rows - 1) as f64 - jitter,
+            ));
+        }
+    }
+    let dst = src
+        .iter()
+        .map(|p| {
+            crate::geom::pt(
+                p.x + 0.03 * w as f64 + 0.04 * w as f64 * (p.y / (0.12 * h as f64)).sin(),
+                p.y + 0.02 * h as f64,
+            )
+        })
+        .collect();
+    let mut tris = Vec::new();
+    for r in 0..rows - 1 {
+        for c in 0..cols - 1 {
+            let i = r * cols + c;
+            tris.push([i, i + 1, i + cols]);
+            tris.push([i + 1, i + cols + 1, i + cols]);
+        }
+    }
+    (dst, src, tris)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -27,22 +27,46 @@ pub fn pattern_frame(i: u32, w: u32, h: u32) -> RgbImage {
 /// Writes `n` pattern frames at `fps` to `path` (codec by extension; `ffv1` for .mkv
 /// when `lossless`).
 pub fn write_clip(path: &Path, n: u32, w: u32, h: u32, fps: i32, lossless: bool) {
+    write_frames(path, fps, lossless, (0..n).map(|i| pattern_frame(i, w, h)));
+}
+
+/// Writes `frames` at `fps` to `path`, frame `i` at pts `i` (codec by extension;
+/// `ffv1` for .mkv when `lossless`).
+pub fn write_frames(path: &Path, fps: i32, lossless: bool, frames: impl Iterator<Item = RgbImage>) {
     let mut cfg = Config::default().encoder;
     if lossless {
         cfg.mkv_codec = dtm_retarget::media::MkvCodec::Ffv1;
     }
     let tb = Rational::new(1, fps);
     let mut wr = open_writer(path.to_str().unwrap(), &cfg, Rational::new(fps, 1), tb).unwrap();
-    for i in 0..n {
+    for (i, img) in frames.enumerate() {
         let t = Timing {
-            index: u64::from(i),
-            pts: i64::from(i),
+            index: i as u64,
+            pts: i as i64,
             duration: 1,
             time_base: tb,
         };
-        wr.write(&t, Picture::Rgb(&pattern_frame(i, w, h))).unwrap();
+        wr.write(&t, Picture::Rgb(&img)).unwrap();
     }
     wr.finish().unwrap();
+}
+
+/// Renders `scene` at 30 fps to `path` (lossless for .mkv).
+pub fn write_scene(path: &Path, scene: &dtm_retarget::scene::Scene) {
+    write_frames(
+        path,
+        30,
+        true,
+        (0..scene.frame_count()).map(|i| scene.render(i).0),
+    );
+}
+
+/// The renderer's subject still (240×270, alpha = silhouette) at `path`.
+pub fn write_subject(path: &Path) {
+    use dtm_retarget::scene::{place_standing, subject_still, FigureSpec};
+    let spec = FigureSpec::subject();
+    let pose = place_standing(&spec, 240, 270, 0.8);
+    subject_still(&spec, &pose, 240, 270, 3).save(path).unwrap();
 }
 
 /// ffprobe's view of the first video stream: (frames counted by decoding, avg frame
