@@ -19,22 +19,6 @@ use dtm_retarget::scene::{place_standing, subject_still, FigureSpec, Motion, Sce
 use dtm_retarget::segment::{BackgroundConfig, Segmentation, Segmenter, SilhouetteConfig};
 use image::{GrayImage, Luma, Rgb, RgbImage, Rgba, RgbaImage};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_dtm-retarget"))
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().expect("the binary runs")
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).to_string()
-}
-
 fn no_panic(o: &Output) {
     let e = stderr(o);
     assert!(

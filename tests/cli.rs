@@ -7,18 +7,6 @@ use std::process::{Command, Output};
 
 use common::*;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_dtm-retarget"))
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().expect("the binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).to_string()
-}
-
 /// Exit code 2 and exactly one `error:` line naming `needle`, no panic, no backtrace.
 fn assert_usage_error(o: &Output, needle: &str) {
     let e = stderr(o);
@@ -29,10 +17,6 @@ fn assert_usage_error(o: &Output, needle: &str) {
         !e.contains("panicked") && !e.contains("RUST_BACKTRACE"),
         "no panic: {e}"
     );
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 #[test]

@@ -19,18 +19,6 @@ use dtm_retarget::pipeline::{
 use dtm_retarget::runtime::{BoxError, LinkSpec, Sink, StopToken};
 use dtm_retarget::scene::{Motion, Scene, SceneConfig};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_dtm-retarget"))
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).to_string()
-}
-
 fn scene(frames: u32) -> Scene {
     Scene::new(SceneConfig {
         frames,

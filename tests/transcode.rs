@@ -4,23 +4,10 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use common::*;
 use dtm_retarget::scene::{Motion, Scene, SceneConfig};
 use image::{GrayImage, Luma, Rgba, RgbaImage};
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_dtm-retarget"))
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).to_string()
-}
 
 /// Renders a performer clip (lossless) and writes a subject still with alpha.
 fn inputs(dir: &Path, cfg: SceneConfig) -> (PathBuf, PathBuf) {
