@@ -378,6 +378,17 @@ fn devices_lists_what_there_is() {
     );
 }
 
+/// A typical webcam (see `typical_webcam`) showing `sc`, negotiated with `cfg`.
+fn fake_camera(path: &str, cfg: &CameraConfig, sc: Scene) -> FakeCamera {
+    FakeCamera::open(
+        path,
+        &typical_webcam(),
+        cfg,
+        Box::new(move |i| sc.render(i as u32).0),
+    )
+    .unwrap()
+}
+
 /// Keeps what reaches it: (index, pts, output size).
 struct Collect(Arc<Mutex<Vec<(u64, i64, (u32, u32))>>>);
 
@@ -417,15 +428,9 @@ fn a_fake_camera_feeds_the_real_links_into_a_virtual_camera() {
         ..CameraConfig::default()
     };
     // 320×240 at 30 fps → YUYV (MJPEG is for VGA and up).
-    let cam = FakeCamera::open(
-        "/dev/video7",
-        &typical_webcam(),
-        &cfg,
-        Box::new(move |i| sc.render(i as u32).0),
-    )
-    .unwrap()
-    .unplug_after(45)
-    .paced();
+    let cam = fake_camera("/dev/video7", &cfg, sc)
+        .unplug_after(45)
+        .paced();
     let src = CameraSource::new(Box::new(cam));
     assert_eq!(src.mode().width, 320);
     let config = Config::default();
@@ -500,14 +505,7 @@ fn an_unplugged_mjpeg_camera_still_leaves_a_playable_recording() {
         frames: 30,
         ..SceneConfig::small_test()
     });
-    let cam = FakeCamera::open(
-        "/dev/video3",
-        &typical_webcam(),
-        &CameraConfig::default(),
-        Box::new(move |i| sc.render(i as u32).0),
-    )
-    .unwrap()
-    .unplug_after(20);
+    let cam = fake_camera("/dev/video3", &CameraConfig::default(), sc).unplug_after(20);
     let src = CameraSource::new(Box::new(cam));
     assert_eq!(src.mode().format, dtm_retarget::camera::PixelFormat::Mjpeg);
     let rec = d.join("rec.mp4");
@@ -590,14 +588,7 @@ fn controls_relearn_the_background_and_recapture_the_reference() {
         height_px: 240,
         ..CameraConfig::default()
     };
-    let cam = FakeCamera::open(
-        "/dev/video7",
-        &typical_webcam(),
-        &cfg,
-        Box::new(move |i| sc.render(i as u32).0),
-    )
-    .unwrap()
-    .unplug_after(150);
+    let cam = fake_camera("/dev/video7", &cfg, sc).unplug_after(150);
     let mut config = Config::default();
     config.live.link_policy = dtm_retarget::runtime::LinkPolicy::Block;
     let (mut p, info) = pipeline::build_with(

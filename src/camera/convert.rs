@@ -234,11 +234,18 @@ pub fn rgba_to_rgb_into(src: &RgbaImage, even: bool, out: &mut RgbImage) {
     if w == 0 || h == 0 {
         return;
     }
-    for y in 0..oh {
-        let sy = y.min(h - 1);
-        for x in 0..ow {
-            let p = src.get_pixel(x.min(w - 1), sy).0;
-            out.put_pixel(x, y, image::Rgb([p[0], p[1], p[2]]));
+    let (w, ow) = (w as usize, ow as usize);
+    let src = src.as_raw();
+    let dst = out.as_mut();
+    for y in 0..oh as usize {
+        let s = &src[y.min(h as usize - 1) * w * 4..][..w * 4];
+        let d = &mut dst[y * ow * 3..][..ow * 3];
+        for (p, q) in s.chunks_exact(4).zip(d.chunks_exact_mut(3)) {
+            q.copy_from_slice(&p[..3]);
+        }
+        // Padding column: repeat the edge pixel.
+        if ow > w {
+            d.copy_within((w - 1) * 3..w * 3, w * 3);
         }
     }
 }
@@ -269,21 +276,19 @@ fn lacks_huffman_tables(data: &[u8]) -> bool {
 /// An APP0 "AVI1" segment: tells the decoder to use the standard MJPEG Huffman tables.
 const AVI1_APP0: [u8; 10] = [0xFF, 0xE0, 0x00, 0x08, b'A', b'V', b'I', b'1', 0, 0];
 
-/// Decodes one MJPEG frame (a JPEG image, Huffman tables optional as UVC cameras send
-/// them) into `out`, which must have the negotiated size.
+/// Makes an MJPEG frame without Huffman tables (as UVC cameras send them) decodable
+/// with the standard tables, in place: an `AVI1` APP0 marker is inserted after SOI.
+/// Frames that have their tables are left alone.
+pub fn ensure_huffman_tables(frame: &mut Vec<u8>) {
+    if frame.len() > 2 && lacks_huffman_tables(frame) {
+        frame.splice(2..2, AVI1_APP0);
+    }
+}
+
+/// Decodes one JPEG image into `out`, which must have the negotiated size. For a
+/// camera's MJPEG frame, call [`ensure_huffman_tables`] first.
 pub fn mjpeg_to_rgb_into(data: &[u8], out: &mut RgbImage) -> Result<(), ConvertError> {
     use image::ImageDecoder;
-    let patched;
-    let data = if data.len() > 2 && lacks_huffman_tables(data) {
-        let mut v = Vec::with_capacity(data.len() + AVI1_APP0.len());
-        v.extend_from_slice(&data[..2]);
-        v.extend_from_slice(&AVI1_APP0);
-        v.extend_from_slice(&data[2..]);
-        patched = v;
-        &patched[..]
-    } else {
-        data
-    };
     let dec = image::codecs::jpeg::JpegDecoder::new(std::io::Cursor::new(data))
         .map_err(ConvertError::Jpeg)?;
     let (w, h) = dec.dimensions();
@@ -497,6 +502,22 @@ mod tests {
     }
 
     #[test]
+    fn dropping_alpha_and_padding_matches_a_per_pixel_copy() {
+        let src = RgbaImage::from_fn(5, 3, |x, y| {
+            image::Rgba([x as u8 * 40, y as u8 * 70, 9, 128])
+        });
+        let mut out = RgbImage::new(0, 0);
+        rgba_to_rgb_into(&src, true, &mut out);
+        assert_eq!(out.dimensions(), (6, 4));
+        for (x, y, p) in out.enumerate_pixels() {
+            let q = src.get_pixel(x.min(4), y.min(2)).0;
+            assert_eq!(p.0, [q[0], q[1], q[2]], "({x}, {y})");
+        }
+        rgba_to_rgb_into(&src, false, &mut out);
+        assert_eq!(out.dimensions(), (5, 3));
+    }
+
+    #[test]
     fn mjpeg_decodes_a_reference_image() {
         let img = test_image(64, 48);
         let mut jpeg = Vec::new();
@@ -533,8 +554,12 @@ mod tests {
         image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 90)
             .encode_image(&img)
             .unwrap();
-        let stripped = strip_dht(&jpeg);
+        let mut stripped = strip_dht(&jpeg);
         assert!(stripped.len() < jpeg.len(), "the encoder wrote a DHT");
+        ensure_huffman_tables(&mut stripped);
+        let mut kept = jpeg.clone();
+        ensure_huffman_tables(&mut kept);
+        assert_eq!(kept, jpeg, "a frame with tables is left alone");
         let mut a = RgbImage::new(32, 16);
         let mut b = RgbImage::new(32, 16);
         mjpeg_to_rgb_into(&jpeg, &mut a).unwrap();

@@ -377,7 +377,10 @@ impl FrameSource for CameraSource {
                 PixelFormat::Yuyv => {
                     convert::yuyv_to_rgb_into(&self.buf, self.mode.stride as usize, &mut img)
                 }
-                PixelFormat::Mjpeg => convert::mjpeg_to_rgb_into(&self.buf, &mut img),
+                PixelFormat::Mjpeg => {
+                    convert::ensure_huffman_tables(&mut self.buf);
+                    convert::mjpeg_to_rgb_into(&self.buf, &mut img)
+                }
             };
             match r {
                 Ok(()) => {

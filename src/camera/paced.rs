@@ -47,11 +47,6 @@ impl PacedSource {
         Ok(s)
     }
 
-    /// Wraps an already opened source (no looping: there is nothing to re-open).
-    pub fn wrap(inner: Box<dyn FrameSource>, realtime: bool) -> Self {
-        Self::new(inner, realtime)
-    }
-
     fn new(inner: Box<dyn FrameSource>, realtime: bool) -> Self {
         let info = inner.info().clone();
         Self {
@@ -86,7 +81,6 @@ impl FrameSource for PacedSource {
                 None if self.looped && !self.path.is_empty() && !reopened => {
                     self.skipped_before += self.inner.skipped();
                     self.inner = open_source(&self.path, &self.cfg)?;
-                    self.offset = self.end;
                     reopened = true;
                 }
                 None => return Ok(None),

@@ -39,7 +39,6 @@ pub struct VirtualCamera {
     rgb: RgbImage,
     scaled: RgbImage,
     packed: Vec<u8>,
-    sent: u64,
 }
 
 impl VirtualCamera {
@@ -65,18 +64,7 @@ impl VirtualCamera {
             rgb: RgbImage::new(0, 0),
             scaled: RgbImage::new(0, 0),
             packed: Vec::new(),
-            sent: 0,
         }
-    }
-
-    /// The frame size the device takes.
-    pub fn size(&self) -> (u32, u32) {
-        (self.width, self.height)
-    }
-
-    /// Frames written so far.
-    pub fn sent(&self) -> u64 {
-        self.sent
     }
 
     /// Converts and writes one frame (alpha dropped; odd sizes padded; another size than
@@ -98,9 +86,7 @@ impl VirtualCamera {
             VirtualFormat::Yuyv => rgb_to_yuyv_into(frame, &mut self.packed),
             VirtualFormat::Yu12 => rgb_to_yu12_into(frame, &mut self.packed),
         }
-        self.dev.write_frame(&self.packed)?;
-        self.sent += 1;
-        Ok(())
+        self.dev.write_frame(&self.packed)
     }
 }
 
