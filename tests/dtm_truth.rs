@@ -261,16 +261,15 @@ fn wave_clip_640x480() {
     assert_eq!(first_tracking, Some(c.empty + cfg.stable_frames - 1));
     assert!(st.min_iou >= 0.9, "min IoU {}", st.min_iou);
     assert_eq!(st.flips, 0);
-    assert!(per_frame >= 0.85, "per-frame id survival {per_frame}");
-    if std::env::var_os("DTM_STRICT_IDS").is_some() {
-        // Known shortfall (see the report): the contour vertices of the moving arm and
-        // of smooth arcs are replaced rather than tracked.
-        assert!(
-            kept * 2 >= ref_ids.len(),
-            "{kept}/{} reference ids survive the wave",
-            ref_ids.len()
-        );
-    }
+    assert!(per_frame >= 0.97, "per-frame id survival {per_frame}");
+    // Identities persist through the motion: most reference vertices are still the
+    // same ids at the end of the wave (measured 36 of 47; the rest sit where the arm
+    // meets the shoulder, whose outline really changes).
+    assert!(
+        kept * 5 >= ref_ids.len() * 3,
+        "{kept}/{} reference ids survive the wave",
+        ref_ids.len()
+    );
 }
 
 #[test]
@@ -289,6 +288,15 @@ fn dance_and_translate_clips() {
         assert!(st.tracked > 50);
         assert!(st.min_iou >= 0.9, "{motion:?}: min IoU {}", st.min_iou);
         assert_eq!(st.flips, 0);
+        // `born` counts the reference vertices too; `died` only later deaths. A rigid
+        // motion keeps (almost) every vertex: measured 5 deaths translating, 0 still.
+        match motion {
+            Motion::Still => assert_eq!(st.died, 0, "a still performer loses vertices"),
+            Motion::Translate { .. } => {
+                assert!(st.died <= 10, "{} vertices die in a translation", st.died)
+            }
+            _ => {}
+        }
     }
 }
 

@@ -462,6 +462,14 @@ pub(crate) struct Decimator {
     heap: BinaryHeap<Reverse<(Key, usize, u32)>>,
     /// Per point: concavity limit in pixels (see `score_of`); empty = no limit.
     pub concave: Vec<f64>,
+    /// Per point: its contour index. When set (with the contour passed to `run` /
+    /// `resume`), removing a point costs the worst deviation from the new chord over
+    /// the whole contour span between its neighbours, the measure `refine_spans` adds
+    /// points by: a point is then only removed when the refinement would not put it
+    /// (or one like it) back.
+    pub span: Vec<usize>,
+    /// The contour the span cost reads (copied in by `set_contour`).
+    contour: Vec<[i32; 2]>,
 }
 
 impl Decimator {
@@ -469,6 +477,9 @@ impl Decimator {
     /// or, at a concave vertex with a limit in `concave`, its depth below the chord of
     /// its neighbours over that limit.
     fn score_of(&self, pts: &[Point], i: usize, thr: f64, a: f64) -> f64 {
+        if let Some(c) = self.contour_span(i) {
+            return self.span_score(c, i, thr);
+        }
         let mut sc = score(a, thr);
         if let Some(&lim) = self.concave.get(i) {
             if lim > 0.0 && sc.is_finite() {
@@ -483,8 +494,45 @@ impl Decimator {
         sc
     }
 
+    /// The contour for the span cost of point `i`, when that cost is in use.
+    fn contour_span(&self, i: usize) -> Option<&[[i32; 2]]> {
+        (self.span.len() > i && !self.contour.is_empty()).then_some(&self.contour[..])
+    }
+
+    /// Span cost of removing `i`: over the contour points strictly between its two
+    /// neighbours, the largest of (triangle with the neighbours) / `thr` and (depth
+    /// inside the chord at a concavity) / its concavity limit.
+    fn span_score(&self, contour: &[[i32; 2]], i: usize, thr: f64) -> f64 {
+        let lim = self.concave.get(i).copied().unwrap_or(0.0);
+        if thr <= 0.0 {
+            return f64::INFINITY;
+        }
+        let n = contour.len();
+        let (a, b) = (self.span[self.prev[i]] % n, self.span[self.next[i]] % n);
+        let at = |k: usize| pt(contour[k][0] as f64, contour[k][1] as f64);
+        let (pa, pb) = (at(a), at(b));
+        let chord = (pb - pa).norm();
+        let len = (b + n - a) % n;
+        let mut best = 0.0f64;
+        for k in 1..len {
+            let c = cross(&pa, &at((a + k) % n), &pb);
+            let mut sc = 0.5 * c.abs() / thr;
+            if c < 0.0 && chord > 0.0 && lim > 0.0 {
+                sc = sc.max(-c / chord / lim);
+            }
+            best = best.max(sc);
+        }
+        best
+    }
+
     fn area(&self, pts: &[Point], i: usize) -> f64 {
         0.5 * cross(&pts[self.prev[i]], &pts[i], &pts[self.next[i]]).abs()
+    }
+
+    /// Sets (or, with an empty slice, clears) the contour of the span cost.
+    pub fn set_contour(&mut self, contour: &[[i32; 2]]) {
+        self.contour.clear();
+        self.contour.extend_from_slice(contour);
     }
 
     pub fn run(&mut self, pts: &[Point], thr: &[f64], max_keep: usize) {

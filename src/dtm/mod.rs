@@ -99,7 +99,7 @@ impl Default for DtmConfig {
             root_area_margin: 0.25,
             max_vertices: 256,
             boundary_offset_px: 0.5,
-            max_concave_px: 1.0,
+            max_concave_px: 0.0,
         }
     }
 }

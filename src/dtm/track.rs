@@ -36,6 +36,9 @@ use crate::geom::{cross, pt, triangle_area, Affine, Point};
 use crate::segment::Silhouette;
 
 const NONE: usize = usize::MAX;
+/// The update's decimation prices a removal by the span measure of the refinement
+/// (see `Decimator::span`), so that births and deaths use one criterion.
+const SPAN_COST: bool = true;
 
 /// Whether staying on the contour competes with the candidates in Eq. 2.
 const STAY_OPTION: bool = false;
@@ -508,6 +511,32 @@ impl DtmTracker {
                 claim: NONE,
             });
         }
+        // The update's death rule applied once: the reference DTM is then what the
+        // next frame's update would keep (no vertex dies just for having been born
+        // under a slightly different rule).
+        if SPAN_COST && self.ring.len() > 3 {
+            let death = (self.cfg.death_factor * self.cp.threshold).max(1e-12);
+            self.dthr.clear();
+            self.dthr.resize(self.ring.len(), death);
+            self.dec.concave.clear();
+            self.dec.concave.resize(
+                self.ring.len(),
+                self.cfg.max_concave_px * self.cfg.death_factor,
+            );
+            self.dec.span.clear();
+            self.dec.span.extend(self.ring.iter().map(|v| v.cidx));
+            self.dec.set_contour(&s.contour);
+            self.dec
+                .run(&self.pts, &self.dthr, self.cfg.max_vertices.max(3));
+            let mut k = 0;
+            let alive = &self.dec.alive;
+            self.ring.retain(|_| {
+                k += 1;
+                alive.get(k - 1).copied().unwrap_or(true)
+            });
+            self.pts.clear();
+            self.pts.extend(self.ring.iter().map(|v| v.pos));
+        }
         self.sring.clear();
         self.sring.extend(0..self.ring.len());
         let ok = simplify_ring(&self.pts, &mut self.sring, &|_| 1.0);
@@ -888,6 +917,11 @@ impl DtmTracker {
         self.dec
             .concave
             .extend(self.entries.iter().map(|_| self.cfg.max_concave_px));
+        self.dec.span.clear();
+        if SPAN_COST {
+            self.dec.span.extend(self.entries.iter().map(|e| e.0));
+            self.dec.set_contour(contour);
+        }
         self.dec.run(&self.dpts, &self.dthr, usize::MAX);
         for ((t, e), c) in self
             .dthr
