@@ -214,6 +214,21 @@ fn score(run: &Run, still: &RgbaImage, method: WarpMethod, motion_from: usize) -
             uni += (a || b) as usize;
         }
         ious.push(inter as f64 / uni.max(1) as f64);
+        if let Ok(dir) = std::env::var("RT_DUMP") {
+            let k = ious.len();
+            let img = RgbImage::from_fn(W, H, |x, y| {
+                let a = out.get_pixel(x, y).0[3] >= 128;
+                let b = truth_mask.get_pixel(x, y).0[0] > 0;
+                image::Rgb([if a { 255 } else { 0 }, if b { 255 } else { 0 }, 0])
+            });
+            static RUNS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+            if k == 1 {
+                RUNS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+            }
+            let r = RUNS.load(std::sync::atomic::Ordering::SeqCst);
+            img.save(format!("{dir}/r{r}_{:?}_{k:03}.png", method)).ok();
+            eprintln!("dump {k} iou {:.3}", ious[k - 1]);
+        }
         // Low-pass PSNR inside the subject (eroded by the blur radius, so that the
         // truth's blur sees only the figure).
         let out_rgb = RgbImage::from_fn(W, H, |x, y| {
@@ -532,5 +547,134 @@ fn translation_with_perfect_tracking_is_reproduced() {
     for (m, s) in report("perfect", &run, &still, 1) {
         assert!(s.mean_iou >= 0.96, "{m:?}: {s:?}");
         assert!(s.min_iou >= 0.94, "{m:?}: {s:?}");
+    }
+}
+
+/// The ceiling of retarget + warp on articulated motion: the retargeter is fed the
+/// performer's reference DTM with every vertex moved rigidly with the body part
+/// (skeleton bone) nearest to it in the reference pose, i.e. tracking that follows the
+/// material points exactly (except where the skin stretches at a joint).
+fn articulated_perfect_tracking(
+    name: &str,
+    motion: Motion,
+    frames: u32,
+) -> Vec<(WarpMethod, Score)> {
+    use dtm_retarget::geom::Affine;
+    use dtm_retarget::scene::{joints, Joint};
+    const BONES: [(Joint, Joint); 11] = [
+        (Joint::Pelvis, Joint::Neck),
+        (Joint::Neck, Joint::Head),
+        (Joint::LeftShoulder, Joint::LeftElbow),
+        (Joint::LeftElbow, Joint::LeftHand),
+        (Joint::RightShoulder, Joint::RightElbow),
+        (Joint::RightElbow, Joint::RightHand),
+        (Joint::LeftHip, Joint::LeftKnee),
+        (Joint::LeftKnee, Joint::LeftAnkle),
+        (Joint::RightHip, Joint::RightKnee),
+        (Joint::RightKnee, Joint::RightAnkle),
+        (Joint::Pelvis, Joint::Pelvis),
+    ];
+    let (subj_ref, still, subj_sil) = subject();
+    let mut cfg = SceneConfig::small_test();
+    cfg.width = W;
+    cfg.height = H;
+    cfg.motion = motion;
+    cfg.still_frames = None;
+    cfg.absent_frames = None;
+    cfg.empty_frames = 0;
+    let scene = Scene::new(cfg.clone());
+    let mut tracker = DtmTracker::new(&DtmConfig::default());
+    let mut mask = GrayImage::new(W, H);
+    let bones = |pose: &Pose| {
+        let j = joints(&cfg.figure, pose);
+        let at = |k: Joint| j.iter().find(|(q, _)| *q == k).expect("joint").1;
+        BONES[..10]
+            .iter()
+            .map(|&(a, b)| (at(a), at(b)))
+            .collect::<Vec<_>>()
+    };
+    let mut rt: Option<(Retargeter, Pose, dtm_retarget::dtm::DtmFrame, Vec<usize>)> = None;
+    let mut steps = Vec::new();
+    for i in 0..frames {
+        let now = scene.pose_at(i).unwrap();
+        figure_mask_into(&cfg.figure, &now, &mut mask);
+        let sil = Silhouette::from_mask(&mask, &SilhouetteConfig::default());
+        let f = tracker.update(sil.as_ref()).clone();
+        if f.is_reference && rt.is_none() {
+            let r = Retargeter::new(
+                &RetargetConfig::default(),
+                &f,
+                sil.as_ref().unwrap(),
+                &subj_sil,
+            )
+            .unwrap();
+            let b0 = bones(&now);
+            let owner = f
+                .vertices
+                .iter()
+                .map(|v| {
+                    (0..b0.len())
+                        .min_by(|&x, &y| {
+                            let d = |k: usize| {
+                                let (a, b) = b0[k];
+                                let ab = b - a;
+                                let t = ((v.pos - a).dot(&ab) / ab.norm_squared().max(1e-12))
+                                    .clamp(0.0, 1.0);
+                                (v.pos - (a + ab * t)).norm()
+                            };
+                            d(x).total_cmp(&d(y))
+                        })
+                        .unwrap()
+                })
+                .collect();
+            rt = Some((r, now, f.clone(), owner));
+        }
+        let Some((r, pr, rf, owner)) = rt.as_mut() else {
+            continue;
+        };
+        let (b0, b1) = (bones(pr), bones(&now));
+        let mut g = rf.clone();
+        g.is_reference = false;
+        for (v, &k) in g.vertices.iter_mut().zip(owner.iter()) {
+            let ((a0, e0), (a1, e1)) = (b0[k], b1[k]);
+            let (u0, u1) = (e0 - a0, e1 - a1);
+            let ang = u1.y.atan2(u1.x) - u0.y.atan2(u0.x);
+            let (s, c) = ang.sin_cos();
+            let q = v.pos - a0;
+            v.pos = a1 + nalgebra::Vector2::new(c * q.x - s * q.y, s * q.x + c * q.y);
+        }
+        let by_id = |id: u32| g.vertices.iter().find(|v| v.id == id).unwrap().pos;
+        let by_id0 = |id: u32| rf.vertices.iter().find(|v| v.id == id).unwrap().pos;
+        for (k, t) in g.triangles.iter_mut().enumerate() {
+            let a = [by_id0(t.v[0]), by_id0(t.v[1]), by_id0(t.v[2])];
+            let b = [by_id(t.v[0]), by_id(t.v[1]), by_id(t.v[2])];
+            t.motion_ref = Affine::from_triangles(&a, &b).unwrap_or(Affine::identity());
+            if let Some(n) = g.graph.nodes.get_mut(k) {
+                *n = dtm_retarget::geom::Point::new(
+                    (b[0].x + b[1].x + b[2].x) / 3.0,
+                    (b[0].y + b[1].y + b[2].y) / 3.0,
+                );
+            }
+        }
+        let pose = r.update(&g).clone();
+        steps.push(Step {
+            pose,
+            truth: truth_pose(pr, &now, &subj_ref),
+        });
+    }
+    let run = Run {
+        steps,
+        retarget_ms: 0.0,
+        warnings: vec![],
+    };
+    report(name, &run, &still, 1)
+}
+
+#[test]
+fn wave_and_dance_with_perfect_tracking() {
+    for (name, motion) in [("wave*", Motion::Wave), ("dance*", Motion::Dance)] {
+        for (m, s) in articulated_perfect_tracking(name, motion, 64) {
+            assert!(s.mean_iou >= 0.5, "{name} {m:?}: {s:?}");
+        }
     }
 }

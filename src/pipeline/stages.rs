@@ -282,6 +282,11 @@ pub struct WarpStage {
     subject: Arc<Subject>,
     out_cfg: OutputConfig,
     plate: Option<RgbImage>,
+    /// The still with its subject filled in from the background ([`clean_plate`]):
+    /// what the default background mode shows where the subject no longer is.
+    ///
+    /// [`clean_plate`]: crate::warp::clean_plate
+    clean: RgbImage,
     scratch: RgbaImage,
     /// The unchanged still, composited: shown before the reference frame.
     still: Option<Arc<RgbaImage>>,
@@ -307,6 +312,7 @@ impl WarpStage {
         });
         Self {
             warper: Warper::new(cfg, w, h),
+            clean: crate::warp::clean_plate(&subject.image),
             subject,
             out_cfg: out_cfg.clone(),
             plate,
@@ -325,11 +331,13 @@ impl WarpStage {
 
     /// Composites `img` (alpha = matte) over the chosen background, in place.
     fn composite(&self, img: &mut RgbaImage) {
-        let bg: Option<&[u8]> = self.plate.as_ref().map(|p| p.as_raw().as_slice());
+        // The still's own background (anchored) unless a plate or a colour is chosen.
+        let bg: Option<&[u8]> = match (&self.plate, self.out_cfg.background) {
+            (Some(p), _) => Some(p.as_raw().as_slice()),
+            (None, BackgroundMode::Still) => Some(self.clean.as_raw().as_slice()),
+            (None, BackgroundMode::Color) => None,
+        };
         let color = self.out_cfg.background_rgb;
-        if bg.is_none() && self.out_cfg.background == BackgroundMode::Still {
-            return;
-        }
         for (i, px) in img.pixels_mut().enumerate() {
             let a = u32::from(px.0[3]);
             let under = match bg {

@@ -146,3 +146,107 @@ fn fill_row_kernel(tris: &[TriRaster], y: usize, row_u: &mut [i32], row_v: &mut 
         }
     }
 }
+
+/// One output triangle of the matte's cover: its edge functions (signed distances, ≥ 0
+/// inside; then `1 / a`) and the rows it may touch once grown by the margin.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct CoverTri {
+    y0: usize,
+    y1: usize,
+    /// Columns it may touch (its bounding box grown by the margin), inclusive.
+    x0: f64,
+    x1: f64,
+    edges: [[f64; 4]; 3],
+}
+
+/// The cover of `tris` (indices into `dst`, already checked) grown by `margin` px: a
+/// pixel is covered when its centre is within `margin` of every edge line of a
+/// triangle and within its bounding box grown by `margin` (which bounds the spikes of
+/// thin triangles). Appended to `out` (cleared first).
+pub(crate) fn build_cover(
+    tris: &[[usize; 3]],
+    dst: &[Point],
+    margin: f64,
+    width: u32,
+    height: u32,
+    out: &mut Vec<CoverTri>,
+) {
+    out.clear();
+    if width == 0 || height == 0 {
+        return;
+    }
+    for t in tris {
+        let d = [dst[t[0]], dst[t[1]], dst[t[2]]];
+        let area2 = cross(&d[0], &d[1], &d[2]);
+        if !(area2.abs() > 1e-9) {
+            continue;
+        }
+        let sign = area2.signum();
+        let mut edges = [[0.0; 4]; 3];
+        for (e, (p, q)) in edges
+            .iter_mut()
+            .zip([(d[0], d[1]), (d[1], d[2]), (d[2], d[0])])
+        {
+            let (ex, ey) = (q.x - p.x, q.y - p.y);
+            let k = sign / (ex * ex + ey * ey).sqrt();
+            let a = -ey * k;
+            let inv_a = if a.abs() > 1e-12 { 1.0 / a } else { 0.0 };
+            // Shifted by the margin: ≥ 0 within `margin` outside the edge.
+            *e = [a, ex * k, (ey * p.x - ex * p.y) * k + margin, inv_a];
+        }
+        let f =
+            |g: fn(f64, f64) -> f64, init: f64, c: fn(&Point) -> f64| d.iter().map(c).fold(init, g);
+        let (xmin, xmax) = (
+            f(f64::min, f64::INFINITY, |p| p.x),
+            f(f64::max, f64::NEG_INFINITY, |p| p.x),
+        );
+        let (ymin, ymax) = (
+            f(f64::min, f64::INFINITY, |p| p.y),
+            f(f64::max, f64::NEG_INFINITY, |p| p.y),
+        );
+        let y0 = (ymin - margin - EPS).ceil().max(0.0);
+        let y1 = (ymax + margin + EPS).floor().min(height as f64 - 1.0);
+        if !(y0 <= y1) || !edges.iter().flatten().all(|v| v.is_finite()) {
+            continue;
+        }
+        out.push(CoverTri {
+            y0: y0 as usize,
+            y1: y1 as usize,
+            x0: (xmin - margin - EPS).ceil().max(0.0),
+            x1: (xmax + margin + EPS).floor(),
+            edges,
+        });
+    }
+}
+
+/// Marks (sets to 1) the pixels of output row `y` that the cover contains; `row` is
+/// cleared first.
+pub(crate) fn cover_row(tris: &[CoverTri], y: usize, row: &mut [u8]) {
+    row.fill(0);
+    let w = row.len();
+    if w == 0 {
+        return;
+    }
+    let yf = y as f64;
+    for t in tris {
+        if y < t.y0 || y > t.y1 {
+            continue;
+        }
+        let (mut xl, mut xr) = (t.x0, t.x1.min((w - 1) as f64));
+        for e in &t.edges {
+            let r = -(e[1] * yf + e[2]) - EPS;
+            if e[0] > 1e-12 {
+                xl = xl.max(r * e[3]);
+            } else if e[0] < -1e-12 {
+                xr = xr.min(r * e[3]);
+            } else if r > 0.0 {
+                xr = -1.0;
+            }
+        }
+        let (xl, xr) = (xl.ceil(), xr.floor());
+        if !(xl <= xr) {
+            continue;
+        }
+        row[xl as usize..=xr as usize].fill(1);
+    }
+}

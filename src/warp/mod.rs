@@ -38,6 +38,7 @@
 
 mod affine;
 mod grid;
+mod plate;
 mod sample;
 mod tps;
 
@@ -50,10 +51,11 @@ use serde::{Deserialize, Serialize};
 use crate::config::{Checker, Validate};
 use crate::geom::{pt, Point};
 
+pub use plate::clean_plate;
 pub use sample::Outside;
 pub use tps::Tps;
 
-use affine::TriRaster;
+use affine::{CoverTri, TriRaster};
 use grid::Grid;
 use tps::TpsScratch;
 
@@ -93,6 +95,14 @@ pub struct WarpConfig {
     pub ring_margin_fraction: f64,
     /// What output pixels whose source lies outside the still get.
     pub outside: Outside,
+    /// The matte (output alpha) is kept only within this distance of the subject's
+    /// current DTM triangles, as a fraction of the DTM's size (√ of its area; at least
+    /// 1 px); negative = no limit (the still's alpha wherever the map lands). Outside
+    /// the triangles the map is the background's spline, and where a limb has moved
+    /// away it lands on the limb's old place in the still: without the limit that
+    /// "ghost" counts as subject. The margin must span the gap between the DTM polygon
+    /// and the subject's outline, or a still performer would lose its edges.
+    pub matte_margin_frac_size: f64,
 }
 
 impl Default for WarpConfig {
@@ -105,6 +115,7 @@ impl Default for WarpConfig {
             ring_anchors: 16,
             ring_margin_fraction: 0.25,
             outside: Outside::Clamp,
+            matte_margin_frac_size: 0.05,
         }
     }
 }
@@ -141,9 +152,18 @@ impl Validate for WarpConfig {
             0.0,
             4.0,
         );
+        c.range(
+            &format!("{section}.matte_margin_frac_size"),
+            self.matte_margin_frac_size,
+            -1.0,
+            10.0,
+        );
         // `method` and `outside` are enums: serde already rejects anything else.
     }
 }
+
+/// Smallest margin of the matte's cover, px.
+const MIN_MATTE_MARGIN_PX: f64 = 1.0;
 
 /// Errors of the warp. No input makes it panic.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -306,6 +326,9 @@ pub struct Warper {
     ctrl_dst: Vec<Point>,
     ctrl_src: Vec<Point>,
     tris: Vec<TriRaster>,
+    /// The matte's cover (empty: no limit).
+    cover: Vec<CoverTri>,
+    row_cover: Vec<u8>,
     row_u: Vec<i32>,
     row_v: Vec<i32>,
     /// Size of the still of the current fit; `None` when there is no valid fit.
@@ -330,6 +353,8 @@ impl Warper {
             ctrl_dst: Vec::new(),
             ctrl_src: Vec::new(),
             tris: Vec::new(),
+            cover: Vec::new(),
+            row_cover: vec![0; out_width as usize],
             row_u: vec![0; out_width as usize],
             row_v: vec![0; out_width as usize],
             fitted: None,
@@ -449,6 +474,26 @@ impl Warper {
             );
         } else {
             self.tris.clear();
+        }
+        if self.cfg.matte_margin_frac_size >= 0.0 && !triangles.is_empty() {
+            // Size: √ of the DTM's area now.
+            let area: f64 = triangles
+                .iter()
+                .map(|t| {
+                    0.5 * crate::geom::cross(&dst_pts[t[0]], &dst_pts[t[1]], &dst_pts[t[2]]).abs()
+                })
+                .sum();
+            let margin = (self.cfg.matte_margin_frac_size * area.sqrt()).max(MIN_MATTE_MARGIN_PX);
+            affine::build_cover(
+                triangles,
+                dst_pts,
+                margin,
+                self.width,
+                self.height,
+                &mut self.cover,
+            );
+        } else {
+            self.cover.clear();
         }
         self.fitted = Some(still_size);
         Ok(())
@@ -598,6 +643,17 @@ impl Warper {
         for (y, row) in out.chunks_exact_mut(row_bytes).enumerate() {
             self.fill_row(y);
             src.sample_row(&self.row_u, &self.row_v, row, outside, self.simd);
+            if !self.cover.is_empty() {
+                // Outside the cover the map is the background's: where a limb has
+                // moved away it lands on the limb's old place in the still (a ghost).
+                affine::cover_row(&self.cover, y, &mut self.row_cover);
+                for (px, &c) in row.chunks_exact_mut(4).zip(&self.row_cover) {
+                    if c != 0 {
+                        continue;
+                    }
+                    px[3] = 0;
+                }
+            }
         }
         Ok(())
     }

@@ -236,23 +236,108 @@ fn identity_warp_is_the_identity() {
     let tris: Vec<[usize; 3]> = (0..pts.len() - 2).map(|i| [i, i + 1, i + 2]).collect();
     for method in [WarpMethod::Tps, WarpMethod::PiecewiseAffine] {
         for outside in [Outside::Clamp, Outside::Transparent] {
+            for matte in [-1.0, WarpConfig::default().matte_margin_frac_size] {
+                let cfg = WarpConfig {
+                    method,
+                    outside,
+                    matte_margin_frac_size: matte,
+                    ..WarpConfig::default()
+                };
+                let out = Warper::new(&cfg, 97, 61)
+                    .warp(&still, &pts, &pts, &tris)
+                    .unwrap();
+                // The colour is the still's everywhere; so is the matte without the
+                // limit (this still is opaque everywhere, not a subject: with the
+                // limit its alpha is kept only near the triangles).
+                for (a, b) in out.pixels().zip(still.pixels()) {
+                    assert_eq!(a.0[..3], b.0[..3], "{method:?} {outside:?} {matte}");
+                    if matte < 0.0 {
+                        assert_eq!(a.0[3], b.0[3], "{method:?} {outside:?}");
+                    } else {
+                        assert!(a.0[3] == b.0[3] || a.0[3] == 0);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// A limb that moves away leaves no "ghost" in the matte: outside the subject's DTM
+/// the background's spline lands on the limb's old place in the still, and without
+/// the limit that place would count as subject.
+#[test]
+fn moved_limb_leaves_no_ghost_in_the_matte() {
+    let (w, h) = (80u32, 60u32);
+    let inside = |x: u32, y: u32| {
+        (30..=50).contains(&x) && (10..=50).contains(&y)
+            || (50..=70).contains(&x) && (20..=26).contains(&y)
+    };
+    let still = RgbaImage::from_fn(w, h, |x, y| {
+        if inside(x, y) {
+            Rgba([200, 50, 50, 255])
+        } else {
+            Rgba([20, 120, 20, 0])
+        }
+    });
+    // Body: two triangles; arm: two triangles, raised by 60° about its base (the
+    // base vertices stay, like a shoulder's).
+    let mut src = vec![
+        pt(30.0, 10.0),
+        pt(50.0, 10.0),
+        pt(50.0, 50.0),
+        pt(30.0, 50.0),
+        pt(50.0, 20.0),
+        pt(70.0, 20.0),
+        pt(70.0, 26.0),
+        pt(50.0, 26.0),
+    ];
+    let (s60, c60) = (-std::f64::consts::FRAC_PI_3).sin_cos();
+    let mut dst = src.clone();
+    for p in &mut dst[5..7] {
+        let (dx, dy) = (p.x - 50.0, p.y - 23.0);
+        *p = pt(50.0 + c60 * dx - s60 * dy, 23.0 + s60 * dx + c60 * dy);
+    }
+    // Background points held in place around the arm's old place (in a real DTM the
+    // torso's side and the hip do this): there the map stays near the identity.
+    for q in [
+        pt(62.0, 32.0),
+        pt(74.0, 30.0),
+        pt(77.0, 22.0),
+        pt(74.0, 15.0),
+    ] {
+        src.push(q);
+        dst.push(q);
+    }
+    let tris = vec![[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]];
+    // Piecewise-affine: each triangle exactly (the spline alone, with only the corners
+    // as control points, bends the thin arm).
+    for method in [WarpMethod::PiecewiseAffine] {
+        let alpha = |matte: f64, x: u32, y: u32| {
             let cfg = WarpConfig {
                 method,
-                outside,
+                matte_margin_frac_size: matte,
                 ..WarpConfig::default()
             };
-            let out = Warper::new(&cfg, 97, 61)
-                .warp(&still, &pts, &pts, &tris)
+            let out = Warper::new(&cfg, w, h)
+                .warp(&still, &dst, &src, &tris)
                 .unwrap();
-            let max = out
-                .as_raw()
-                .iter()
-                .zip(still.as_raw())
-                .map(|(a, b)| a.abs_diff(*b))
-                .max()
-                .unwrap();
-            assert_eq!(max, 0, "{method:?} {outside:?}");
-        }
+            out.get_pixel(x, y).0[3]
+        };
+        // The arm's new place is subject either way.
+        assert_eq!(alpha(0.05, 57, 10), 255, "{method:?}");
+        assert_eq!(alpha(-1.0, 57, 10), 255, "{method:?}");
+        // Its old place: a ghost without the limit, background with it.
+        assert!(
+            alpha(-1.0, 67, 23) >= 128,
+            "{method:?}: the test shows no ghost"
+        );
+        assert_eq!(alpha(0.05, 67, 23), 0, "{method:?}");
+        // The body stays.
+        assert_eq!(alpha(0.05, 40, 40), 255, "{method:?}");
+        let mut warper = Warper::new(&WarpConfig::default(), w, h);
+        // An identity motion takes nothing out: the output is the still.
+        let out = warper.warp(&still, &src, &src, &tris).unwrap();
+        assert_eq!(out.as_raw(), still.as_raw());
     }
 }
 
@@ -750,6 +835,7 @@ fn config_validation_names_every_bad_key() {
         ring_anchors: 1000,
         ring_margin_fraction: -1.0,
         outside: Outside::Transparent,
+        matte_margin_frac_size: 20.0,
     };
     let mut c = Checker::new();
     bad.validate("warp", &mut c);
@@ -760,6 +846,7 @@ fn config_validation_names_every_bad_key() {
         "border_anchors_per_side",
         "ring_anchors",
         "ring_margin_fraction",
+        "matte_margin_frac_size",
     ] {
         assert!(keys.contains(&format!("warp.{k}").as_str()), "{keys:?}");
     }
