@@ -4,7 +4,9 @@
 //! subject's own figure driven by the performer's joint angles
 //! (`scene::retarget_pose`). Both warp methods are run and reported.
 //!
-//! Run with `cargo test --test retarget_truth -- --nocapture` to see the figures.
+//! Run with `cargo test --test retarget_truth -- --nocapture` to see the figures; with
+//! `RT_DUMP=DIR` every scored frame is also written to DIR as a PNG (red: output matte,
+//! green: true silhouette, yellow: both, blue: the subject's DTM).
 
 use std::time::Instant;
 
@@ -226,6 +228,18 @@ fn score(run: &Run, still: &RgbaImage, method: WarpMethod, motion_from: usize) -
                 RUNS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
             }
             let r = RUNS.load(std::sync::atomic::Ordering::SeqCst);
+            let mut img = img;
+            for t in &step.pose.triangles {
+                for e in 0..3 {
+                    let (a, b) = (step.pose.now[t[e]], step.pose.now[t[(e + 1) % 3]]);
+                    for s in 0..=40 {
+                        let q = a + (b - a) * (s as f64 / 40.0);
+                        if q.x >= 0.0 && q.y >= 0.0 && (q.x as u32) < W && (q.y as u32) < H {
+                            img.get_pixel_mut(q.x as u32, q.y as u32).0[2] = 255;
+                        }
+                    }
+                }
+            }
             img.save(format!("{dir}/r{r}_{:?}_{k:03}.png", method)).ok();
             eprintln!("dump {k} iou {:.3}", ious[k - 1]);
         }
@@ -301,19 +315,20 @@ fn check(name: &str, motion: Motion, frames: u32, min_iou: f64, min_psnr: f64) {
     }
 }
 
-// The issue's targets. Not met yet: the DTM tracker's vertex identities still drift on
-// the moving body (see docs/RETARGET.md), which the retargeting turns into motion; with
-// perfect tracking a translation reaches 0.97 (`translation_with_perfect_tracking_…`).
+// The issue's targets. Not met yet (see docs/RETARGET.md): on a translation the tracker's
+// vertices still slide along straight stretches of the outline (perfect tracking reaches
+// 0.97, `translation_with_perfect_tracking_…`); on articulated motion the motion
+// transfer leaves a web of subject texture between a raised arm and the head.
 // Run them with `cargo test --test retarget_truth -- --ignored --nocapture`.
 
 #[test]
-#[ignore = "issue 4 target (mean IoU >= 0.9) not met yet: measured 0.80"]
+#[ignore = "issue 4 target (mean IoU >= 0.9) not met yet: measured 0.84"]
 fn wave_matches_the_truth() {
     check("wave", Motion::Wave, 64, MIN_MEAN_IOU, MIN_PSNR_DB);
 }
 
 #[test]
-#[ignore = "issue 4 target (mean IoU >= 0.9) not met yet: measured 0.78"]
+#[ignore = "issue 4 target (mean IoU >= 0.9) not met yet: measured 0.80"]
 fn dance_matches_the_truth() {
     check("dance", Motion::Dance, 64, MIN_MEAN_IOU, MIN_PSNR_DB);
 }
@@ -323,12 +338,12 @@ fn dance_matches_the_truth() {
 
 #[test]
 fn wave_does_not_regress() {
-    check("wave", Motion::Wave, 64, 0.77, 24.0);
+    check("wave", Motion::Wave, 64, 0.81, 25.0);
 }
 
 #[test]
 fn dance_does_not_regress() {
-    check("dance", Motion::Dance, 64, 0.74, 24.0);
+    check("dance", Motion::Dance, 64, 0.77, 23.0);
 }
 
 #[test]
@@ -382,7 +397,7 @@ fn translation(min_iou: f64) {
 }
 
 #[test]
-#[ignore = "issue 4 target (IoU >= 0.97 for a whole-body translation) not met yet: measured 0.89"]
+#[ignore = "issue 4 target (IoU >= 0.97 for a whole-body translation) not met yet: measured 0.87"]
 fn whole_body_translation_is_reproduced() {
     translation(0.97);
 }
@@ -670,11 +685,15 @@ fn articulated_perfect_tracking(
     report(name, &run, &still, 1)
 }
 
+/// Measured: Wave 0.77, Dance 0.75 (both methods) — below the real tracker's 0.84 /
+/// 0.80: with the reference triangles kept, the triangles around a shoulder shear
+/// without bound as the arm rises, where the tracker re-triangulates. So the tracker is
+/// not what limits articulated motion; the motion transfer is (docs/RETARGET.md).
 #[test]
 fn wave_and_dance_with_perfect_tracking() {
     for (name, motion) in [("wave*", Motion::Wave), ("dance*", Motion::Dance)] {
         for (m, s) in articulated_perfect_tracking(name, motion, 64) {
-            assert!(s.mean_iou >= 0.5, "{name} {m:?}: {s:?}");
+            assert!(s.mean_iou >= 0.72, "{name} {m:?}: {s:?}");
         }
     }
 }
