@@ -340,10 +340,17 @@ impl WarpStage {
         let color = self.out_cfg.background_rgb;
         for (i, px) in img.pixels_mut().enumerate() {
             let a = u32::from(px.0[3]);
+            if a == 255 {
+                continue;
+            }
             let under = match bg {
                 Some(b) => [b[i * 3], b[i * 3 + 1], b[i * 3 + 2]],
                 None => color,
             };
+            if a == 0 {
+                px.0[..3].copy_from_slice(&under);
+                continue;
+            }
             for c in 0..3 {
                 px.0[c] =
                     ((u32::from(px.0[c]) * a + u32::from(under[c]) * (255 - a) + 127) / 255) as u8;
