@@ -351,9 +351,8 @@ impl WarpStage {
                 px.0[..3].copy_from_slice(&under);
                 continue;
             }
-            for c in 0..3 {
-                px.0[c] =
-                    ((u32::from(px.0[c]) * a + u32::from(under[c]) * (255 - a) + 127) / 255) as u8;
+            for (p, u) in px.0[..3].iter_mut().zip(under) {
+                *p = ((u32::from(*p) * a + u32::from(u) * (255 - a) + 127) / 255) as u8;
             }
         }
     }

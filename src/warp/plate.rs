@@ -64,8 +64,8 @@ pub fn clean_plate(still: &RgbaImage) -> RgbImage {
         for y in 0..f.h {
             for x in 0..f.w {
                 let (i, j) = (y * f.w + x, (y / 2) * nw + x / 2);
-                for k in 0..3 {
-                    c[j][k] += f.c[i][k];
+                for (cj, ci) in c[j].iter_mut().zip(&f.c[i]) {
+                    *cj += ci;
                 }
                 a[j] += f.a[i];
             }

@@ -311,7 +311,8 @@ fn moved_limb_leaves_no_ghost_in_the_matte() {
     let tris = vec![[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]];
     // Piecewise-affine: each triangle exactly (the spline alone, with only the corners
     // as control points, bends the thin arm).
-    for method in [WarpMethod::PiecewiseAffine] {
+    let method = WarpMethod::PiecewiseAffine;
+    {
         let alpha = |matte: f64, x: u32, y: u32| {
             let cfg = WarpConfig {
                 method,
