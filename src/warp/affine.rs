@@ -29,6 +29,45 @@ pub(crate) struct TriRaster {
     m: [f64; 6],
 }
 
+/// The edge functions of output triangle `d` (non-degenerate, `sign` = the sign of its
+/// doubled area): `a x + b y + c` is the signed distance to each edge's line, ≥ 0 inside,
+/// shifted by `margin` (≥ 0 up to `margin` outside); then `1 / a` (0 for a horizontal
+/// edge).
+fn edge_functions(d: &[Point; 3], sign: f64, margin: f64) -> [[f64; 4]; 3] {
+    let mut edges = [[0.0; 4]; 3];
+    for (e, (p, q)) in edges
+        .iter_mut()
+        .zip([(d[0], d[1]), (d[1], d[2]), (d[2], d[0])])
+    {
+        // cross(p, q, x) = a x + b y + c, same sign as the area inside.
+        let (ex, ey) = (q.x - p.x, q.y - p.y);
+        let k = sign / (ex * ex + ey * ey).sqrt();
+        let a = -ey * k;
+        let inv_a = if a.abs() > 1e-12 { 1.0 / a } else { 0.0 };
+        *e = [a, ex * k, (ey * p.x - ex * p.y) * k + margin, inv_a];
+    }
+    edges
+}
+
+/// The columns `[x0, x1]` of row `yf` inside all three edge functions, within
+/// `[xl, xr]`; `None` when empty.
+#[inline(always)]
+fn row_span(edges: &[[f64; 4]; 3], yf: f64, mut xl: f64, mut xr: f64) -> Option<(usize, usize)> {
+    for e in edges {
+        // Need a x ≥ r.
+        let r = -(e[1] * yf + e[2]) - EPS;
+        if e[0] > 1e-12 {
+            xl = xl.max(r * e[3]);
+        } else if e[0] < -1e-12 {
+            xr = xr.min(r * e[3]);
+        } else if r > 0.0 {
+            return None;
+        }
+    }
+    let (xl, xr) = (xl.ceil(), xr.floor());
+    (xl <= xr).then_some((xl as usize, xr as usize))
+}
+
 /// Rasterisation data of `tris` (indices into `dst`/`src`, already checked) for a
 /// `width × height` output; appended to `out` (cleared first).
 pub(crate) fn build(
@@ -53,20 +92,7 @@ pub(crate) fn build(
         let Some(map) = Affine::from_triangles(&d, &s) else {
             continue;
         };
-        let sign = area2.signum();
-        let mut edges = [[0.0; 4]; 3];
-        for (e, (p, q)) in edges
-            .iter_mut()
-            .zip([(d[0], d[1]), (d[1], d[2]), (d[2], d[0])])
-        {
-            // cross(p, q, x) = a x + b y + c, same sign as area2 inside.
-            let (ex, ey) = (q.x - p.x, q.y - p.y);
-            let len = (ex * ex + ey * ey).sqrt();
-            let k = sign / len;
-            let a = -ey * k;
-            let inv_a = if a.abs() > 1e-12 { 1.0 / a } else { 0.0 };
-            *e = [a, ex * k, (ey * p.x - ex * p.y) * k, inv_a];
-        }
+        let edges = edge_functions(&d, area2.signum(), 0.0);
         let ymin = d.iter().map(|p| p.y).fold(f64::INFINITY, f64::min);
         let ymax = d.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max);
         let y0 = (ymin - EPS).ceil().max(0.0);
@@ -120,23 +146,9 @@ fn fill_row_kernel(tris: &[TriRaster], y: usize, row_u: &mut [i32], row_v: &mut 
         if y < t.y0 || y > t.y1 {
             continue;
         }
-        let (mut xl, mut xr) = (0.0f64, (w - 1) as f64);
-        for e in &t.edges {
-            // Need a x ≥ r.
-            let r = -(e[1] * yf + e[2]) - EPS;
-            if e[0] > 1e-12 {
-                xl = xl.max(r * e[3]);
-            } else if e[0] < -1e-12 {
-                xr = xr.min(r * e[3]);
-            } else if r > 0.0 {
-                xr = -1.0;
-            }
-        }
-        let (xl, xr) = (xl.ceil(), xr.floor());
-        if !(xl <= xr) {
+        let Some((x0, x1)) = row_span(&t.edges, yf, 0.0, (w - 1) as f64) else {
             continue;
-        }
-        let (x0, x1) = (xl as usize, xr as usize);
+        };
         let bu = t.m[1] * yf + t.m[2];
         let bv = t.m[4] * yf + t.m[5];
         for (x, (u, v)) in (x0..=x1).zip(row_u[x0..=x1].iter_mut().zip(row_v[x0..=x1].iter_mut())) {
@@ -181,19 +193,7 @@ pub(crate) fn build_cover(
         if !(area2.abs() > 1e-9) {
             continue;
         }
-        let sign = area2.signum();
-        let mut edges = [[0.0; 4]; 3];
-        for (e, (p, q)) in edges
-            .iter_mut()
-            .zip([(d[0], d[1]), (d[1], d[2]), (d[2], d[0])])
-        {
-            let (ex, ey) = (q.x - p.x, q.y - p.y);
-            let k = sign / (ex * ex + ey * ey).sqrt();
-            let a = -ey * k;
-            let inv_a = if a.abs() > 1e-12 { 1.0 / a } else { 0.0 };
-            // Shifted by the margin: ≥ 0 within `margin` outside the edge.
-            *e = [a, ex * k, (ey * p.x - ex * p.y) * k + margin, inv_a];
-        }
+        let edges = edge_functions(&d, area2.signum(), margin);
         let f =
             |g: fn(f64, f64) -> f64, init: f64, c: fn(&Point) -> f64| d.iter().map(c).fold(init, g);
         let (xmin, xmax) = (
@@ -232,21 +232,8 @@ pub(crate) fn cover_row(tris: &[CoverTri], y: usize, row: &mut [u8]) {
         if y < t.y0 || y > t.y1 {
             continue;
         }
-        let (mut xl, mut xr) = (t.x0, t.x1.min((w - 1) as f64));
-        for e in &t.edges {
-            let r = -(e[1] * yf + e[2]) - EPS;
-            if e[0] > 1e-12 {
-                xl = xl.max(r * e[3]);
-            } else if e[0] < -1e-12 {
-                xr = xr.min(r * e[3]);
-            } else if r > 0.0 {
-                xr = -1.0;
-            }
+        if let Some((x0, x1)) = row_span(&t.edges, yf, t.x0, t.x1.min((w - 1) as f64)) {
+            row[x0..=x1].fill(1);
         }
-        let (xl, xr) = (xl.ceil(), xr.floor());
-        if !(xl <= xr) {
-            continue;
-        }
-        row[xl as usize..=xr as usize].fill(1);
     }
 }
