@@ -10,7 +10,7 @@
 
 use std::time::Instant;
 
-use dtm_retarget::dtm::{DtmConfig, DtmTracker};
+use dtm_retarget::dtm::{DtmConfig, DtmFrame, DtmTracker};
 use dtm_retarget::retarget::{RetargetConfig, Retargeter, SubjectPose};
 use dtm_retarget::scene::{
     figure_bounds, figure_mask_into, place_standing, render_figure, retarget_pose, subject_still,
@@ -496,72 +496,99 @@ fn diagnose_translate_tracking() {
 #[test]
 fn translation_with_perfect_tracking_is_reproduced() {
     use dtm_retarget::geom::Affine;
-    let (subj_ref, still, subj_sil) = subject();
-    let mut cfg = SceneConfig::small_test();
-    cfg.width = W;
-    cfg.height = H;
-    cfg.motion = Motion::Translate {
+    let motion = Motion::Translate {
         dx_px_per_s: 45.0,
         dy_px_per_s: -6.0,
     };
+    let run = perfect_tracking(
+        motion,
+        40,
+        |pr, now, rf| {
+            let d = now.root - pr.root;
+            let mut g = rf.clone();
+            for v in &mut g.vertices {
+                v.pos += d;
+            }
+            for n in &mut g.graph.nodes {
+                *n += d;
+            }
+            for t in &mut g.triangles {
+                t.motion_ref = Affine::translation(d.x, d.y);
+            }
+            g
+        },
+        |pose, pr, now, k| {
+            // The subject moves as a whole by k·d.
+            let kd = (now.root - pr.root) * k;
+            for (n, s) in pose.now.iter().zip(&pose.still) {
+                assert!((n - s - kd).norm() < 1e-6, "{n:?} {s:?} {kd:?}");
+            }
+        },
+    );
+    assert!(run.steps.len() > 30);
+    let (_, still, _) = subject();
+    for (m, s) in report("perfect", &run, &still, 1) {
+        assert!(s.mean_iou >= 0.96, "{m:?}: {s:?}");
+        assert!(s.min_iou >= 0.94, "{m:?}: {s:?}");
+    }
+}
+
+/// Tracks `motion` with the real tracker only up to the reference frame; from there
+/// the retargeter is fed `perfect(performer's reference pose, pose now, reference DTM)`
+/// instead of the tracker's frames, and `check(subject pose, reference pose, pose now,
+/// size ratio)` sees each result.
+fn perfect_tracking(
+    motion: Motion,
+    frames: u32,
+    mut perfect: impl FnMut(&Pose, &Pose, &DtmFrame) -> DtmFrame,
+    mut check: impl FnMut(&SubjectPose, &Pose, &Pose, f64),
+) -> Run {
+    let (subj_ref, _still, subj_sil) = subject();
+    let mut cfg = SceneConfig::small_test();
+    cfg.width = W;
+    cfg.height = H;
+    cfg.motion = motion;
     cfg.still_frames = None;
     cfg.absent_frames = None;
     cfg.empty_frames = 0;
     let scene = Scene::new(cfg.clone());
     let mut tracker = DtmTracker::new(&DtmConfig::default());
     let mut mask = GrayImage::new(W, H);
-    let mut rt: Option<(Retargeter, Pose, dtm_retarget::dtm::DtmFrame)> = None;
+    let mut rt: Option<(Retargeter, Pose, DtmFrame)> = None;
     let mut steps = Vec::new();
-    for i in 0..40 {
-        let now = scene.pose_at(i).unwrap();
-        figure_mask_into(&cfg.figure, &now, &mut mask);
-        let sil = Silhouette::from_mask(&mask, &SilhouetteConfig::default());
-        let f = tracker.update(sil.as_ref()).clone();
-        if f.is_reference && rt.is_none() {
-            let r = Retargeter::new(
-                &RetargetConfig::default(),
-                &f,
-                sil.as_ref().unwrap(),
-                &subj_sil,
-            )
-            .unwrap();
-            rt = Some((r, now, f.clone()));
+    for i in 0..frames {
+        let now = scene.pose_at(i).expect("performer in view");
+        if rt.is_none() {
+            figure_mask_into(&cfg.figure, &now, &mut mask);
+            let sil = Silhouette::from_mask(&mask, &SilhouetteConfig::default());
+            let f = tracker.update(sil.as_ref());
+            if f.is_reference {
+                let r = Retargeter::new(
+                    &RetargetConfig::default(),
+                    f,
+                    sil.as_ref().expect("silhouette"),
+                    &subj_sil,
+                )
+                .expect("correspondence");
+                rt = Some((r, now.clone(), f.clone()));
+            }
         }
         let Some((r, pr, rf)) = rt.as_mut() else {
             continue;
         };
-        let d = now.root - pr.root;
-        let mut g = rf.clone();
+        let mut g = perfect(pr, &now, rf);
         g.is_reference = false;
-        for v in &mut g.vertices {
-            v.pos += d;
-        }
-        for n in &mut g.graph.nodes {
-            *n += d;
-        }
-        for t in &mut g.triangles {
-            t.motion_ref = Affine::translation(d.x, d.y);
-        }
         let pose = r.update(&g).clone();
-        // The subject moves as a whole by k·d.
-        let kd = d * r.size_ratio();
-        for (n, s) in pose.now.iter().zip(&pose.still) {
-            assert!((n - s - kd).norm() < 1e-6, "{n:?} {s:?} {kd:?}");
-        }
+        check(&pose, pr, &now, r.size_ratio());
         steps.push(Step {
             pose,
             truth: truth_pose(pr, &now, &subj_ref),
         });
     }
-    let run = Run {
+    Run {
         steps,
         retarget_ms: 0.0,
         warnings: vec![],
-    };
-    assert!(run.steps.len() > 30);
-    for (m, s) in report("perfect", &run, &still, 1) {
-        assert!(s.mean_iou >= 0.96, "{m:?}: {s:?}");
-        assert!(s.min_iou >= 0.94, "{m:?}: {s:?}");
     }
 }
 
@@ -574,9 +601,9 @@ fn articulated_perfect_tracking(
     motion: Motion,
     frames: u32,
 ) -> Vec<(WarpMethod, Score)> {
-    use dtm_retarget::geom::Affine;
+    use dtm_retarget::geom::{Affine, Point};
     use dtm_retarget::scene::{joints, Joint};
-    const BONES: [(Joint, Joint); 11] = [
+    const BONES: [(Joint, Joint); 10] = [
         (Joint::Pelvis, Joint::Neck),
         (Joint::Neck, Joint::Head),
         (Joint::LeftShoulder, Joint::LeftElbow),
@@ -587,101 +614,68 @@ fn articulated_perfect_tracking(
         (Joint::LeftKnee, Joint::LeftAnkle),
         (Joint::RightHip, Joint::RightKnee),
         (Joint::RightKnee, Joint::RightAnkle),
-        (Joint::Pelvis, Joint::Pelvis),
     ];
-    let (subj_ref, still, subj_sil) = subject();
-    let mut cfg = SceneConfig::small_test();
-    cfg.width = W;
-    cfg.height = H;
-    cfg.motion = motion;
-    cfg.still_frames = None;
-    cfg.absent_frames = None;
-    cfg.empty_frames = 0;
-    let scene = Scene::new(cfg.clone());
-    let mut tracker = DtmTracker::new(&DtmConfig::default());
-    let mut mask = GrayImage::new(W, H);
+    let figure = SceneConfig::small_test().figure;
     let bones = |pose: &Pose| {
-        let j = joints(&cfg.figure, pose);
+        let j = joints(&figure, pose);
         let at = |k: Joint| j.iter().find(|(q, _)| *q == k).expect("joint").1;
-        BONES[..10]
+        BONES
             .iter()
             .map(|&(a, b)| (at(a), at(b)))
             .collect::<Vec<_>>()
     };
-    let mut rt: Option<(Retargeter, Pose, dtm_retarget::dtm::DtmFrame, Vec<usize>)> = None;
-    let mut steps = Vec::new();
-    for i in 0..frames {
-        let now = scene.pose_at(i).unwrap();
-        figure_mask_into(&cfg.figure, &now, &mut mask);
-        let sil = Silhouette::from_mask(&mask, &SilhouetteConfig::default());
-        let f = tracker.update(sil.as_ref()).clone();
-        if f.is_reference && rt.is_none() {
-            let r = Retargeter::new(
-                &RetargetConfig::default(),
-                &f,
-                sil.as_ref().unwrap(),
-                &subj_sil,
-            )
-            .unwrap();
-            let b0 = bones(&now);
-            let owner = f
-                .vertices
-                .iter()
-                .map(|v| {
-                    (0..b0.len())
-                        .min_by(|&x, &y| {
-                            let d = |k: usize| {
-                                let (a, b) = b0[k];
-                                let ab = b - a;
-                                let t = ((v.pos - a).dot(&ab) / ab.norm_squared().max(1e-12))
-                                    .clamp(0.0, 1.0);
-                                (v.pos - (a + ab * t)).norm()
-                            };
-                            d(x).total_cmp(&d(y))
-                        })
-                        .unwrap()
-                })
-                .collect();
-            rt = Some((r, now, f.clone(), owner));
-        }
-        let Some((r, pr, rf, owner)) = rt.as_mut() else {
-            continue;
-        };
-        let (b0, b1) = (bones(pr), bones(&now));
-        let mut g = rf.clone();
-        g.is_reference = false;
-        for (v, &k) in g.vertices.iter_mut().zip(owner.iter()) {
-            let ((a0, e0), (a1, e1)) = (b0[k], b1[k]);
-            let (u0, u1) = (e0 - a0, e1 - a1);
-            let ang = u1.y.atan2(u1.x) - u0.y.atan2(u0.x);
-            let (s, c) = ang.sin_cos();
-            let q = v.pos - a0;
-            v.pos = a1 + nalgebra::Vector2::new(c * q.x - s * q.y, s * q.x + c * q.y);
-        }
-        let by_id = |id: u32| g.vertices.iter().find(|v| v.id == id).unwrap().pos;
-        let by_id0 = |id: u32| rf.vertices.iter().find(|v| v.id == id).unwrap().pos;
-        for (k, t) in g.triangles.iter_mut().enumerate() {
-            let a = [by_id0(t.v[0]), by_id0(t.v[1]), by_id0(t.v[2])];
-            let b = [by_id(t.v[0]), by_id(t.v[1]), by_id(t.v[2])];
-            t.motion_ref = Affine::from_triangles(&a, &b).unwrap_or(Affine::identity());
-            if let Some(n) = g.graph.nodes.get_mut(k) {
-                *n = dtm_retarget::geom::Point::new(
-                    (b[0].x + b[1].x + b[2].x) / 3.0,
-                    (b[0].y + b[1].y + b[2].y) / 3.0,
-                );
-            }
-        }
-        let pose = r.update(&g).clone();
-        steps.push(Step {
-            pose,
-            truth: truth_pose(pr, &now, &subj_ref),
-        });
-    }
-    let run = Run {
-        steps,
-        retarget_ms: 0.0,
-        warnings: vec![],
+    let seg_dist = |p: Point, (a, b): (Point, Point)| {
+        let ab = b - a;
+        let t = ((p - a).dot(&ab) / ab.norm_squared().max(1e-12)).clamp(0.0, 1.0);
+        (p - (a + ab * t)).norm()
     };
+    // Each reference vertex's bone, found at the first call.
+    let mut owner: Vec<usize> = Vec::new();
+    let run = perfect_tracking(
+        motion,
+        frames,
+        |pr, now, rf| {
+            let (b0, b1) = (bones(pr), bones(now));
+            if owner.is_empty() {
+                owner = rf
+                    .vertices
+                    .iter()
+                    .map(|v| {
+                        (0..b0.len())
+                            .min_by(|&x, &y| {
+                                seg_dist(v.pos, b0[x]).total_cmp(&seg_dist(v.pos, b0[y]))
+                            })
+                            .expect("bones")
+                    })
+                    .collect();
+            }
+            let mut g = rf.clone();
+            for (v, &k) in g.vertices.iter_mut().zip(&owner) {
+                let ((a0, e0), (a1, e1)) = (b0[k], b1[k]);
+                let (u0, u1) = (e0 - a0, e1 - a1);
+                let (s, c) = (u1.y.atan2(u1.x) - u0.y.atan2(u0.x)).sin_cos();
+                let q = v.pos - a0;
+                v.pos = a1 + nalgebra::Vector2::new(c * q.x - s * q.y, s * q.x + c * q.y);
+            }
+            let pos =
+                |f: &DtmFrame, id: u32| f.vertices.iter().find(|v| v.id == id).expect("id").pos;
+            let moved = g.clone();
+            for (k, t) in g.triangles.iter_mut().enumerate() {
+                let a = t.v.map(|id| pos(rf, id));
+                let b = t.v.map(|id| pos(&moved, id));
+                t.motion_ref = Affine::from_triangles(&a, &b).unwrap_or(Affine::identity());
+                if let Some(n) = g.graph.nodes.get_mut(k) {
+                    *n = Point::new(
+                        (b[0].x + b[1].x + b[2].x) / 3.0,
+                        (b[0].y + b[1].y + b[2].y) / 3.0,
+                    );
+                }
+            }
+            g
+        },
+        |_, _, _, _| {},
+    );
+    let (_, still, _) = subject();
     report(name, &run, &still, 1)
 }
 
