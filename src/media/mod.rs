@@ -361,7 +361,9 @@ impl Validate for EncoderConfig {
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum BackgroundMode {
-    /// The whole still is warped, its background anchored in place.
+    /// The still's own background, in place: the warped subject is composited over a
+    /// clean plate of the still (its subject filled from the surrounding background,
+    /// [`crate::warp::clean_plate`]), so a moved limb leaves no ghost.
     #[default]
     Still,
     /// A solid colour (`output.background_rgb`).
