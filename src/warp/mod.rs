@@ -312,8 +312,11 @@ pub fn border_anchor_pairs(
 /// assert_eq!(out.dimensions(), (64, 48));
 /// // The output pixel at a vertex shows the still at the vertex's reference position.
 /// assert_eq!(out.get_pixel(22, 12), still.get_pixel(20, 10));
-/// // Far from the subject the border anchors keep the background in place.
-/// assert_eq!(out.get_pixel(0, 47), still.get_pixel(0, 47));
+/// // Far from the subject the border anchors keep the background in place...
+/// assert_eq!(out.get_pixel(0, 47).0[..3], still.get_pixel(0, 47).0[..3]);
+/// // ...and it is not subject: the matte is kept only near the subject's DTM.
+/// assert_eq!(out.get_pixel(0, 47).0[3], 0);
+/// assert_eq!(out.get_pixel(31, 18).0[3], 255);
 /// ```
 #[derive(Debug)]
 pub struct Warper {
