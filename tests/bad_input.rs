@@ -153,14 +153,7 @@ fn corrupt_packets_mid_stream_are_skipped_counted_and_the_rest_decoded() {
     let bad = d.join("corrupt.mkv");
     std::fs::write(&bad, bytes).unwrap();
     let masks = d.join("m/%05d.png");
-    let e = ok(&run(&[
-        "analyze",
-        "--performer",
-        s(&bad),
-        "--performer-masks",
-        s(&masks),
-        "--quiet",
-    ]));
+    let e = ok(&analyze(&bad, &["--performer-masks", s(&masks)]));
     assert!(
         e.contains("warning: ") && e.contains("skipped 4 undecodable"),
         "{e}"
@@ -174,16 +167,7 @@ fn corrupt_packets_mid_stream_are_skipped_counted_and_the_rest_decoded() {
     assert!(d.join("m/00085.png").exists());
     let out = d.join("out.mkv");
     let still = subject(&d, 120, 135);
-    let e = ok(&run(&[
-        "transcode",
-        "--performer",
-        s(&bad),
-        "--subject",
-        s(&still),
-        "--output",
-        s(&out),
-        "--quiet",
-    ]));
+    let e = ok(&transcode(&bad, &still, &out, &[]));
     assert!(e.contains("skipped 4"), "{e}");
     assert_eq!(ffprobe(&out).0, 86);
 }
@@ -227,14 +211,7 @@ fn a_resolution_change_mid_stream_is_scaled_to_the_first_size() {
     let clip = d.join("both.ts");
     std::fs::write(&clip, both).unwrap();
     let masks = d.join("m/%05d.png");
-    let o = run(&[
-        "analyze",
-        "--performer",
-        s(&clip),
-        "--performer-masks",
-        s(&masks),
-        "--quiet",
-    ]);
+    let o = analyze(&clip, &["--performer-masks", s(&masks)]);
     ok(&o);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
@@ -266,16 +243,10 @@ fn one_by_one_frames_work() {
     write_clip(&clip, 5, 1, 1, 30, true);
     let masks = d.join("m/%05d.png");
     let overlay = d.join("o.mp4");
-    ok(&run(&[
-        "analyze",
-        "--performer",
-        s(&clip),
-        "--performer-masks",
-        s(&masks),
-        "--overlay",
-        s(&overlay),
-        "--quiet",
-    ]));
+    ok(&analyze(
+        &clip,
+        &["--performer-masks", s(&masks), "--overlay", s(&overlay)],
+    ));
     assert_eq!(count_files(&d.join("m")), 5);
     let m = image::open(d.join("m/00004.png")).unwrap().to_luma8();
     assert_eq!((m.width(), m.height(), m.get_pixel(0, 0).0[0]), (1, 1, 0));
@@ -283,16 +254,7 @@ fn one_by_one_frames_work() {
     assert_eq!(probe_size(&overlay), (2, 2));
     let still = subject(&d, 60, 68);
     let out = d.join("t/%05d.png");
-    let e = ok(&run(&[
-        "transcode",
-        "--performer",
-        s(&clip),
-        "--subject",
-        s(&still),
-        "--output",
-        s(&out),
-        "--quiet",
-    ]));
+    let e = ok(&transcode(&clip, &still, &out, &[]));
     assert!(e.contains("warning: no performer"), "{e}");
     assert_eq!(count_files(&d.join("t")), 5);
 }
@@ -304,16 +266,15 @@ fn eight_k_frames_work() {
     let clip = d.join("8k.mkv");
     write_clip(&clip, 3, 7680, 4320, 30, true);
     let masks = d.join("m/%05d.png");
-    ok(&run(&[
-        "analyze",
-        "--performer",
-        s(&clip),
-        "--performer-masks",
-        s(&masks),
-        "--set",
-        "background.learn_frames=1",
-        "--quiet",
-    ]));
+    ok(&analyze(
+        &clip,
+        &[
+            "--performer-masks",
+            s(&masks),
+            "--set",
+            "background.learn_frames=1",
+        ],
+    ));
     assert_eq!(count_files(&d.join("m")), 3);
     let m = image::open(d.join("m/00002.png")).unwrap();
     assert_eq!((m.width(), m.height()), (7680, 4320));
@@ -339,22 +300,19 @@ fn odd_sizes_are_padded_for_h264_and_kept_elsewhere() {
     let out = d.join("out.mp4");
     let lossless = d.join("out.mkv");
     let masks = d.join("sm/%05d.png");
-    ok(&run(&[
-        "transcode",
-        "--performer",
-        s(&clip),
-        "--subject",
-        s(&still),
-        "--output",
-        s(&out),
-        "--subject-masks",
-        s(&masks),
-        "--overlay",
-        s(&lossless),
-        "--set",
-        "encoder.mkv_codec=ffv1",
-        "--quiet",
-    ]));
+    ok(&transcode(
+        &clip,
+        &still,
+        &out,
+        &[
+            "--subject-masks",
+            s(&masks),
+            "--overlay",
+            s(&lossless),
+            "--set",
+            "encoder.mkv_codec=ffv1",
+        ],
+    ));
     assert_eq!(probe_size(&out), (122, 136));
     assert_eq!(ffprobe(&out).0, 40);
     let m = image::open(d.join("sm/00039.png")).unwrap();
@@ -456,16 +414,7 @@ fn grey_16_bit_and_palette_png_subjects_are_converted() {
     let clip = d.join("c.mkv");
     write_clip(&clip, 3, 64, 48, 30, true);
     let out = d.join("o/%05d.png");
-    ok(&run(&[
-        "transcode",
-        "--performer",
-        s(&clip),
-        "--subject",
-        s(&pal),
-        "--output",
-        s(&out),
-        "--quiet",
-    ]));
+    ok(&transcode(&clip, &pal, &out, &[]));
     let o = image::open(d.join("o/00002.png")).unwrap();
     assert_eq!((o.width(), o.height()), (w, h));
 }
@@ -514,16 +463,7 @@ fn huge_subject_images_are_refused_before_decoding() {
         let p = d.join(format!("huge-{w}x{h}.png"));
         png_header_only(&p, w, h);
         let t = std::time::Instant::now();
-        let o = run(&[
-            "transcode",
-            "--performer",
-            s(&clip),
-            "--subject",
-            s(&p),
-            "--output",
-            s(&d.join("o.mp4")),
-            "--quiet",
-        ]);
+        let o = transcode(&clip, &p, &d.join("o.mp4"), &[]);
         let e = usage_error(&o, "scale it down");
         assert!(e.contains(&format!("({w}, {h})")), "{e}");
         assert!(t.elapsed().as_secs() < 20, "refused without decoding");
@@ -566,18 +506,7 @@ fn a_performer_touching_the_frame_border_is_tracked() {
     let still = subject(&d, 160, 180);
     let log = d.join("dtm.jsonl");
     let out = d.join("o.mkv");
-    ok(&run(&[
-        "transcode",
-        "--performer",
-        s(&clip),
-        "--subject",
-        s(&still),
-        "--output",
-        s(&out),
-        "--dtm-log",
-        s(&log),
-        "--quiet",
-    ]));
+    ok(&transcode(&clip, &still, &out, &["--dtm-log", s(&log)]));
     assert_eq!(ffprobe(&out).0, 110);
     let lines = dtm_log(&log);
     let mut touching = 0;
@@ -656,14 +585,7 @@ fn two_people_in_view_the_larger_is_the_performer() {
     }
     wr.finish().unwrap();
     let masks = d.join("m/%05d.png");
-    ok(&run(&[
-        "analyze",
-        "--performer",
-        s(&clip),
-        "--performer-masks",
-        s(&masks),
-        "--quiet",
-    ]));
+    ok(&analyze(&clip, &["--performer-masks", s(&masks)]));
     for i in 40..60u32 {
         let m = image::open(d.join(format!("m/{i:05}.png")))
             .unwrap()

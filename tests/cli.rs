@@ -27,18 +27,17 @@ fn analyze_writes_one_mask_per_frame_and_an_overlay() {
     let masks = d.join("masks/%05d.png");
     let overlay = d.join("overlay.mp4");
     let stats = d.join("stats.json");
-    let o = run(&[
-        "analyze",
-        "--performer",
-        s(&clip),
-        "--performer-masks",
-        s(&masks),
-        "--overlay",
-        s(&overlay),
-        "--stats-json",
-        s(&stats),
-        "--quiet",
-    ]);
+    let o = analyze(
+        &clip,
+        &[
+            "--performer-masks",
+            s(&masks),
+            "--overlay",
+            s(&overlay),
+            "--stats-json",
+            s(&stats),
+        ],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     for i in 0..12 {
         let m = image::open(d.join(format!("masks/{i:05}.png"))).unwrap();
@@ -124,14 +123,7 @@ fn a_truncated_video_decodes_what_it_can_and_says_so() {
     let p = d.join("trunc.mkv");
     std::fs::write(&p, cut).unwrap();
     let masks = d.join("m/%05d.png");
-    let o = run(&[
-        "analyze",
-        "--performer",
-        s(&p),
-        "--performer-masks",
-        s(&masks),
-        "--quiet",
-    ]);
+    let o = analyze(&p, &["--performer-masks", s(&masks)]);
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(0), "{e}");
     let written = std::fs::read_dir(d.join("m")).unwrap().count();
@@ -144,14 +136,7 @@ fn an_output_pattern_without_a_frame_number_is_a_usage_error() {
     let d = tmpdir("cli-pattern");
     let clip = d.join("in.mkv");
     write_clip(&clip, 3, 32, 32, 30, true);
-    let o = run(&[
-        "analyze",
-        "--performer",
-        s(&clip),
-        "--performer-masks",
-        s(&d.join("mask.png")),
-        "--quiet",
-    ]);
+    let o = analyze(&clip, &["--performer-masks", s(&d.join("mask.png"))]);
     assert_usage_error(&o, "frame number");
 }
 
@@ -160,23 +145,9 @@ fn an_unwritable_output_is_a_usage_error() {
     let d = tmpdir("cli-unwritable");
     let clip = d.join("in.mkv");
     write_clip(&clip, 3, 32, 32, 30, true);
-    let o = run(&[
-        "analyze",
-        "--performer",
-        s(&clip),
-        "--overlay",
-        "/nonexistent-dir/x/overlay.mp4",
-        "--quiet",
-    ]);
+    let o = analyze(&clip, &["--overlay", "/nonexistent-dir/x/overlay.mp4"]);
     assert_usage_error(&o, "overlay.mp4");
-    let o = run(&[
-        "analyze",
-        "--performer",
-        s(&clip),
-        "--performer-masks",
-        "/proc/dtm-no/%05d.png",
-        "--quiet",
-    ]);
+    let o = analyze(&clip, &["--performer-masks", "/proc/dtm-no/%05d.png"]);
     assert_usage_error(&o, "/proc/dtm-no");
 }
 
@@ -191,29 +162,13 @@ fn config_errors_are_all_listed_with_key_value_and_range() {
         "[links]\ncapacity_frames = 0\nbogus = true\n[encoder]\ncrf = \"high\"\n",
     )
     .unwrap();
-    let o = run(&[
-        "analyze",
-        "--performer",
-        s(&clip),
-        "--config",
-        s(&cfg),
-        "--set",
-        "background.nope=1",
-        "--quiet",
-    ]);
+    let o = analyze(&clip, &["--config", s(&cfg), "--set", "background.nope=1"]);
     assert_usage_error(&o, "links.capacity_frames");
     let e = stderr(&o);
     for needle in ["links.bogus", "encoder.crf", "background.nope", "[1, 1024]"] {
         assert!(e.contains(needle), "{needle} missing in {e}");
     }
-    let o = run(&[
-        "analyze",
-        "--performer",
-        s(&clip),
-        "--set",
-        "encoder.crf=99",
-        "--quiet",
-    ]);
+    let o = analyze(&clip, &["--set", "encoder.crf=99"]);
     assert_usage_error(&o, "encoder.crf = 99");
 }
 

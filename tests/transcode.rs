@@ -34,25 +34,12 @@ fn output_has_the_inputs_frames_and_timestamps() {
     let out = d.join("out.mp4");
     let log = d.join("dtm.jsonl");
     let masks = d.join("sm/%05d.png");
-    let o = bin()
-        .args([
-            "transcode",
-            "--performer",
-            s(&clip),
-            "--subject",
-            s(&still),
-            "--output",
-            s(&out),
-        ])
-        .args([
-            "--dtm-log",
-            s(&log),
-            "--subject-masks",
-            s(&masks),
-            "--quiet",
-        ])
-        .output()
-        .unwrap();
+    let o = transcode(
+        &clip,
+        &still,
+        &out,
+        &["--dtm-log", s(&log), "--subject-masks", s(&masks)],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let (frames, rate, duration) = ffprobe(&out);
     let (in_frames, in_rate, in_duration) = ffprobe(&clip);
@@ -169,19 +156,7 @@ fn a_performer_who_never_appears_gives_the_still_and_a_warning() {
         },
     );
     let pat = d.join("out/%05d.png");
-    let o = bin()
-        .args([
-            "transcode",
-            "--performer",
-            s(&clip),
-            "--subject",
-            s(&still),
-            "--output",
-            s(&pat),
-            "--quiet",
-        ])
-        .output()
-        .unwrap();
+    let o = transcode(&clip, &still, &pat, &[]);
     let e = stderr(&o);
     assert!(o.status.success(), "{e}");
     assert!(e.contains("warning: no performer"), "{e}");

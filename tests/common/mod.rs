@@ -137,6 +137,35 @@ pub fn run(args: &[&str]) -> Output {
     bin().args(args).output().expect("the binary runs")
 }
 
+/// `dtm-retarget transcode --performer clip --subject still --output out <extra> --quiet`.
+pub fn transcode(clip: &Path, still: &Path, out: &Path, extra: &[&str]) -> Output {
+    let base = [
+        "transcode",
+        "--performer",
+        s(clip),
+        "--subject",
+        s(still),
+        "--output",
+        s(out),
+    ];
+    bin()
+        .args(base)
+        .args(extra)
+        .arg("--quiet")
+        .output()
+        .expect("the binary runs")
+}
+
+/// `dtm-retarget analyze --performer clip <extra> --quiet`.
+pub fn analyze(clip: &Path, extra: &[&str]) -> Output {
+    bin()
+        .args(["analyze", "--performer", s(clip)])
+        .args(extra)
+        .arg("--quiet")
+        .output()
+        .expect("the binary runs")
+}
+
 /// A path as `&str`.
 pub fn s(p: &Path) -> &str {
     p.to_str().unwrap()
