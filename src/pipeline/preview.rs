@@ -51,10 +51,10 @@ pub fn compose(f: &Frame, view: View, hud: Option<&Hud>, buf: &mut Vec<u32>) -> 
             let w = pw * 2 + rw;
             buf.clear();
             buf.resize(w * h, 0);
-            blit_rgb(&f.image, buf, w, 0, pw, h);
-            blit_rgb(&overlay, buf, w, pw, pw, h);
+            blit_image(&f.image, buf, w, 0, pw, h);
+            blit_image(&overlay, buf, w, pw, pw, h);
             if let Some(r) = result {
-                blit_rgba(r, buf, w, 2 * pw, rw, h);
+                blit_image(r, buf, w, 2 * pw, rw, h);
             }
             (w, h)
         }
@@ -78,25 +78,19 @@ fn scaled_width(sw: u32, sh: u32, h: usize) -> usize {
     ((sw as usize * h) / (sh.max(1) as usize)).max(1)
 }
 
-/// Nearest-neighbour copy of `img` into the `dw × dh` box at column `x0`.
-fn blit_rgb(img: &RgbImage, buf: &mut [u32], stride: usize, x0: usize, dw: usize, dh: usize) {
+/// Nearest-neighbour copy of `img` (RGB or RGBA) into the `dw × dh` box at column `x0`.
+fn blit_image<P: image::Pixel<Subpixel = u8>>(
+    img: &image::ImageBuffer<P, Vec<u8>>,
+    buf: &mut [u32],
+    stride: usize,
+    x0: usize,
+    dw: usize,
+    dh: usize,
+) {
     let (w, h) = img.dimensions();
     blit(
         img.as_raw(),
-        3,
-        (w as usize, h as usize),
-        buf,
-        stride,
-        x0,
-        (dw, dh),
-    );
-}
-
-fn blit_rgba(img: &RgbaImage, buf: &mut [u32], stride: usize, x0: usize, dw: usize, dh: usize) {
-    let (w, h) = img.dimensions();
-    blit(
-        img.as_raw(),
-        4,
+        P::CHANNEL_COUNT as usize,
         (w as usize, h as usize),
         buf,
         stride,
