@@ -36,10 +36,6 @@ use crate::geom::{cross, pt, triangle_area, Affine, Point};
 use crate::segment::Silhouette;
 
 const NONE: usize = usize::MAX;
-/// The update's decimation prices a removal by the span measure of the refinement
-/// (see `Decimator::span`), so that births and deaths use one criterion.
-const SPAN_COST: bool = true;
-
 /// Whether staying on the contour competes with the candidates in Eq. 2.
 const STAY_OPTION: bool = false;
 
@@ -514,7 +510,7 @@ impl DtmTracker {
         // The update's death rule applied once: the reference DTM is then what the
         // next frame's update would keep (no vertex dies just for having been born
         // under a slightly different rule).
-        if SPAN_COST && self.ring.len() > 3 {
+        if self.ring.len() > 3 {
             let death = (self.cfg.death_factor * self.cp.threshold).max(1e-12);
             self.dthr.clear();
             self.dthr.resize(self.ring.len(), death);
@@ -917,11 +913,11 @@ impl DtmTracker {
         self.dec
             .concave
             .extend(self.entries.iter().map(|_| self.cfg.max_concave_px));
+        // Removals priced by the refinement's span measure (`Decimator::span`), so that
+        // births and deaths use one criterion.
         self.dec.span.clear();
-        if SPAN_COST {
-            self.dec.span.extend(self.entries.iter().map(|e| e.0));
-            self.dec.set_contour(contour);
-        }
+        self.dec.span.extend(self.entries.iter().map(|e| e.0));
+        self.dec.set_contour(contour);
         self.dec.run(&self.dpts, &self.dthr, usize::MAX);
         for ((t, e), c) in self
             .dthr

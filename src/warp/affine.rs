@@ -29,6 +29,14 @@ pub(crate) struct TriRaster {
     m: [f64; 6],
 }
 
+/// Output triangle `t`'s corners and doubled signed area; `None` when degenerate (or
+/// not finite).
+fn output_triangle(t: &[usize; 3], dst: &[Point]) -> Option<([Point; 3], f64)> {
+    let d = [dst[t[0]], dst[t[1]], dst[t[2]]];
+    let area2 = cross(&d[0], &d[1], &d[2]);
+    (area2.abs() > 1e-9).then_some((d, area2))
+}
+
 /// The edge functions of output triangle `d` (non-degenerate, `sign` = the sign of its
 /// doubled area): `a x + b y + c` is the signed distance to each edge's line, ≥ 0 inside,
 /// shifted by `margin` (≥ 0 up to `margin` outside); then `1 / a` (0 for a horizontal
@@ -83,12 +91,10 @@ pub(crate) fn build(
         return;
     }
     for t in tris {
-        let d = [dst[t[0]], dst[t[1]], dst[t[2]]];
-        let s = [src[t[0]], src[t[1]], src[t[2]]];
-        let area2 = cross(&d[0], &d[1], &d[2]);
-        if !(area2.abs() > 1e-9) {
+        let Some((d, area2)) = output_triangle(t, dst) else {
             continue;
-        }
+        };
+        let s = [src[t[0]], src[t[1]], src[t[2]]];
         let Some(map) = Affine::from_triangles(&d, &s) else {
             continue;
         };
@@ -188,11 +194,9 @@ pub(crate) fn build_cover(
         return;
     }
     for t in tris {
-        let d = [dst[t[0]], dst[t[1]], dst[t[2]]];
-        let area2 = cross(&d[0], &d[1], &d[2]);
-        if !(area2.abs() > 1e-9) {
+        let Some((d, area2)) = output_triangle(t, dst) else {
             continue;
-        }
+        };
         let edges = edge_functions(&d, area2.signum(), margin);
         let f =
             |g: fn(f64, f64) -> f64, init: f64, c: fn(&Point) -> f64| d.iter().map(c).fold(init, g);
