@@ -8,8 +8,6 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use image::{RgbImage, RgbaImage};
-
 use super::live::{Controls, PreviewSlot, View};
 use super::{draw_overlay, Frame};
 
@@ -337,6 +335,7 @@ impl Preview {
 mod tests {
     use super::*;
     use crate::media::{Rational, Timing};
+    use image::{RgbImage, RgbaImage};
 
     fn frame() -> Frame {
         Frame {
