@@ -120,12 +120,6 @@ impl RefMap {
     }
 }
 
-/// A vertex is re-anchored when its reference position is this far (fraction of the
-/// performer's size) from the one its neighbours' motion gives.
-const OUTLIER_FRAC_SIZE: f64 = 0.03;
-/// Lower bound of that distance, pixels.
-const OUTLIER_MIN_PX: f64 = 3.0;
-
 /// Known vertices used to pull a born vertex back to the reference frame.
 const PULL_BACK_NEIGHBOURS: usize = 6;
 
@@ -396,10 +390,10 @@ impl Retargeter {
             }
         }
 
-        // 1. Vertices whose motion disagrees with their neighbours' (the tracker let
-        //    them slide along the contour) are re-anchored like born ones.
-        self.reanchor_outliers(&ids, &pnow);
-        // Vertices not seen before (born): reference position, still position.
+        // 1. Vertices not seen before (born): reference position, still position. A
+        //    vertex keeps the still position it got first: re-deriving it when its
+        //    motion disagrees with its neighbours' walked the still positions of hands
+        //    and elbows up the limbs on articulated motion (docs/RETARGET.md).
         if ids.iter().any(|id| !self.live.contains_key(id)) {
             self.add_born(&ids, &pnow, &tris);
         }
@@ -647,48 +641,6 @@ impl Retargeter {
             }
         }
         self.filters.retain(|key, _| seen.contains(key));
-    }
-
-    /// Forgets (so that [`Retargeter::add_born`] re-derives them) the vertices whose
-    /// reference position disagrees by more than [`OUTLIER_FRAC_SIZE`] × the
-    /// performer's size (at least [`OUTLIER_MIN_PX`]) with the one their nearest known
-    /// neighbours' local affine motion gives. Whole-body affine motions have no
-    /// outliers.
-    fn reanchor_outliers(&mut self, ids: &[u32], pnow: &[Point]) {
-        let known: Vec<usize> = (0..ids.len())
-            .filter(|&i| self.live.contains_key(&ids[i]))
-            .collect();
-        if known.len() < PULL_BACK_NEIGHBOURS + 2 {
-            return;
-        }
-        let thr = (OUTLIER_FRAC_SIZE * self.performer_size).max(OUTLIER_MIN_PX);
-        let mut out = Vec::new();
-        for &i in &known {
-            let mut near: Vec<(f64, Point, Point)> = known
-                .iter()
-                .filter(|&&j| j != i)
-                .map(|&j| {
-                    (
-                        (pnow[j] - pnow[i]).norm_squared(),
-                        pnow[j],
-                        self.live[&ids[j]].p0,
-                    )
-                })
-                .collect();
-            near.sort_by(|a, b| a.0.total_cmp(&b.0));
-            near.truncate(PULL_BACK_NEIGHBOURS);
-            if let Some(q) = pull_back(&pnow[i], &near) {
-                if (q - self.live[&ids[i]].p0).norm() > thr {
-                    out.push(ids[i]);
-                }
-            }
-        }
-        // Never more than a third at once (then the neighbours are not trustworthy).
-        if out.len() * 3 <= known.len() {
-            for id in out {
-                self.live.remove(&id);
-            }
-        }
     }
 
     /// Gives every vertex of the frame not seen before a reference position (pulled
