@@ -105,25 +105,41 @@ impl Affine {
     /// Least-squares affine map taking `src[i]` to `dst[i]` (at least three points
     /// not on one line), or `None` when degenerate.
     pub fn fit(src: &[Point], dst: &[Point]) -> Option<Affine> {
-        if src.len() != dst.len() || src.len() < 3 {
+        if src.len() != dst.len() {
             return None;
         }
+        Self::fit_weighted(src.iter().zip(dst).map(|(s, d)| (*s, *d, 1.0)))
+    }
+
+    /// Weighted least-squares affine map taking each `(src, dst, weight)` pair's `src`
+    /// to its `dst` (at least three points of positive weight not on one line), or
+    /// `None` when degenerate.
+    pub fn fit_weighted(pairs: impl IntoIterator<Item = (Point, Point, f64)>) -> Option<Affine> {
         let mut ata = Matrix3::<f64>::zeros();
         let mut atx = Vector3::<f64>::zeros();
         let mut aty = Vector3::<f64>::zeros();
-        for (s, d) in src.iter().zip(dst) {
+        let mut count = 0usize;
+        for (s, d, w) in pairs {
+            if !(w > 0.0) {
+                continue;
+            }
             let v = Vector3::new(s.x, s.y, 1.0);
-            ata += v * v.transpose();
-            atx += v * d.x;
-            aty += v * d.y;
+            ata += v * v.transpose() * w;
+            atx += v * (d.x * w);
+            aty += v * (d.y * w);
+            count += 1;
+        }
+        if count < 3 {
+            return None;
         }
         let inv = ata.try_inverse()?;
         let rx = inv * atx;
         let ry = inv * aty;
-        Some(Affine {
+        let m = Affine {
             a: Matrix2::new(rx[0], rx[1], ry[0], ry[1]),
             t: Vector2::new(rx[2], ry[2]),
-        })
+        };
+        (m.a.iter().all(|v| v.is_finite()) && m.t.iter().all(|v| v.is_finite())).then_some(m)
     }
 }
 
@@ -143,6 +159,35 @@ mod tests {
         assert!((back.apply(&dst[1]) - src[1]).norm() < 1e-9);
         let fit = Affine::fit(&src, &dst).unwrap();
         assert!((fit.a - m.a).norm() < 1e-9 && (fit.t - m.t).norm() < 1e-9);
+    }
+
+    #[test]
+    fn weighted_fit_ignores_zero_weights() {
+        let m = Affine {
+            a: Matrix2::new(1.1, 0.2, -0.1, 0.9),
+            t: Vector2::new(4.0, -2.0),
+        };
+        let src = [
+            pt(0.0, 0.0),
+            pt(10.0, 0.0),
+            pt(0.0, 5.0),
+            pt(7.0, 7.0),
+            pt(3.0, 1.0),
+        ];
+        let mut pairs: Vec<(Point, Point, f64)> =
+            src.iter().map(|s| (*s, m.apply(s), 1.0)).collect();
+        // An outlier that only a weight of zero keeps out.
+        pairs.push((pt(5.0, 5.0), pt(50.0, 50.0), 0.0));
+        let fit = Affine::fit_weighted(pairs.iter().copied()).unwrap();
+        assert!((fit.a - m.a).norm() < 1e-9 && (fit.t - m.t).norm() < 1e-9);
+        pairs.last_mut().unwrap().2 = 1.0;
+        let off = Affine::fit_weighted(pairs.iter().copied()).unwrap();
+        let q = pt(5.0, 5.0);
+        assert!((off.apply(&q) - m.apply(&q)).norm() > 1.0);
+        // Fewer than three weighted points, or collinear ones: no fit.
+        assert!(Affine::fit_weighted(pairs.iter().take(2).copied()).is_none());
+        let line = [pt(0.0, 0.0), pt(1.0, 1.0), pt(2.0, 2.0)];
+        assert!(Affine::fit(&line, &line).is_none());
     }
 
     #[test]

@@ -155,6 +155,14 @@ pub struct RetargetConfig {
     pub smoothing_beta: f64,
     /// One-euro cut-off of the speed estimate, in cycles per frame.
     pub smoothing_derivative_cutoff_per_frame: f64,
+    /// Weight of the whole-body prior in the motion transfer, relative to a vertex's
+    /// mean edge weight (0 = off): each subject vertex also follows the body's robust
+    /// affine motion plus its own deviation from it × k.
+    pub whole_body_prior: f64,
+    /// A vertex's prior weight falls as `1 / (1 + (r/s)²)` with `r` its distance from
+    /// the whole-body motion; `s` is this fraction of the performer's size (as
+    /// `size_measure` measures it: the silhouette's height by default).
+    pub whole_body_prior_scale_frac_size: f64,
 }
 
 impl Default for RetargetConfig {
@@ -173,6 +181,8 @@ impl Default for RetargetConfig {
             smoothing_min_cutoff_per_frame: 0.1,
             smoothing_beta: 20.0,
             smoothing_derivative_cutoff_per_frame: 0.1,
+            whole_body_prior: 0.05,
+            whole_body_prior_scale_frac_size: 0.03,
         }
     }
 }
@@ -215,6 +225,13 @@ impl Validate for RetargetConfig {
             self.smoothing_derivative_cutoff_per_frame,
             0.0001,
             0.5,
+        );
+        c.range(&k("whole_body_prior"), self.whole_body_prior, 0.0, 10.0);
+        c.range(
+            &k("whole_body_prior_scale_frac_size"),
+            self.whole_body_prior_scale_frac_size,
+            0.001,
+            1.0,
         );
         // `size_measure` and `smoothing` are enums: serde already rejects anything else.
     }

@@ -148,6 +148,43 @@ fn pull_back(p: &Point, near: &[(f64, Point, Point)]) -> Option<Point> {
     finite(&q).then_some(q)
 }
 
+/// Reweighting rounds of the whole body's robust affine fit.
+const WHOLE_BODY_ROUNDS: usize = 4;
+
+/// The whole body's motion `p0 → now`: an affine map fitted by iteratively reweighted
+/// least squares (Cauchy weights `1 / (1 + (r/scale)²)` of each vertex's distance `r`
+/// from the fit), so that limbs moving on their own do not pull it; and each vertex's
+/// final weight, its closeness to that motion (1 on it, → 0 far from it). A whole-body
+/// affine motion is found exactly, with every closeness 1.
+pub(crate) fn whole_body_motion(p0: &[Point], now: &[Point], scale: f64) -> (Affine, Vec<f64>) {
+    let n = p0.len().min(now.len());
+    let mut w = vec![1.0; n];
+    let Some(mut g) = Affine::fit(&p0[..n], &now[..n]) else {
+        return (Affine::identity(), w);
+    };
+    if !(scale > 0.0) {
+        return (g, w);
+    }
+    for round in 0..=WHOLE_BODY_ROUNDS {
+        for i in 0..n {
+            let r = (now[i] - g.apply(&p0[i])).norm() / scale;
+            w[i] = if r.is_finite() {
+                1.0 / (1.0 + r * r)
+            } else {
+                0.0
+            };
+        }
+        if round == WHOLE_BODY_ROUNDS {
+            break;
+        }
+        match Affine::fit_weighted((0..n).map(|i| (p0[i], now[i], w[i]))) {
+            Some(h) => g = h,
+            None => break,
+        }
+    }
+    (g, w)
+}
+
 /// Filters of one triangle's decomposed parameters.
 #[derive(Clone, Copy, Debug, Default)]
 struct TriFilter {
@@ -170,6 +207,7 @@ impl Solver {
         w: &[f64],
         anchors: &[[usize; 3]],
         isolated: &[usize],
+        prior: &[f64],
     ) -> Self {
         let mut m = DMatrix::<f64>::zeros(n, n);
         for (t, &wt) in tris.iter().zip(w) {
@@ -182,6 +220,9 @@ impl Solver {
             }
         }
         let maxd = (0..n).map(|i| m[(i, i)]).fold(1.0, f64::max);
+        for (i, &w) in prior.iter().enumerate().take(n) {
+            m[(i, i)] += w;
+        }
         let weight = 10.0 * maxd;
         for t in anchors {
             for &i in t {
@@ -493,15 +534,34 @@ impl Retargeter {
         let anchors: Vec<[usize; 3]> = anchor_tris.iter().map(|&k| tris[k]).collect();
         let isolated: Vec<usize> = (0..n).filter(|&v| !used[v]).collect();
         // Slivers have unreliable motions: each triangle's edges are weighted by its
-        // shape quality in the reference frame and now (any weights keep whole-body
-        // affine motions exact: the residual is then zero).
+        // shape quality in the reference frame (any weights keep whole-body affine
+        // motions exact: the residual is then zero). Not by its quality now: a triangle
+        // squeezed by a vertex sliding along the outline is the one whose motion
+        // cancels its neighbour's stretch.
         let weights: Vec<f64> = tris
             .iter()
-            .map(|t| {
-                (quality(&tri_pts(&p0, t)) * quality(&tri_pts(&pnow, t))).max(MIN_TRIANGLE_WEIGHT)
-            })
+            .map(|t| quality(&tri_pts(&p0, t)).max(MIN_TRIANGLE_WEIGHT))
             .collect();
-        let solver = Solver::new(n, &tris, &weights, &anchors, &isolated);
+        // The whole-body prior: each vertex also follows the body's robust affine
+        // motion plus its own deviation from it (× k), with a weight that falls with
+        // that deviation (docs/RETARGET.md).
+        let (whole, closeness) = whole_body_motion(
+            &p0,
+            &pnow,
+            self.cfg.whole_body_prior_scale_frac_size * self.performer_size,
+        );
+        let mut degree = vec![0.0; n];
+        for (t, &wt) in tris.iter().zip(&weights) {
+            for &v in t {
+                degree[v] += 2.0 * wt;
+            }
+        }
+        let mean_degree = degree.iter().sum::<f64>() / n as f64;
+        let prior: Vec<f64> = closeness
+            .iter()
+            .map(|c| self.cfg.whole_body_prior * mean_degree * c)
+            .collect();
+        let solver = Solver::new(n, &tris, &weights, &anchors, &isolated, &prior);
         let kt = tr * self.k;
         let mut rhs = DMatrix::<f64>::zeros(n, 2);
         for ((t, a), &wt) in tris.iter().zip(&lin).zip(&weights) {
@@ -530,6 +590,26 @@ impl Retargeter {
             for &v in &tris[k] {
                 rhs[(v, 0)] += solver.weight / 3.0 * shift.x;
                 rhs[(v, 1)] += solver.weight / 3.0 * shift.y;
+            }
+        }
+        // (An identity motion skips it: its fit is the identity only up to rounding.)
+        if self.cfg.whole_body_prior > 0.0 && p0 != pnow {
+            let (cp, cs) = match root {
+                Some(r) => (
+                    centroid3(&tri_pts(&p0, &tris[r])),
+                    centroid3(&tri_pts(&s0, &tris[r])),
+                ),
+                None => (pt(0.0, 0.0), pt(0.0, 0.0)),
+            };
+            let tw = (whole.apply(&cp) - cp) * self.k;
+            for i in 0..n {
+                let d = tw
+                    + (whole.a - Matrix2::identity()) * (s0[i] - cs)
+                    + (pnow[i] - whole.apply(&p0[i])) * self.k;
+                if d.x.is_finite() && d.y.is_finite() {
+                    rhs[(i, 0)] += prior[i] * d.x;
+                    rhs[(i, 1)] += prior[i] * d.y;
+                }
             }
         }
         for &v in &isolated {
