@@ -462,3 +462,58 @@ fn dump() {
             .unwrap();
     }
 }
+
+/// A translation moves every vertex by the body's displacement: vertices on the long
+/// straight stretches of the outline (the legs' and the torso's sides) must not slide
+/// along them (the slide correction, docs/DTM.md). Error of the reference vertices
+/// alive at the end against their reference position + the true displacement:
+/// measured mean 4.7 px, max 11.2 px (without the correction 8.1 / 24.0). What is left
+/// is mostly the slow vertical part (0.2 px/frame), which snapped contour positions
+/// cannot follow along the legs' sides.
+#[test]
+fn translation_does_not_slide_vertices() {
+    let motion = Motion::Translate {
+        dx_px_per_s: 45.0,
+        dy_px_per_s: -6.0,
+    };
+    let frames = 45;
+    let c = clip(motion, 320, 240, frames, None);
+    let mut cfg = SceneConfig::small_test();
+    cfg.width = 320;
+    cfg.height = 240;
+    cfg.frames = frames;
+    cfg.motion = motion;
+    cfg.still_frames = None;
+    cfg.absent_frames = None;
+    cfg.empty_frames = 5;
+    let scene = Scene::new(cfg);
+    let mut reference: Option<(u32, HashMap<u32, Point>)> = None;
+    let mut errors = Vec::new();
+    run(&c, &DtmConfig::default(), |i, f| {
+        if f.is_reference && reference.is_none() {
+            reference = Some((i, f.vertices.iter().map(|v| (v.id, v.pos)).collect()));
+        }
+        if i + 1 == frames {
+            let (r, ref_pos) = reference.as_ref().expect("a reference frame");
+            let d = scene.pose_at(i).unwrap().root - scene.pose_at(*r).unwrap().root;
+            errors = f
+                .vertices
+                .iter()
+                .filter_map(|v| ref_pos.get(&v.id).map(|p| (v.pos - (p + d)).norm()))
+                .collect();
+        }
+    });
+    let mean = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
+    let worst = errors.iter().copied().fold(0.0, f64::max);
+    eprintln!(
+        "translation: {} reference vertices alive, position error mean {mean:.2} px, max {worst:.2} px",
+        errors.len()
+    );
+    assert!(
+        errors.len() >= 30,
+        "{} reference vertices alive",
+        errors.len()
+    );
+    assert!(mean <= 6.0, "mean slide {mean:.2} px");
+    assert!(worst <= 16.0, "worst slide {worst:.2} px");
+}

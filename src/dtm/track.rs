@@ -72,6 +72,17 @@ const GLOBAL_SPREAD_FULL_PX: f64 = 0.5;
 /// ... and not at all beyond this.
 const GLOBAL_SPREAD_MAX_PX: f64 = 1.5;
 
+/// Slide correction ([`DtmTracker::correct_slides`]): a patch is straight when the
+/// smaller spread of its points is below this × the larger.
+const SLIDE_STRAIGHT_RATIO: f64 = 0.02;
+/// Scale of the Cauchy weights of the whole-body fit and of the agreement across the
+/// outline, as a fraction of the silhouette's size (√area).
+const SLIDE_SCALE_FRAC_SIZE: f64 = 0.03;
+/// Reweighting rounds of the whole-body fit.
+const SLIDE_ROUNDS: usize = 4;
+/// Corrections shorter than this are not applied, pixels.
+const SLIDE_MIN_PX: f64 = 0.5;
+
 /// ICP iterations of the patch measurement (at most).
 const PATCH_ITERATIONS: usize = 6;
 
@@ -203,6 +214,53 @@ fn match_patch(
     (best.1, rms2.sqrt(), delta)
 }
 
+/// A patch-measured vertex's motion this frame, for [`DtmTracker::correct_slides`].
+#[derive(Clone, Copy, Debug)]
+struct SlideObs {
+    u: nalgebra::Vector2<f64>,
+    /// The patch is straight: its motion along `tangent` is not observed.
+    straight: bool,
+    tangent: nalgebra::Vector2<f64>,
+}
+
+/// Whether the contour patch centred on `j` is straight (the smaller spread of its
+/// points is below [`SLIDE_STRAIGHT_RATIO`] × the larger), and its main direction.
+fn patch_direction(contour: &[[i32; 2]], j: usize) -> (bool, nalgebra::Vector2<f64>) {
+    let n = contour.len() as isize;
+    let h = PATCH_HALF as isize;
+    let at = |k: isize| {
+        let q = contour[wrap(j as isize + k, n)];
+        (q[0] as f64, q[1] as f64)
+    };
+    let (mut sx, mut sy) = (0.0, 0.0);
+    for k in -h..=h {
+        let (x, y) = at(k);
+        sx += x;
+        sy += y;
+    }
+    let cnt = (2 * h + 1) as f64;
+    let (mx, my) = (sx / cnt, sy / cnt);
+    let (mut cxx, mut cxy, mut cyy) = (0.0, 0.0, 0.0);
+    for k in -h..=h {
+        let (x, y) = at(k);
+        let (dx, dy) = (x - mx, y - my);
+        cxx += dx * dx;
+        cxy += dx * dy;
+        cyy += dy * dy;
+    }
+    let tr = cxx + cyy;
+    let disc = (0.25 * tr * tr - (cxx * cyy - cxy * cxy)).max(0.0).sqrt();
+    let (l1, l2) = (0.5 * tr + disc, 0.5 * tr - disc);
+    let tangent = if cxy.abs() > 1e-12 {
+        nalgebra::Vector2::new(l1 - cyy, cxy).normalize()
+    } else if cxx >= cyy {
+        nalgebra::Vector2::new(1.0, 0.0)
+    } else {
+        nalgebra::Vector2::new(0.0, 1.0)
+    };
+    (l1 > 0.0 && l2 < SLIDE_STRAIGHT_RATIO * l1, tangent)
+}
+
 #[derive(Clone, Copy, Debug)]
 struct TVert {
     id: u32,
@@ -245,6 +303,8 @@ pub struct DtmTracker {
     deltas: Vec<nalgebra::Vector2<f64>>,
     sub: Vec<nalgebra::Vector2<f64>>,
     hints: Vec<usize>,
+    slide: Vec<Option<SlideObs>>,
+    slide_w: Vec<f64>,
     near: Vec<(f64, usize)>,
     med: Vec<f64>,
     // Scratch.
@@ -327,6 +387,8 @@ impl DtmTracker {
             deltas: Vec::new(),
             sub: Vec::new(),
             hints: Vec::new(),
+            slide: Vec::new(),
+            slide_w: Vec::new(),
             near: Vec::new(),
             med: Vec::new(),
             cs: CriticalScratch::default(),
@@ -798,6 +860,7 @@ impl DtmTracker {
                     };
                 }
             }
+            self.correct_slides(contour, size, trust);
         }
         self.pairs.clear();
         for (i, v) in self.ring.iter().enumerate() {
@@ -1049,6 +1112,91 @@ impl DtmTracker {
         self.emit(TrackState::Tracking);
         self.predict_ok = !reacquire;
         self.remember_contour(contour);
+    }
+
+    /// Vertices on straight stretches of the outline cannot see their motion along it;
+    /// left alone they slide (the prediction carries one frame's slide into the next).
+    /// While the body moves as a whole (`trust`, the centroid correction's), a straight
+    /// vertex whose motion across the outline agrees with the whole body's (a robust
+    /// affine fit of the other vertices' measured motions) takes the body's motion
+    /// along the outline too (docs/DTM.md).
+    fn correct_slides(&mut self, contour: &[[i32; 2]], size: f64, trust: f64) {
+        let (n, m) = (contour.len(), self.ring.len());
+        if !(trust > 0.0) || n < 2 * PATCH_HALF + 1 {
+            return;
+        }
+        let off = self.cfg.boundary_offset_px;
+        let sigma = SLIDE_SCALE_FRAC_SIZE * size;
+        // Each patch-measured vertex's motion, and whether its patch is straight.
+        self.slide.clear();
+        for i in 0..m {
+            let j = self.shape[i];
+            if j == NONE {
+                self.slide.push(None);
+                continue;
+            }
+            let u = boundary_point(contour, j, off) + self.sub[i] - self.ring[i].prev;
+            let (straight, tangent) = patch_direction(contour, j);
+            self.slide.push(Some(SlideObs {
+                u,
+                straight,
+                tangent,
+            }));
+        }
+        // The whole body's motion, from the vertices that see both directions.
+        self.slide_w.clear();
+        self.slide_w.resize(m, 1.0);
+        let mut g: Option<Affine> = None;
+        for round in 0..=SLIDE_ROUNDS {
+            if let Some(h) = g {
+                for i in 0..m {
+                    if let Some(o) = self.slide[i].filter(|o| !o.straight) {
+                        let p = self.ring[i].prev;
+                        let r = ((p + o.u) - h.apply(&p)).norm() / sigma;
+                        self.slide_w[i] = 1.0 / (1.0 + r * r);
+                    }
+                }
+            }
+            let (ring, slide, w) = (&self.ring, &self.slide, &self.slide_w);
+            let fit = Affine::fit_weighted((0..m).filter_map(|i| {
+                slide[i]
+                    .filter(|o| !o.straight)
+                    .map(|o| (ring[i].prev, ring[i].prev + o.u, w[i]))
+            }));
+            match fit {
+                Some(h) => g = Some(h),
+                None if round == 0 => return,
+                None => break,
+            }
+        }
+        let Some(g) = g else { return };
+        for i in 0..m {
+            let Some(o) = self.slide[i].filter(|o| o.straight) else {
+                continue;
+            };
+            let p = self.ring[i].prev;
+            let gu = g.apply(&p) - p;
+            let normal = nalgebra::Vector2::new(-o.tangent.y, o.tangent.x);
+            let r = normal.dot(&(o.u - gu)) / sigma;
+            let c = trust / (1.0 + r * r);
+            let corr = o.tangent * (c * o.tangent.dot(&(gu - o.u)));
+            if !(corr.x.is_finite() && corr.y.is_finite()) || corr.norm() < SLIDE_MIN_PX {
+                continue;
+            }
+            let q = p + o.u + corr;
+            let j = self.shape[i];
+            let reach = corr.norm().ceil() as isize + 3;
+            let mut best = (f64::INFINITY, j);
+            for dj in -reach..=reach {
+                let jj = wrap(j as isize + dj, n as isize);
+                let e = (boundary_point(contour, jj, off) - q).norm_squared();
+                if e < best.0 {
+                    best = (e, jj);
+                }
+            }
+            self.shape[i] = best.1;
+            self.sub[i] = nalgebra::Vector2::zeros();
+        }
     }
 
     fn remember_contour(&mut self, contour: &[[i32; 2]]) {
