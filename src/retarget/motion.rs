@@ -148,6 +148,52 @@ fn pull_back(p: &Point, near: &[(f64, Point, Point)]) -> Option<Point> {
     finite(&q).then_some(q)
 }
 
+/// Replaces each triangle's linear motion by the least-squares affine fit over its
+/// vertices and those of every triangle that shares a vertex with it (its 1-ring):
+/// a vertex that slid along the outline then skews a neighbourhood's motion a little
+/// instead of its own triangles' a lot (docs/RETARGET.md). Exact for whole-body affine
+/// motions; a triangle whose neighbourhood did not move keeps the identity exactly; a
+/// degenerate fit keeps the triangle's own motion.
+fn smooth_linear_parts(tris: &[[usize; 3]], p0: &[Point], now: &[Point], lin: &mut [Matrix2<f64>]) {
+    let n = p0.len().min(now.len());
+    let mut around: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for (k, t) in tris.iter().enumerate() {
+        for &v in t {
+            if v < n {
+                around[v].push(k);
+            }
+        }
+    }
+    let mut stamp = vec![usize::MAX; n];
+    let mut ring: Vec<usize> = Vec::with_capacity(32);
+    let smoothed: Vec<Option<Matrix2<f64>>> = tris
+        .iter()
+        .enumerate()
+        .map(|(k, t)| {
+            ring.clear();
+            for &v in t {
+                for &u in around.get(v).into_iter().flatten() {
+                    for &w in &tris[u] {
+                        if w < n && stamp[w] != k {
+                            stamp[w] = k;
+                            ring.push(w);
+                        }
+                    }
+                }
+            }
+            if ring.iter().all(|&w| p0[w] == now[w]) {
+                return Some(Matrix2::identity());
+            }
+            Affine::fit_weighted(ring.iter().map(|&w| (p0[w], now[w], 1.0))).map(|m| m.a)
+        })
+        .collect();
+    for (l, s) in lin.iter_mut().zip(smoothed) {
+        if let Some(m) = s {
+            *l = m;
+        }
+    }
+}
+
 /// Reweighting rounds of the whole body's robust affine fit.
 const WHOLE_BODY_ROUNDS: usize = 4;
 
@@ -475,6 +521,8 @@ impl Retargeter {
             };
             lin.push(m);
         }
+
+        smooth_linear_parts(&tris, &p0, &pnow, &mut lin);
 
         // 3. The root and the whole body's translation.
         let area_now = |t: &[usize; 3]| cross(&pnow[t[0]], &pnow[t[1]], &pnow[t[2]]);
