@@ -181,7 +181,7 @@ impl Default for RetargetConfig {
             smoothing_min_cutoff_per_frame: 0.1,
             smoothing_beta: 20.0,
             smoothing_derivative_cutoff_per_frame: 0.1,
-            whole_body_prior: 0.05,
+            whole_body_prior: 0.2,
             whole_body_prior_scale_frac_size: 0.03,
         }
     }
