@@ -13,7 +13,9 @@
 //!    cannot place fall back to Eq. 2: all (vertex, candidate) pairs inside the search
 //!    window are ranked and assigned greedily, so that no candidate is claimed twice;
 //!    a vertex without a candidate keeps its prediction moved onto the nearest contour
-//!    point (`measured = false`);
+//!    point (`measured = false`); while the body moves as a whole, a vertex on a
+//!    straight stretch takes the body's motion along the stretch (the slide
+//!    correction);
 //! 4. the vertices' contour indices must stay in cyclic order (otherwise the polygon
 //!    folds): the longest cyclically increasing subsequence is kept, the others are
 //!    put back on the contour between their neighbours (or dropped if there is no room);
