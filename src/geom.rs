@@ -141,6 +141,48 @@ impl Affine {
         };
         (m.a.iter().all(|v| v.is_finite()) && m.t.iter().all(|v| v.is_finite())).then_some(m)
     }
+
+    /// Robust affine map taking `src[i]` to `dst[i]`: iteratively reweighted least
+    /// squares with Cauchy weights `1 / (1 + (r/scale)²)` of each point's distance `r`
+    /// from the fit, `rounds` refits after the first. `base[i]` is point `i`'s weight
+    /// (0 = not used; an empty slice = all 1). `closeness` receives, per point, its base
+    /// weight × its final Cauchy weight. An exact affine motion is found exactly (every
+    /// closeness then equals the base weight).
+    pub fn fit_robust(
+        src: &[Point],
+        dst: &[Point],
+        base: &[f64],
+        scale: f64,
+        rounds: usize,
+        closeness: &mut Vec<f64>,
+    ) -> Option<Affine> {
+        let n = src.len().min(dst.len());
+        let b = |i: usize| base.get(i).copied().unwrap_or(1.0).max(0.0);
+        closeness.clear();
+        closeness.extend((0..n).map(b));
+        let mut g = Self::fit_weighted((0..n).map(|i| (src[i], dst[i], closeness[i])))?;
+        if !(scale > 0.0) {
+            return Some(g);
+        }
+        for round in 0..=rounds {
+            for (i, c) in closeness.iter_mut().enumerate() {
+                let r = (dst[i] - g.apply(&src[i])).norm() / scale;
+                *c = if r.is_finite() {
+                    b(i) / (1.0 + r * r)
+                } else {
+                    0.0
+                };
+            }
+            if round == rounds {
+                break;
+            }
+            match Self::fit_weighted((0..n).map(|i| (src[i], dst[i], closeness[i]))) {
+                Some(h) => g = h,
+                None => break,
+            }
+        }
+        Some(g)
+    }
 }
 
 #[cfg(test)]
@@ -188,6 +230,40 @@ mod tests {
         assert!(Affine::fit_weighted(pairs.iter().take(2).copied()).is_none());
         let line = [pt(0.0, 0.0), pt(1.0, 1.0), pt(2.0, 2.0)];
         assert!(Affine::fit(&line, &line).is_none());
+    }
+
+    #[test]
+    fn robust_fit_is_robust_to_a_limb() {
+        // A body moved by an affine map, except four "arm" points that rotate on their own.
+        let g = Affine {
+            a: Matrix2::new(1.05, -0.08, 0.06, 0.97),
+            t: Vector2::new(12.0, -3.0),
+        };
+        let mut p0 = Vec::new();
+        for i in 0..40 {
+            let a = i as f64 * std::f64::consts::TAU / 40.0;
+            p0.push(pt(100.0 + 30.0 * a.cos(), 100.0 + 60.0 * a.sin()));
+        }
+        let mut now: Vec<_> = p0.iter().map(|p| g.apply(p)).collect();
+        for (k, q) in now.iter_mut().enumerate().take(4) {
+            *q += Vector2::new(0.0, -25.0 - 5.0 * k as f64);
+        }
+        let mut close = Vec::new();
+        let fit = Affine::fit_robust(&p0, &now, &[], 4.0, 4, &mut close).unwrap();
+        // Within a quarter pixel of the body's motion on every body point (the limb keeps
+        // a small weight: ≈ 1/40 of a body point's).
+        let worst = p0[4..]
+            .iter()
+            .map(|p| (fit.apply(p) - g.apply(p)).norm())
+            .fold(0.0, f64::max);
+        assert!(worst < 0.25, "{worst}");
+        assert!(close[..4].iter().all(|&c| c < 0.05), "{close:?}");
+        assert!(close[4..].iter().all(|&c| c > 0.99), "{close:?}");
+        // A whole-body affine motion is found exactly, every vertex on it.
+        let exact: Vec<_> = p0.iter().map(|p| g.apply(p)).collect();
+        let fit = Affine::fit_robust(&p0, &exact, &[], 4.0, 4, &mut close).unwrap();
+        assert!((fit.a - g.a).norm() < 1e-9 && (fit.t - g.t).norm() < 1e-9);
+        assert!(close.iter().all(|&c| (c - 1.0).abs() < 1e-9));
     }
 
     #[test]

@@ -306,6 +306,9 @@ pub struct DtmTracker {
     sub: Vec<nalgebra::Vector2<f64>>,
     hints: Vec<usize>,
     slide: Vec<Option<SlideObs>>,
+    slide_src: Vec<Point>,
+    slide_dst: Vec<Point>,
+    slide_base: Vec<f64>,
     slide_w: Vec<f64>,
     near: Vec<(f64, usize)>,
     med: Vec<f64>,
@@ -390,6 +393,9 @@ impl DtmTracker {
             sub: Vec::new(),
             hints: Vec::new(),
             slide: Vec::new(),
+            slide_src: Vec::new(),
+            slide_dst: Vec::new(),
+            slide_base: Vec::new(),
             slide_w: Vec::new(),
             near: Vec::new(),
             med: Vec::new(),
@@ -1146,32 +1152,28 @@ impl DtmTracker {
             }));
         }
         // The whole body's motion, from the vertices that see both directions.
-        self.slide_w.clear();
-        self.slide_w.resize(m, 1.0);
-        let mut g: Option<Affine> = None;
-        for round in 0..=SLIDE_ROUNDS {
-            if let Some(h) = g {
-                for i in 0..m {
-                    if let Some(o) = self.slide[i].filter(|o| !o.straight) {
-                        let p = self.ring[i].prev;
-                        let r = ((p + o.u) - h.apply(&p)).norm() / sigma;
-                        self.slide_w[i] = 1.0 / (1.0 + r * r);
-                    }
-                }
-            }
-            let (ring, slide, w) = (&self.ring, &self.slide, &self.slide_w);
-            let fit = Affine::fit_weighted((0..m).filter_map(|i| {
-                slide[i]
-                    .filter(|o| !o.straight)
-                    .map(|o| (ring[i].prev, ring[i].prev + o.u, w[i]))
-            }));
-            match fit {
-                Some(h) => g = Some(h),
-                None if round == 0 => return,
-                None => break,
-            }
+        self.slide_src.clear();
+        self.slide_dst.clear();
+        self.slide_base.clear();
+        for (v, o) in self.ring.iter().zip(&self.slide) {
+            let (u, corner) = match o {
+                Some(o) => (o.u, !o.straight),
+                None => (nalgebra::Vector2::zeros(), false),
+            };
+            self.slide_src.push(v.prev);
+            self.slide_dst.push(v.prev + u);
+            self.slide_base.push(if corner { 1.0 } else { 0.0 });
         }
-        let Some(g) = g else { return };
+        let Some(g) = Affine::fit_robust(
+            &self.slide_src,
+            &self.slide_dst,
+            &self.slide_base,
+            sigma,
+            SLIDE_ROUNDS,
+            &mut self.slide_w,
+        ) else {
+            return;
+        };
         for i in 0..m {
             let Some(o) = self.slide[i].filter(|o| o.straight) else {
                 continue;

@@ -148,13 +148,17 @@ fn pull_back(p: &Point, near: &[(f64, Point, Point)]) -> Option<Point> {
     finite(&q).then_some(q)
 }
 
-/// Replaces each triangle's linear motion by the least-squares affine fit over its
-/// vertices and those of every triangle that shares a vertex with it (its 1-ring):
-/// a vertex that slid along the outline then skews a neighbourhood's motion a little
-/// instead of its own triangles' a lot (docs/RETARGET.md). Exact for whole-body affine
-/// motions; a triangle whose neighbourhood did not move keeps the identity exactly; a
-/// degenerate fit keeps the triangle's own motion.
-fn smooth_linear_parts(tris: &[[usize; 3]], p0: &[Point], now: &[Point], lin: &mut [Matrix2<f64>]) {
+/// Each triangle's linear motion as the least-squares affine fit over its vertices and
+/// those of every triangle that shares a vertex with it (its 1-ring): a vertex that
+/// slid along the outline then skews a neighbourhood's motion a little instead of its
+/// own triangles' a lot (docs/RETARGET.md). Exact for whole-body affine motions; a
+/// triangle whose neighbourhood did not move gets the identity exactly; `None` where
+/// the fit is degenerate.
+fn ring_linear_parts(
+    tris: &[[usize; 3]],
+    p0: &[Point],
+    now: &[Point],
+) -> Vec<Option<Matrix2<f64>>> {
     let n = p0.len().min(now.len());
     let mut around: Vec<Vec<usize>> = vec![Vec::new(); n];
     for (k, t) in tris.iter().enumerate() {
@@ -166,8 +170,7 @@ fn smooth_linear_parts(tris: &[[usize; 3]], p0: &[Point], now: &[Point], lin: &m
     }
     let mut stamp = vec![usize::MAX; n];
     let mut ring: Vec<usize> = Vec::with_capacity(32);
-    let smoothed: Vec<Option<Matrix2<f64>>> = tris
-        .iter()
+    tris.iter()
         .enumerate()
         .map(|(k, t)| {
             ring.clear();
@@ -186,50 +189,11 @@ fn smooth_linear_parts(tris: &[[usize; 3]], p0: &[Point], now: &[Point], lin: &m
             }
             Affine::fit_weighted(ring.iter().map(|&w| (p0[w], now[w], 1.0))).map(|m| m.a)
         })
-        .collect();
-    for (l, s) in lin.iter_mut().zip(smoothed) {
-        if let Some(m) = s {
-            *l = m;
-        }
-    }
+        .collect()
 }
 
-/// Reweighting rounds of the whole body's robust affine fit.
+/// Reweighting rounds of the whole body's robust affine fit (the whole-body prior).
 const WHOLE_BODY_ROUNDS: usize = 4;
-
-/// The whole body's motion `p0 → now`: an affine map fitted by iteratively reweighted
-/// least squares (Cauchy weights `1 / (1 + (r/scale)²)` of each vertex's distance `r`
-/// from the fit), so that limbs moving on their own do not pull it; and each vertex's
-/// final weight, its closeness to that motion (1 on it, → 0 far from it). A whole-body
-/// affine motion is found exactly, with every closeness 1.
-pub(crate) fn whole_body_motion(p0: &[Point], now: &[Point], scale: f64) -> (Affine, Vec<f64>) {
-    let n = p0.len().min(now.len());
-    let mut w = vec![1.0; n];
-    let Some(mut g) = Affine::fit(&p0[..n], &now[..n]) else {
-        return (Affine::identity(), w);
-    };
-    if !(scale > 0.0) {
-        return (g, w);
-    }
-    for round in 0..=WHOLE_BODY_ROUNDS {
-        for i in 0..n {
-            let r = (now[i] - g.apply(&p0[i])).norm() / scale;
-            w[i] = if r.is_finite() {
-                1.0 / (1.0 + r * r)
-            } else {
-                0.0
-            };
-        }
-        if round == WHOLE_BODY_ROUNDS {
-            break;
-        }
-        match Affine::fit_weighted((0..n).map(|i| (p0[i], now[i], w[i]))) {
-            Some(h) => g = h,
-            None => break,
-        }
-    }
-    (g, w)
-}
 
 /// Filters of one triangle's decomposed parameters.
 #[derive(Clone, Copy, Debug, Default)]
@@ -242,18 +206,23 @@ struct TriFilter {
 /// The factorised normal equations of one frame.
 struct Solver {
     weight: f64,
+    /// Each vertex's weight in the whole-body prior.
+    prior: Vec<f64>,
     chol: Option<Cholesky<f64, Dyn>>,
 }
 
 impl Solver {
-    /// `w[t]`: the weight of triangle `t`'s edges.
+    /// `w[t]`: the weight of triangle `t`'s edges; vertex `i`'s prior weight is
+    /// `prior_weight × closeness[i] ×` the mean vertex degree of the edge terms.
+    #[allow(clippy::too_many_arguments)]
     fn new(
         n: usize,
         tris: &[[usize; 3]],
         w: &[f64],
         anchors: &[[usize; 3]],
         isolated: &[usize],
-        prior: &[f64],
+        prior_weight: f64,
+        closeness: &[f64],
     ) -> Self {
         let mut m = DMatrix::<f64>::zeros(n, n);
         for (t, &wt) in tris.iter().zip(w) {
@@ -266,8 +235,12 @@ impl Solver {
             }
         }
         let maxd = (0..n).map(|i| m[(i, i)]).fold(1.0, f64::max);
-        for (i, &w) in prior.iter().enumerate().take(n) {
-            m[(i, i)] += w;
+        let mean_degree = (0..n).map(|i| m[(i, i)]).sum::<f64>() / n.max(1) as f64;
+        let prior: Vec<f64> = (0..n)
+            .map(|i| prior_weight * mean_degree * closeness.get(i).copied().unwrap_or(0.0))
+            .collect();
+        for (i, &p) in prior.iter().enumerate() {
+            m[(i, i)] += p;
         }
         let weight = 10.0 * maxd;
         for t in anchors {
@@ -282,6 +255,7 @@ impl Solver {
         }
         Self {
             weight,
+            prior,
             chol: Cholesky::new(m),
         }
     }
@@ -499,30 +473,26 @@ impl Retargeter {
         let p0: Vec<Point> = lv.iter().map(|l| l.p0).collect();
         let s0: Vec<Point> = lv.iter().map(|l| l.s0).collect();
 
-        // 2. Each triangle's linear motion from the reference frame.
+        // 2. Each triangle's linear motion from the reference frame: its 1-ring's fit,
+        //    else its own affine map, else the tracker's.
+        let ring = ring_linear_parts(&tris, &p0, &pnow);
         let mut lin: Vec<Matrix2<f64>> = Vec::with_capacity(tris.len());
-        for (t, &src) in tris.iter().zip(&tri_src) {
+        for ((t, &src), fit) in tris.iter().zip(&tri_src).zip(ring) {
             let a = [p0[t[0]], p0[t[1]], p0[t[2]]];
             let b = [pnow[t[0]], pnow[t[1]], pnow[t[2]]];
-            let m = if a == b {
-                Matrix2::identity()
-            } else {
-                match Affine::from_triangles(&a, &b) {
-                    Some(m) if finite_m(&m.a) => m.a,
-                    _ => {
-                        let f = frame.triangles[src].motion_ref.a;
-                        if finite_m(&f) {
-                            f
-                        } else {
-                            Matrix2::identity()
-                        }
+            let m = match fit.or_else(|| Affine::from_triangles(&a, &b).map(|m| m.a)) {
+                Some(m) if finite_m(&m) => m,
+                _ => {
+                    let f = frame.triangles[src].motion_ref.a;
+                    if finite_m(&f) {
+                        f
+                    } else {
+                        Matrix2::identity()
                     }
                 }
             };
             lin.push(m);
         }
-
-        smooth_linear_parts(&tris, &p0, &pnow, &mut lin);
 
         // 3. The root and the whole body's translation.
         let area_now = |t: &[usize; 3]| cross(&pnow[t[0]], &pnow[t[1]], &pnow[t[2]]);
@@ -592,24 +562,33 @@ impl Retargeter {
             .collect();
         // The whole-body prior: each vertex also follows the body's robust affine
         // motion plus its own deviation from it (× k), with a weight that falls with
-        // that deviation (docs/RETARGET.md).
-        let (whole, closeness) = whole_body_motion(
-            &p0,
-            &pnow,
-            self.cfg.whole_body_prior_scale_frac_size * self.performer_size,
-        );
-        let mut degree = vec![0.0; n];
-        for (t, &wt) in tris.iter().zip(&weights) {
-            for &v in t {
-                degree[v] += 2.0 * wt;
-            }
+        // that deviation (docs/RETARGET.md). An identity motion skips it (its fit is the
+        // identity only up to rounding).
+        let mut closeness = Vec::new();
+        let whole = if self.cfg.whole_body_prior > 0.0 && p0 != pnow {
+            Affine::fit_robust(
+                &p0,
+                &pnow,
+                &[],
+                self.cfg.whole_body_prior_scale_frac_size * self.performer_size,
+                WHOLE_BODY_ROUNDS,
+                &mut closeness,
+            )
+        } else {
+            None
+        };
+        if whole.is_none() {
+            closeness.clear();
         }
-        let mean_degree = degree.iter().sum::<f64>() / n as f64;
-        let prior: Vec<f64> = closeness
-            .iter()
-            .map(|c| self.cfg.whole_body_prior * mean_degree * c)
-            .collect();
-        let solver = Solver::new(n, &tris, &weights, &anchors, &isolated, &prior);
+        let solver = Solver::new(
+            n,
+            &tris,
+            &weights,
+            &anchors,
+            &isolated,
+            self.cfg.whole_body_prior,
+            &closeness,
+        );
         let kt = tr * self.k;
         let mut rhs = DMatrix::<f64>::zeros(n, 2);
         for ((t, a), &wt) in tris.iter().zip(&lin).zip(&weights) {
@@ -640,8 +619,7 @@ impl Retargeter {
                 rhs[(v, 1)] += solver.weight / 3.0 * shift.y;
             }
         }
-        // (An identity motion skips it: its fit is the identity only up to rounding.)
-        if self.cfg.whole_body_prior > 0.0 && p0 != pnow {
+        if let Some(whole) = whole {
             let (cp, cs) = match root {
                 Some(r) => (
                     centroid3(&tri_pts(&p0, &tris[r])),
@@ -655,8 +633,8 @@ impl Retargeter {
                     + (whole.a - Matrix2::identity()) * (s0[i] - cs)
                     + (pnow[i] - whole.apply(&p0[i])) * self.k;
                 if d.x.is_finite() && d.y.is_finite() {
-                    rhs[(i, 0)] += prior[i] * d.x;
-                    rhs[(i, 1)] += prior[i] * d.y;
+                    rhs[(i, 0)] += solver.prior[i] * d.x;
+                    rhs[(i, 1)] += solver.prior[i] * d.y;
                 }
             }
         }

@@ -561,36 +561,3 @@ proptest! {
         prop_assert_eq!(pose.now.len(), pose.ids.len());
     }
 }
-
-#[test]
-fn whole_body_motion_is_robust_to_a_limb() {
-    // A body moved by an affine map, except four "arm" points that rotate on their own.
-    let g = Affine {
-        a: Matrix2::new(1.05, -0.08, 0.06, 0.97),
-        t: Vector2::new(12.0, -3.0),
-    };
-    let mut p0 = Vec::new();
-    for i in 0..40 {
-        let a = i as f64 * std::f64::consts::TAU / 40.0;
-        p0.push(pt(100.0 + 30.0 * a.cos(), 100.0 + 60.0 * a.sin()));
-    }
-    let mut now: Vec<_> = p0.iter().map(|p| g.apply(p)).collect();
-    for (k, q) in now.iter_mut().enumerate().take(4) {
-        *q += Vector2::new(0.0, -25.0 - 5.0 * k as f64);
-    }
-    let (fit, close) = super::motion::whole_body_motion(&p0, &now, 4.0);
-    // Within a quarter pixel of the body's motion on every body point (the limb keeps
-    // a small weight: ≈ 1/40 of a body point's).
-    let worst = p0[4..]
-        .iter()
-        .map(|p| (fit.apply(p) - g.apply(p)).norm())
-        .fold(0.0, f64::max);
-    assert!(worst < 0.25, "{worst}");
-    assert!(close[..4].iter().all(|&c| c < 0.05), "{close:?}");
-    assert!(close[4..].iter().all(|&c| c > 0.99), "{close:?}");
-    // A whole-body affine motion is found exactly, every vertex on it.
-    let exact: Vec<_> = p0.iter().map(|p| g.apply(p)).collect();
-    let (fit, close) = super::motion::whole_body_motion(&p0, &exact, 4.0);
-    assert!((fit.a - g.a).norm() < 1e-9 && (fit.t - g.t).norm() < 1e-9);
-    assert!(close.iter().all(|&c| (c - 1.0).abs() < 1e-9));
-}
