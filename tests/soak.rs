@@ -131,9 +131,15 @@ fn ten_minutes_through_transcode_with_flat_memory() {
         u64::from(frames),
         "one DTM log line per frame"
     );
-    // Memory: RSS around 1, 5 and 10 minutes of content (or 10 %, 50 %, 100 %): the
-    // largest sample in the 10 s of content before each mark; the last mark excludes
-    // the end of the run (encoder drain and the MP4's faststart pass), reported apart.
+    // Memory. RSS swings by ±10 MiB from second to second with how full the links and
+    // the encoder's lookahead are (up to ~30 frames of 1–2 MB in flight), so single
+    // samples say little. Printed: the largest sample in the 10 s of content before 1, 5
+    // and 10 minutes (or 10 %, 50 %, 100 %). Asserted: (1) the largest sample after the
+    // warm-up window (30–150 s of content, or 5–25 %) exceeds the largest sample inside
+    // it by at most 10 % (or 16 MiB): a leak of more than ~1.2 KB per frame fails. The
+    // least-squares trend after the warm-up is printed, not asserted (on a 2-minute run
+    // the slow swings extrapolate to ±50 MiB per 10 minutes).
+    // The end of the run (encoder drain, the MP4's faststart pass) is reported apart.
     let end = f64::from(seconds);
     let window = |lo: f64, hi: f64| {
         samples
@@ -143,19 +149,38 @@ fn ten_minutes_through_transcode_with_flat_memory() {
             .max()
             .unwrap_or(0)
     };
-    let marks: Vec<f64> = if seconds >= 600 {
-        vec![60.0, 300.0, end - 1.0]
+    let (marks, warm): (Vec<f64>, (f64, f64)) = if seconds >= 600 {
+        (vec![60.0, 300.0, end - 1.0], (30.0, 150.0))
     } else {
-        vec![0.1 * end, 0.5 * end, end - 1.0]
+        (
+            vec![0.1 * end, 0.5 * end, end - 1.0],
+            (0.05 * end, 0.25 * end),
+        )
     };
     let rss: Vec<u64> = marks.iter().map(|&t| window(t - 10.0, t)).collect();
-    let steady = window(marks[0], end - 1.0);
+    let baseline = window(warm.0, warm.1);
+    let steady = window(warm.1, end - 1.0);
     let finish = samples
         .iter()
         .filter(|s| s.0 > end - 1.0)
         .map(|s| s.1)
         .max()
         .unwrap_or(0);
+    // Trend: least-squares slope of RSS (kB) over content seconds after the warm-up.
+    let after: Vec<(f64, f64)> = samples
+        .iter()
+        .filter(|s| s.0 > warm.0 && s.0 <= end - 1.0)
+        .map(|s| (s.0, s.1 as f64))
+        .collect();
+    let n = after.len() as f64;
+    let (mx, my) = (
+        after.iter().map(|p| p.0).sum::<f64>() / n,
+        after.iter().map(|p| p.1).sum::<f64>() / n,
+    );
+    let sxx: f64 = after.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = after.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let slope_kb_per_s = if sxx > 0.0 { sxy / sxx } else { 0.0 };
+    let trend_mib_per_10min = slope_kb_per_s * 600.0 / 1024.0;
     println!(
         "soak: {frames} frames ({seconds} s of 640x480 @ 30 fps): render {render_s:.0} s, transcode {wall:.0} s ({:.1} fps)",
         f64::from(frames) / wall
@@ -168,18 +193,22 @@ fn ten_minutes_through_transcode_with_flat_memory() {
         );
     }
     println!(
-        "soak: max RSS from {:.0} s to the end of the content: {:.1} MiB; while finishing: {:.1} MiB; VmHWM {:.1} MiB",
-        marks[0],
+        "soak: max RSS {:.0}–{:.0} s of content: {:.1} MiB; after: {:.1} MiB; trend {:+.1} MiB per 10 min ({} samples); while finishing: {:.1} MiB; VmHWM {:.1} MiB",
+        warm.0,
+        warm.1,
+        baseline as f64 / 1024.0,
         steady as f64 / 1024.0,
+        trend_mib_per_10min,
+        after.len(),
         finish as f64 / 1024.0,
         hwm as f64 / 1024.0
     );
     println!("soak: frames in {in_frames}, out {out_frames}; duration in {in_duration:.3} s, out {out_duration:.3} s");
-    // Flat: after the first mark, at most 10 % (or 16 MiB) more.
-    let allowed = rss[0] + (rss[0] / 10).max(16 * 1024);
+    let allowed = baseline + (baseline / 10).max(16 * 1024);
     assert!(
-        steady <= allowed,
-        "memory grows with length: {rss:?} kB at {marks:?} s, max {steady} kB"
+        baseline > 0 && steady <= allowed,
+        "memory grows with length: max {steady} kB after {:.0} s of content vs {baseline} kB before (marks {rss:?} kB at {marks:?} s)",
+        warm.1
     );
     // The clip and the output are ~700 MB: keep them only when something failed.
     let _ = std::fs::remove_dir_all(&d);
