@@ -13,6 +13,24 @@ pub fn pt(x: f64, y: f64) -> Point {
     Point::new(x, y)
 }
 
+/// Distance from `q` to the segment `ab` (to `a` when the segment has no length).
+///
+/// ```
+/// use dtm_retarget::geom::{pt, segment_distance};
+/// assert_eq!(segment_distance(&pt(0.0, 0.0), &pt(4.0, 0.0), &pt(2.0, 3.0)), 3.0);
+/// assert_eq!(segment_distance(&pt(0.0, 0.0), &pt(4.0, 0.0), &pt(7.0, 4.0)), 5.0);
+/// ```
+pub fn segment_distance(a: &Point, b: &Point, q: &Point) -> f64 {
+    let ab = b - a;
+    let l2 = ab.norm_squared();
+    let t = if l2 > 0.0 {
+        ((q - a).dot(&ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (a + ab * t - q).norm()
+}
+
 /// Twice the signed area of the triangle `a b c` (positive when `a b c` turns
 /// counter-clockwise in a y-up frame, i.e. clockwise on screen with y down).
 pub fn cross(a: &Point, b: &Point, c: &Point) -> f64 {

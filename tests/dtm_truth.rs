@@ -514,6 +514,9 @@ fn translation_does_not_slide_vertices() {
         "{} reference vertices alive",
         errors.len()
     );
-    assert!(mean <= 6.0, "mean slide {mean:.2} px");
-    assert!(worst <= 16.0, "worst slide {worst:.2} px");
+    // The rigid snap (the silhouette is the reference one translated) puts every
+    // vertex at its reference position moved by the silhouettes' centroid shift:
+    // errors are the binary masks' sub-pixel quantisation only.
+    assert!(mean <= 0.5, "mean slide {mean:.2} px");
+    assert!(worst <= 1.0, "worst slide {worst:.2} px");
 }

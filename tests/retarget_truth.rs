@@ -392,14 +392,14 @@ fn translation(min_iou: f64) {
 }
 
 #[test]
-#[ignore = "issue 4 target (IoU >= 0.97 for a whole-body translation) not met yet: measured 0.93"]
+#[ignore = "issue 4 target (IoU >= 0.97 for a whole-body translation) not met yet: measured 0.9696"]
 fn whole_body_translation_is_reproduced() {
     translation(0.97);
 }
 
 #[test]
 fn whole_body_translation_does_not_regress() {
-    translation(0.91);
+    translation(0.96);
 }
 
 #[test]

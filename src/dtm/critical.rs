@@ -51,6 +51,72 @@ pub(crate) fn contour_area(contour: &[[i32; 2]]) -> f64 {
     0.5 * a2.abs() + 0.5 * n as f64 + 1.0
 }
 
+/// Area, centroid and central second moments of the polygon through a contour's
+/// pixel centres (Green's theorem), for comparing a silhouette with the reference one.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Moments {
+    pub area: f64,
+    pub centre: Point,
+    /// Central moments ∫(x−cx)², ∫(x−cx)(y−cy), ∫(y−cy)².
+    pub mu20: f64,
+    pub mu11: f64,
+    pub mu02: f64,
+}
+
+impl Moments {
+    /// `None` for fewer than three points or a polygon without area.
+    pub(crate) fn of(contour: &[[i32; 2]]) -> Option<Self> {
+        let n = contour.len();
+        if n < 3 {
+            return None;
+        }
+        let (ox, oy) = (contour[0][0] as f64, contour[0][1] as f64);
+        let (mut a2, mut cx, mut cy) = (0.0, 0.0, 0.0);
+        let (mut m20, mut m11, mut m02) = (0.0, 0.0, 0.0);
+        for i in 0..n {
+            let j = if i + 1 == n { 0 } else { i + 1 };
+            let (px, py) = (contour[i][0] as f64 - ox, contour[i][1] as f64 - oy);
+            let (qx, qy) = (contour[j][0] as f64 - ox, contour[j][1] as f64 - oy);
+            let c = px * qy - qx * py;
+            a2 += c;
+            cx += (px + qx) * c;
+            cy += (py + qy) * c;
+            m20 += (px * px + px * qx + qx * qx) * c;
+            m02 += (py * py + py * qy + qy * qy) * c;
+            m11 += (px * qy + 2.0 * px * py + 2.0 * qx * qy + qx * py) * c;
+        }
+        if !(a2.abs() > 1e-9) {
+            return None;
+        }
+        let a = 0.5 * a2;
+        let (gx, gy) = (cx / (3.0 * a2), cy / (3.0 * a2));
+        // Raw moments about the origin point (signed like `a`), then central ones.
+        let (m20, m11, m02) = (m20 / 12.0, m11 / 24.0, m02 / 12.0);
+        let s = a.signum();
+        let m = Self {
+            area: a.abs(),
+            centre: pt(ox + gx, oy + gy),
+            mu20: s * (m20 - a * gx * gx),
+            mu11: s * (m11 - a * gx * gy),
+            mu02: s * (m02 - a * gy * gy),
+        };
+        [m.area, m.centre.x, m.centre.y, m.mu20, m.mu11, m.mu02]
+            .iter()
+            .all(|v| v.is_finite())
+            .then_some(m)
+    }
+
+    /// Orientation of the main axis, radians in (−π/2, π/2]; `None` when the shape is
+    /// nearly isotropic (axis ratio of the second moments below 1.2), where it is noise.
+    pub(crate) fn orientation(&self) -> Option<f64> {
+        let tr = self.mu20 + self.mu02;
+        let det = self.mu20 * self.mu02 - self.mu11 * self.mu11;
+        let disc = (0.25 * tr * tr - det).max(0.0).sqrt();
+        let (l1, l2) = (0.5 * tr + disc, 0.5 * tr - disc);
+        (l2 > 0.0 && l1 > 1.2 * l2).then(|| 0.5 * (2.0 * self.mu11).atan2(self.mu20 - self.mu02))
+    }
+}
+
 /// Centroid of the contour polygon (area centroid; the mean of the points when the
 /// polygon has no area).
 pub(crate) fn centroid(contour: &[[i32; 2]]) -> Point {
@@ -703,6 +769,30 @@ mod tests {
         for k in [1, 3, 5, 7] {
             assert!(cp.pseudo[k].critical_value.abs() < 1e-9);
         }
+    }
+
+    /// An 8×4 rectangle of pixel centres (0..=8, 0..=4): area 32, centre (4, 2),
+    /// μ20 = w³h/12 = 170.67, μ02 = wh³/12 = 42.67, μ11 = 0; main axis
+    /// along x. Translated, the moments move with it; turned by 90°, the axis turns.
+    #[test]
+    fn moments_of_a_rectangle() {
+        let m = Moments::of(&rect_contour(0, 0, 8, 4)).expect("moments");
+        assert!((m.area - 32.0).abs() < 1e-9);
+        assert!((m.centre - pt(4.0, 2.0)).norm() < 1e-9);
+        assert!((m.mu20 - 8f64.powi(3) * 4.0 / 12.0).abs() < 1e-9, "{m:?}");
+        assert!((m.mu02 - 8.0 * 4f64.powi(3) / 12.0).abs() < 1e-9, "{m:?}");
+        assert!(m.mu11.abs() < 1e-9);
+        assert!(m.orientation().expect("elongated").abs() < 1e-9);
+        let t = Moments::of(&rect_contour(5, -3, 13, 1)).expect("moments");
+        assert!((t.centre - pt(9.0, -1.0)).norm() < 1e-9);
+        assert!((t.mu20 - m.mu20).abs() < 1e-9 && (t.mu02 - m.mu02).abs() < 1e-9);
+        let r = Moments::of(&rect_contour(0, 0, 4, 8)).expect("moments");
+        let o = r.orientation().expect("elongated");
+        assert!((o.abs() - std::f64::consts::FRAC_PI_2).abs() < 1e-9, "{o}");
+        // A square has no main axis.
+        let q = Moments::of(&rect_contour(0, 0, 6, 6)).expect("moments");
+        assert_eq!(q.orientation(), None);
+        assert_eq!(Moments::of(&[[0, 0], [1, 1]]), None);
     }
 
     #[test]

@@ -27,14 +27,14 @@
 //!    otherwise (and after births/deaths) the polygon is made simple and
 //!    re-triangulated. Vertex identities persist through re-triangulation.
 
-use super::critical::{boundary_point, centroid, contour_area, refine_spans, Decimator};
+use super::critical::{boundary_point, centroid, contour_area, refine_spans, Decimator, Moments};
 use super::graph::stick_figure_with;
 use super::triangulate::{find_intersection, simplify_ring, triangulate_into};
 use super::{
     critical_points_into, CriticalPoints, CriticalScratch, DtmConfig, DtmFrame, TrackState,
     Triangle, Vertex,
 };
-use crate::geom::{cross, pt, triangle_area, Affine, Point};
+use crate::geom::{cross, pt, segment_distance, triangle_area, Affine, Point};
 use crate::segment::Silhouette;
 
 const NONE: usize = usize::MAX;
@@ -84,6 +84,23 @@ const SLIDE_SCALE_FRAC_SIZE: f64 = 0.03;
 const SLIDE_ROUNDS: usize = 4;
 /// Corrections shorter than this are not applied, pixels.
 const SLIDE_MIN_PX: f64 = 0.5;
+
+/// Rigid snap ([`DtmTracker::snap_rigid`]): the silhouette is taken for the reference
+/// one moved as a whole while the reference vertices, moved by the motion estimated
+/// from the two silhouettes' moments, lie on the current outline within this RMS
+/// distance, pixels (fully; contour pixels alone put an exactly moved vertex up to
+/// ≈ 0.5 px off, RMS 0.3–0.47 on the translation clip) ...
+const RIGID_FULL_RMS_PX: f64 = 0.5;
+/// ... and not at all beyond this (linear between).
+const RIGID_NONE_RMS_PX: f64 = 0.7;
+/// The same for the farthest vertex: fully within this (≤ 1.02 px on the translation
+/// clip) ...
+const RIGID_FULL_MAX_PX: f64 = 1.1;
+/// ... not at all beyond this.
+const RIGID_NONE_MAX_PX: f64 = 1.3;
+/// A similarity (scale, rotation) is used instead of the translation only when it lays
+/// the vertices closer by at least this RMS, pixels.
+const RIGID_SIMILARITY_GAIN_PX: f64 = 0.05;
 
 /// ICP iterations of the patch measurement (at most).
 const PATCH_ITERATIONS: usize = 6;
@@ -299,6 +316,11 @@ pub struct DtmTracker {
     /// The last contour tracked (for the patch measurement) and its centroid.
     prev_contour: Vec<[i32; 2]>,
     prev_centroid: Option<Point>,
+    /// The reference silhouette's moments (for the rigid snap).
+    ref_moments: Option<Moments>,
+    /// Scratch of the rigid snap: each vertex's moved reference position and index.
+    rigid_q: Vec<(Point, usize)>,
+    rigid_qs: Vec<(Point, usize)>,
     /// Scratch: each vertex's patch match (contour index), or `NONE`.
     shape: Vec<usize>,
     patch: Vec<usize>,
@@ -387,6 +409,9 @@ impl DtmTracker {
             root_key: None,
             prev_contour: Vec::new(),
             prev_centroid: None,
+            ref_moments: None,
+            rigid_q: Vec::new(),
+            rigid_qs: Vec::new(),
             shape: Vec::new(),
             patch: Vec::new(),
             deltas: Vec::new(),
@@ -523,6 +548,7 @@ impl DtmTracker {
         for v in &mut self.ring {
             v.refp = v.pos;
         }
+        self.ref_moments = Moments::of(&self.prev_contour);
         for t in &mut self.frame.triangles {
             t.motion_ref = Affine::identity();
         }
@@ -946,6 +972,22 @@ impl DtmTracker {
 
         // 3. Cyclic order of the contour indices.
         self.fix_order(contour);
+        // 3b. The silhouette is the reference one moved as a whole: every vertex takes
+        //     its moved reference position, and no vertex is born or dies (the shape
+        //     has not changed).
+        let rigid = if reacquire {
+            0.0
+        } else {
+            self.snap_rigid(contour)
+        };
+        if rigid >= 1.0 {
+            self.new_ring.clear();
+            self.new_ring.extend_from_slice(&self.ring);
+            self.remap.clear();
+            self.remap.extend(0..m);
+            self.finish_track(s, contour, false, reacquire, size);
+            return;
+        }
         // 4. Update by critical value (3.2): union of tracked and unclaimed critical points.
         self.entries.clear();
         for (i, v) in self.ring.iter().enumerate() {
@@ -1088,6 +1130,19 @@ impl DtmTracker {
             changed = true;
         }
 
+        self.finish_track(s, contour, changed, reacquire, size);
+    }
+
+    /// Step 5 of [`track`](Self::track): `new_ring` (with `remap` from the old ring)
+    /// becomes the ring; the triangles are kept if still valid, else re-triangulated.
+    fn finish_track(
+        &mut self,
+        s: &Silhouette,
+        contour: &[[i32; 2]],
+        changed: bool,
+        reacquire: bool,
+        size: f64,
+    ) {
         // 5. Keep the triangles if still valid, else re-triangulate.
         if !changed {
             for t in &mut self.tris {
@@ -1201,6 +1256,92 @@ impl DtmTracker {
             self.shape[i] = best.1;
             self.sub[i] = nalgebra::Vector2::zeros();
         }
+    }
+
+    /// While the silhouette is the reference one moved as a whole (translated, or
+    /// scaled and rotated: estimated from the two outlines' moments, checked by how
+    /// close the moved reference vertices lie to the current outline), every vertex
+    /// takes its moved reference position: sub-pixel, and exact along straight
+    /// stretches where contour pixels cannot see the motion (docs/DTM.md).
+    /// Returns the weight given to the moved reference positions (0 = none, 1 =
+    /// fully rigid).
+    fn snap_rigid(&mut self, contour: &[[i32; 2]]) -> f64 {
+        let (Some(r), Some(c)) = (self.ref_moments, Moments::of(contour)) else {
+            return 0.0;
+        };
+        let n = contour.len();
+        if n < 8 || self.ring.len() < 3 || self.reference.is_none() {
+            return 0.0;
+        }
+        let off = self.cfg.boundary_offset_px;
+        let shift = c.centre - r.centre;
+        let translation = Affine {
+            a: nalgebra::Matrix2::identity(),
+            t: shift,
+        };
+        let similarity = {
+            let s = (c.area / r.area).sqrt();
+            let th = match (r.orientation(), c.orientation()) {
+                (Some(a), Some(b)) => {
+                    let d = b - a;
+                    // Axis angles are defined modulo π.
+                    d - std::f64::consts::PI * (d / std::f64::consts::PI).round()
+                }
+                _ => 0.0,
+            };
+            let (sn, cs) = th.sin_cos();
+            let a = nalgebra::Matrix2::new(cs, -sn, sn, cs) * s;
+            Affine {
+                a,
+                t: c.centre.coords - a * r.centre.coords,
+            }
+        };
+        // RMS and max distance of the moved reference vertices from the outline.
+        let fit = |m: &Affine, q: &mut Vec<(Point, usize)>| {
+            q.clear();
+            let (mut ss, mut mx) = (0.0f64, 0.0f64);
+            for v in &self.ring {
+                let p = m.apply(&v.refp);
+                let j = nearest_contour_fast(contour, &p);
+                let mut d = f64::INFINITY;
+                for k in 0..4 {
+                    let a = boundary_point(contour, (j + n + k - 2) % n, off);
+                    let b = boundary_point(contour, (j + n + k - 1) % n, off);
+                    d = d.min(segment_distance(&a, &b, &p));
+                }
+                ss += d * d;
+                mx = mx.max(d);
+                q.push((p, j));
+            }
+            ((ss / self.ring.len() as f64).sqrt(), mx)
+        };
+        let mut q = std::mem::take(&mut self.rigid_q);
+        let mut qs = std::mem::take(&mut self.rigid_qs);
+        let (rt, mt) = fit(&translation, &mut q);
+        let (rs, ms) = fit(&similarity, &mut qs);
+        let (rms, max) = if rs + RIGID_SIMILARITY_GAIN_PX < rt {
+            std::mem::swap(&mut q, &mut qs);
+            (rs, ms)
+        } else {
+            (rt, mt)
+        };
+        let ramp = |x: f64, full: f64, none: f64| ((none - x) / (none - full)).clamp(0.0, 1.0);
+        let w = ramp(rms, RIGID_FULL_RMS_PX, RIGID_NONE_RMS_PX).min(ramp(
+            max,
+            RIGID_FULL_MAX_PX,
+            RIGID_NONE_MAX_PX,
+        ));
+        if w > 0.0 {
+            for (v, &(p, j)) in self.ring.iter_mut().zip(&q) {
+                v.pos = pt(v.pos.x + w * (p.x - v.pos.x), v.pos.y + w * (p.y - v.pos.y));
+                if w >= 0.5 {
+                    v.cidx = j;
+                }
+            }
+        }
+        self.rigid_q = q;
+        self.rigid_qs = qs;
+        w
     }
 
     fn remember_contour(&mut self, contour: &[[i32; 2]]) {

@@ -11,7 +11,7 @@ use super::correspond::{correspond_full, Repair};
 use super::filter::{OneEuro, OneEuroParams};
 use super::{RetargetConfig, RetargetError, Smoothing, SubjectDtm};
 use crate::dtm::DtmFrame;
-use crate::geom::{cross, pt, Affine, Point};
+use crate::geom::{cross, pt, segment_distance, Affine, Point};
 use crate::segment::Silhouette;
 
 /// The subject's DTM in one frame: what the warp needs.
@@ -72,17 +72,6 @@ fn barycentric(t: &[Point; 3], q: &Point) -> Option<[f64; 3]> {
     let l0 = cross(q, &t[1], &t[2]) / d;
     let l1 = cross(&t[0], q, &t[2]) / d;
     Some([l0, l1, 1.0 - l0 - l1])
-}
-
-fn segment_distance(a: &Point, b: &Point, q: &Point) -> f64 {
-    let ab = b - a;
-    let l2 = ab.norm_squared();
-    let t = if l2 > 0.0 {
-        ((q - a).dot(&ab) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (a + ab * t - q).norm()
 }
 
 /// Distance from `q` to the triangle (0 inside).
