@@ -59,6 +59,11 @@ fn benches(c: &mut Criterion) {
             });
         }
         if stages {
+            // The softened matte's sharpening, which the warp stage adds after
+            // `warp_into` when the still's alpha is binary (a lookup per pixel).
+            c.bench_function(&format!("{w}x{h}/sharpen_matte"), |b| {
+                b.iter(|| dtm_retarget::warp::sharpen_matte(black_box(&mut out)))
+            });
             // The allocating one-shot fit, and the exact spline at every pixel (the
             // baseline that the grid avoids).
             let mut warper = Warper::new(&WarpConfig::default(), w, h);

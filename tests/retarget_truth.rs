@@ -17,7 +17,7 @@ use dtm_retarget::scene::{
     FigureSpec, Motion, Pose, Scene, SceneConfig,
 };
 use dtm_retarget::segment::{Silhouette, SilhouetteConfig};
-use dtm_retarget::warp::{WarpConfig, WarpMethod, Warper};
+use dtm_retarget::warp::{sharpen_matte, soften_matte, WarpConfig, WarpMethod, Warper};
 use image::{GrayImage, Luma, RgbImage, RgbaImage};
 
 const W: u32 = 320;
@@ -192,19 +192,24 @@ fn score(run: &Run, still: &RgbaImage, method: WarpMethod, motion_from: usize) -
         ..WarpConfig::default()
     };
     let mut warper = Warper::new(&cfg, W, H);
+    // As the warp stage does: a binary alpha is softened before and sharpened after.
+    let soft = soften_matte(still, cfg.matte_soften_px);
     let mut out = RgbaImage::new(W, H);
     let (mut ious, mut se, mut cnt, mut spent) = (Vec::new(), 0.0, 0usize, 0.0);
     for step in run.steps.iter().skip(motion_from) {
         let t0 = Instant::now();
         warper
             .warp_into(
-                still,
+                soft.as_ref().unwrap_or(still),
                 &step.pose.now,
                 &step.pose.still,
                 &step.pose.triangles,
                 &mut out,
             )
             .expect("warp");
+        if soft.is_some() {
+            sharpen_matte(&mut out);
+        }
         spent += t0.elapsed().as_secs_f64();
         let mut truth_rgb = RgbImage::new(W, H);
         let mut truth_mask = GrayImage::new(W, H);
@@ -315,11 +320,11 @@ fn check(name: &str, motion: Motion, frames: u32, min_iou: f64, min_psnr: f64) {
     }
 }
 
-// The issue's targets (docs/RETARGET.md). Wave meets it (measured 0.920 / 0.920, PSNR
-// 31.6 / 29.7 dB); Dance does not yet (0.874): the arms end a few pixels short and
-// rotated. The translation target (0.97, below) is not met either: vertices on the
-// legs' sides still lag the slow vertical motion (perfect tracking reaches 0.97,
-// `translation_with_perfect_tracking_…`). Run the ignored ones with
+// The issue's targets (docs/RETARGET.md). Wave meets it (measured 0.922 / 0.923, PSNR
+// 31.6 / 29.7 dB); Dance does not yet (0.875): the arms end a few pixels short and
+// rotated. The translation target (0.97, `whole_body_translation_is_reproduced`
+// below) is met: 0.975 / 0.973 (the tracker's rigid snap and the softened matte;
+// perfect tracking 0.977). Run the ignored one with
 // `cargo test --test retarget_truth -- --ignored --nocapture`.
 
 #[test]
@@ -328,7 +333,7 @@ fn wave_matches_the_truth() {
 }
 
 #[test]
-#[ignore = "issue 4 target (mean IoU >= 0.9) not met yet: measured 0.874"]
+#[ignore = "issue 4 target (mean IoU >= 0.9) not met yet: measured 0.875"]
 fn dance_matches_the_truth() {
     check("dance", Motion::Dance, 64, MIN_MEAN_IOU, MIN_PSNR_DB);
 }
@@ -352,17 +357,20 @@ fn still_performer_leaves_the_still_unchanged() {
             ..WarpConfig::default()
         };
         let mut warper = Warper::new(&cfg, W, H);
+        // The warp stage's path: the binary alpha softened, the warped one sharpened.
+        let soft = soften_matte(&still, cfg.matte_soften_px).expect("a binary alpha");
         let mut worst = 0u8;
         for step in &run.steps {
             assert_eq!(step.pose.now, step.pose.still);
-            let out = warper
+            let mut out = warper
                 .warp(
-                    &still,
+                    &soft,
                     &step.pose.now,
                     &step.pose.still,
                     &step.pose.triangles,
                 )
                 .expect("warp");
+            sharpen_matte(&mut out);
             for (a, b) in out.as_raw().iter().zip(still.as_raw()) {
                 worst = worst.max(a.abs_diff(*b));
             }
@@ -392,14 +400,8 @@ fn translation(min_iou: f64) {
 }
 
 #[test]
-#[ignore = "issue 4 target (IoU >= 0.97 for a whole-body translation) not met yet: measured 0.9696"]
 fn whole_body_translation_is_reproduced() {
     translation(0.97);
-}
-
-#[test]
-fn whole_body_translation_does_not_regress() {
-    translation(0.96);
 }
 
 #[test]

@@ -46,6 +46,10 @@ const STAY_OPTION: bool = false;
 const PATCH_HALF: usize = 12;
 /// Step between the patch's samples, in contour steps.
 const PATCH_STRIDE: usize = 2;
+/// A fit is abandoned as soon as one vertex is farther than this from the outline,
+/// pixels (well beyond [`RIGID_NONE_MAX_PX`], so that the choice between translation
+/// and similarity is made on complete fits near the limit).
+const RIGID_GIVE_UP_PX: f64 = 3.0;
 /// Contour steps searched on either side of a sample's last match.
 const PATCH_SEARCH: usize = 4;
 /// A patch match is accepted when its RMS residual is at most this, pixels.
@@ -98,6 +102,9 @@ const RIGID_NONE_RMS_PX: f64 = 0.7;
 const RIGID_FULL_MAX_PX: f64 = 1.1;
 /// ... not at all beyond this.
 const RIGID_NONE_MAX_PX: f64 = 1.3;
+/// Contour steps searched on either side of a vertex's index for its moved reference
+/// position.
+const RIGID_SEARCH: isize = 24;
 /// A similarity (scale, rotation) is used instead of the translation only when it lays
 /// the vertices closer by at least this RMS, pixels.
 const RIGID_SIMILARITY_GAIN_PX: f64 = 0.05;
@@ -1297,17 +1304,34 @@ impl DtmTracker {
             }
         };
         // RMS and max distance of the moved reference vertices from the outline.
+        // RMS and max distance of the moved reference vertices from the outline (the
+        // contour searched within RIGID_SEARCH steps of each vertex's index: a vertex
+        // that slid farther makes the snap fail, conservatively); (∞, ∞) as soon as
+        // one vertex is farther than RIGID_GIVE_UP_PX (a moving limb: the common case,
+        // kept cheap).
         let fit = |m: &Affine, q: &mut Vec<(Point, usize)>| {
             q.clear();
             let (mut ss, mut mx) = (0.0f64, 0.0f64);
             for v in &self.ring {
                 let p = m.apply(&v.refp);
-                let j = nearest_contour_fast(contour, &p);
+                let mut best = (f64::INFINITY, v.cidx);
+                for dj in -RIGID_SEARCH..=RIGID_SEARCH {
+                    let j = wrap(v.cidx as isize + dj, n as isize);
+                    let e =
+                        (contour[j][0] as f64 - p.x).powi(2) + (contour[j][1] as f64 - p.y).powi(2);
+                    if e < best.0 {
+                        best = (e, j);
+                    }
+                }
+                let j = best.1;
                 let mut d = f64::INFINITY;
                 for k in 0..4 {
                     let a = boundary_point(contour, (j + n + k - 2) % n, off);
                     let b = boundary_point(contour, (j + n + k - 1) % n, off);
                     d = d.min(segment_distance(&a, &b, &p));
+                }
+                if !(d <= RIGID_GIVE_UP_PX) {
+                    return (f64::INFINITY, f64::INFINITY);
                 }
                 ss += d * d;
                 mx = mx.max(d);
@@ -1318,7 +1342,12 @@ impl DtmTracker {
         let mut q = std::mem::take(&mut self.rigid_q);
         let mut qs = std::mem::take(&mut self.rigid_qs);
         let (rt, mt) = fit(&translation, &mut q);
-        let (rs, ms) = fit(&similarity, &mut qs);
+        // The similarity only when it differs from the translation.
+        let (rs, ms) = if (similarity.a - nalgebra::Matrix2::identity()).abs().max() > 1e-4 {
+            fit(&similarity, &mut qs)
+        } else {
+            (f64::INFINITY, f64::INFINITY)
+        };
         let (rms, max) = if rs + RIGID_SIMILARITY_GAIN_PX < rt {
             std::mem::swap(&mut q, &mut qs);
             (rs, ms)

@@ -288,6 +288,11 @@ pub struct WarpStage {
     /// [`clean_plate`]: crate::warp::clean_plate
     clean: RgbImage,
     scratch: RgbaImage,
+    /// The still with its binary alpha softened ([`soften_matte`]), warped instead of
+    /// the still when there is one.
+    ///
+    /// [`soften_matte`]: crate::warp::soften_matte
+    soft: Option<RgbaImage>,
     /// The unchanged still, composited: shown before the reference frame.
     still: Option<Arc<RgbaImage>>,
     last: Option<Arc<RgbaImage>>,
@@ -312,6 +317,7 @@ impl WarpStage {
         });
         Self {
             warper: Warper::new(cfg, w, h),
+            soft: crate::warp::soften_matte(&subject.image, cfg.matte_soften_px),
             clean: crate::warp::clean_plate(&subject.image),
             subject,
             out_cfg: out_cfg.clone(),
@@ -363,6 +369,10 @@ impl Stage<Frame> for WarpStage {
         if let Some(cfg) = self.controls.as_mut().and_then(|c| c.config()) {
             if &cfg.warp != self.warper.config() {
                 let (w, h) = self.warper.size();
+                if cfg.warp.matte_soften_px != self.warper.config().matte_soften_px {
+                    self.soft =
+                        crate::warp::soften_matte(&self.subject.image, cfg.warp.matte_soften_px);
+                }
                 self.warper = Warper::new(&cfg.warp, w, h);
             }
             if cfg.output != self.out_cfg {
@@ -373,13 +383,16 @@ impl Stage<Frame> for WarpStage {
         let result = match f.subject_pose.as_deref() {
             Some(p) if !p.ids.is_empty() => {
                 match self.warper.warp_into(
-                    &self.subject.image,
+                    self.soft.as_ref().unwrap_or(&self.subject.image),
                     &p.now,
                     &p.still,
                     &p.triangles,
                     &mut self.scratch,
                 ) {
                     Ok(()) => {
+                        if self.soft.is_some() {
+                            crate::warp::sharpen_matte(&mut self.scratch);
+                        }
                         let mut img = self.scratch.clone();
                         self.composite(&mut img);
                         let img = Arc::new(img);

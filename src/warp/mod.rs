@@ -38,6 +38,7 @@
 
 mod affine;
 mod grid;
+mod matte;
 mod plate;
 mod sample;
 mod tps;
@@ -51,6 +52,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::{Checker, Validate};
 use crate::geom::{pt, Point};
 
+pub use matte::{is_binary_matte, sharpen_matte, soften_matte};
 pub use plate::clean_plate;
 pub use sample::Outside;
 pub use tps::Tps;
@@ -103,6 +105,11 @@ pub struct WarpConfig {
     /// "ghost" counts as subject. The margin must span the gap between the DTM polygon
     /// and the subject's outline, or a still performer would lose its edges.
     pub matte_margin_frac_size: f64,
+    /// A binary still alpha is smoothed by a Gaussian of this σ before warping and the
+    /// warped alpha sharpened again ([`soften_matte`], [`sharpen_matte`]), so that the
+    /// matte's edge follows the map by fractions of a pixel; pixels. 0 = off. A soft
+    /// still alpha is used as it is.
+    pub matte_soften_px: f64,
 }
 
 impl Default for WarpConfig {
@@ -116,6 +123,7 @@ impl Default for WarpConfig {
             ring_margin_fraction: 0.25,
             outside: Outside::Clamp,
             matte_margin_frac_size: 0.05,
+            matte_soften_px: 1.0,
         }
     }
 }
@@ -157,6 +165,12 @@ impl Validate for WarpConfig {
             self.matte_margin_frac_size,
             -1.0,
             10.0,
+        );
+        c.range(
+            &format!("{section}.matte_soften_px"),
+            self.matte_soften_px,
+            0.0,
+            8.0,
         );
         // `method` and `outside` are enums: serde already rejects anything else.
     }

@@ -837,6 +837,7 @@ fn config_validation_names_every_bad_key() {
         ring_margin_fraction: -1.0,
         outside: Outside::Transparent,
         matte_margin_frac_size: 20.0,
+        matte_soften_px: -0.5,
     };
     let mut c = Checker::new();
     bad.validate("warp", &mut c);
@@ -848,6 +849,7 @@ fn config_validation_names_every_bad_key() {
         "ring_anchors",
         "ring_margin_fraction",
         "matte_margin_frac_size",
+        "matte_soften_px",
     ] {
         assert!(keys.contains(&format!("warp.{k}").as_str()), "{keys:?}");
     }
@@ -857,4 +859,79 @@ fn config_validation_names_every_bad_key() {
     assert_eq!(parsed.outside, Outside::Transparent);
     assert!(toml::from_str::<WarpConfig>("method = \"bogus\"").is_err());
     assert!(toml::from_str::<WarpConfig>("grid_step = 3").is_err());
+}
+
+/// A binary disc moved by tenths of a pixel: with the softened matte the thresholded
+/// matte's centroid follows the motion (error ≤ 0.1 px) and matches the disc rendered
+/// at its new place better than the binary matte warped as it is, whose edge moves by
+/// whole pixels. An unmoved softened matte is the binary one exactly.
+#[test]
+fn softened_matte_follows_sub_pixel_motion() {
+    let (w, h, r) = (80u32, 60u32, 14.0);
+    let c0 = pt(40.3, 29.8);
+    let disc = |c: Point| {
+        RgbaImage::from_fn(w, h, |x, y| {
+            let inside = (pt(x as f64, y as f64) - c).norm() <= r;
+            Rgba([200, 100, 50, if inside { 255 } else { 0 }])
+        })
+    };
+    let still = disc(c0);
+    let soft = soften_matte(&still, 1.0).expect("binary");
+    assert!(soften_matte(&soft, 1.0).is_none(), "a soft alpha is kept");
+    assert!(soften_matte(&still, 0.0).is_none());
+    let mut rng = Lcg(3);
+    let src = spaced_points(&mut rng, 30, 0.0, w as f64, 0.0, h as f64, 8.0);
+    let mut warper = Warper::new(&cfg_plain(), w, h);
+    let (mut err_hard, mut err_soft, mut iou_hard, mut iou_soft) = (0.0, 0.0, 0.0, 0.0);
+    for k in 0..10 {
+        let t = nalgebra::Vector2::new(0.1 * k as f64, 0.07 * k as f64);
+        let dst: Vec<Point> = src.iter().map(|p| p + t).collect();
+        let truth = disc(c0 + t);
+        for soft_path in [false, true] {
+            let mut out = warper
+                .warp(if soft_path { &soft } else { &still }, &dst, &src, &[])
+                .unwrap();
+            if soft_path {
+                sharpen_matte(&mut out);
+                if k == 0 {
+                    assert_eq!(out, still, "identity");
+                }
+            }
+            let (mut n, mut sx, mut inter, mut uni) = (0.0, 0.0, 0.0, 0.0);
+            for (x, y, p) in out.enumerate_pixels() {
+                let a = p.0[3] >= 128;
+                let b = truth.get_pixel(x, y).0[3] == 255;
+                if a {
+                    n += 1.0;
+                    sx += x as f64;
+                }
+                inter += f64::from(u8::from(a && b));
+                uni += f64::from(u8::from(a || b));
+            }
+            // The true disc's raster centroid: what a perfect matte would give.
+            let (mut tn, mut tx) = (0.0, 0.0);
+            for (x, _, p) in truth.enumerate_pixels() {
+                if p.0[3] == 255 {
+                    tn += 1.0;
+                    tx += x as f64;
+                }
+            }
+            let e = (sx / n - (c0.x + t.x)).abs().max((sx / n - tx / tn).abs());
+            if soft_path {
+                err_soft += e / 10.0;
+                iou_soft += inter / uni / 10.0;
+            } else {
+                err_hard += e / 10.0;
+                iou_hard += inter / uni / 10.0;
+            }
+        }
+    }
+    eprintln!(
+        "sub-pixel motion: centroid error hard {err_hard:.3} px, soft {err_soft:.3} px; IoU hard {iou_hard:.4}, soft {iou_soft:.4}"
+    );
+    assert!(
+        err_soft <= 0.1 && err_soft < err_hard,
+        "{err_soft} vs {err_hard}"
+    );
+    assert!(iou_soft > iou_hard, "{iou_soft} vs {iou_hard}");
 }
