@@ -520,3 +520,96 @@ fn translation_does_not_slide_vertices() {
     assert!(mean <= 0.5, "mean slide {mean:.2} px");
     assert!(worst <= 1.0, "worst slide {worst:.2} px");
 }
+
+/// The performer comes closer and leans while keeping the reference pose: each frame
+/// is the reference mask scaled by 1 + 0.5 % per frame and turned by 0.3° per frame
+/// about its centre (nearest-neighbour resampling). The rigid snap's similarity (scale
+/// and turn from the two outlines' moments) is used in the frames where it lays the
+/// reference vertices on the outline. Measured: 61 of 67 reference vertices alive,
+/// mean error 2.05 px, max 8.97 px; with a translation-only snap (the tracker alone on
+/// this clip) 55 alive, 6.99 / 16.97 px.
+#[test]
+fn scaling_and_turning_is_followed() {
+    let (w, h) = (320u32, 240u32);
+    let mut cfg = SceneConfig::small_test();
+    cfg.width = w;
+    cfg.height = h;
+    cfg.motion = Motion::Still;
+    cfg.still_frames = None;
+    cfg.absent_frames = None;
+    cfg.empty_frames = 0;
+    let scene = Scene::new(cfg.clone());
+    let mut m0 = GrayImage::new(w, h);
+    figure_mask_into(&cfg.figure, &scene.pose_at(0).expect("pose"), &mut m0);
+    let (mut n, mut cx, mut cy) = (0.0, 0.0, 0.0);
+    for (x, y, p) in m0.enumerate_pixels() {
+        if p.0[0] > 0 {
+            n += 1.0;
+            cx += f64::from(x);
+            cy += f64::from(y);
+        }
+    }
+    let c = Point::new(cx / n, cy / n);
+    // Frame i: the reference moved by S_i (scale and turn about c).
+    let motion = |i: u32| {
+        let s = 1.0 + 0.005 * f64::from(i);
+        let th = (0.3 * f64::from(i)).to_radians();
+        nalgebra::Matrix2::new(th.cos(), -th.sin(), th.sin(), th.cos()) * s
+    };
+    let scfg = SilhouetteConfig {
+        open_radius_px: 0,
+        close_radius_px: 0,
+        ..SilhouetteConfig::default()
+    };
+    let frames = 45;
+    let mut tracker = DtmTracker::new(&DtmConfig::default());
+    let mut reference: Option<(u32, HashMap<u32, Point>)> = None;
+    let mut errors = Vec::new();
+    for i in 0..frames {
+        let a = motion(i);
+        let inv = a.try_inverse().expect("invertible");
+        let m = GrayImage::from_fn(w, h, |x, y| {
+            let q = c + inv * (Point::new(f64::from(x), f64::from(y)) - c);
+            let (qx, qy) = (q.x.round(), q.y.round());
+            let inside = qx >= 0.0
+                && qy >= 0.0
+                && qx < f64::from(w)
+                && qy < f64::from(h)
+                && m0.get_pixel(qx as u32, qy as u32).0[0] > 0;
+            image::Luma([if inside { 255 } else { 0 }])
+        });
+        let sil = Silhouette::from_mask(&m, &scfg);
+        let f = tracker.update(sil.as_ref());
+        if f.is_reference && reference.is_none() {
+            reference = Some((i, f.vertices.iter().map(|v| (v.id, v.pos)).collect()));
+        }
+        if i + 1 == frames {
+            let (r, ref_pos) = reference.as_ref().expect("a reference frame");
+            // Reference frame → now: S_now ∘ S_r⁻¹.
+            let rel = motion(i) * motion(*r).try_inverse().expect("invertible");
+            errors = f
+                .vertices
+                .iter()
+                .filter_map(|v| {
+                    ref_pos
+                        .get(&v.id)
+                        .map(|p| (v.pos - (c + rel * (p - c))).norm())
+                })
+                .collect();
+            assert!(
+                errors.len() * 100 >= ref_pos.len() * 88,
+                "{} of {} reference vertices alive",
+                errors.len(),
+                ref_pos.len()
+            );
+        }
+    }
+    let mean = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
+    let worst = errors.iter().copied().fold(0.0, f64::max);
+    eprintln!(
+        "scaling and turning: {} reference vertices alive, position error mean {mean:.2} px, max {worst:.2} px",
+        errors.len()
+    );
+    assert!(mean <= 3.0, "mean error {mean:.2} px");
+    assert!(worst <= 12.0, "worst error {worst:.2} px");
+}
