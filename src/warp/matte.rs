@@ -37,7 +37,7 @@ pub fn is_binary_matte(img: &RgbaImage) -> bool {
 /// assert_eq!(soft, still);
 /// ```
 pub fn soften_matte(still: &RgbaImage, sigma_px: f64) -> Option<RgbaImage> {
-    if !(sigma_px > 0.0 && sigma_px.is_finite()) || !is_binary_matte(still) {
+    if !sigma_px.is_finite() || sigma_px <= 0.0 || !is_binary_matte(still) {
         return None;
     }
     let (w, h) = still.dimensions();
