@@ -46,10 +46,6 @@ const STAY_OPTION: bool = false;
 const PATCH_HALF: usize = 12;
 /// Step between the patch's samples, in contour steps.
 const PATCH_STRIDE: usize = 2;
-/// A fit is abandoned as soon as one vertex is farther than this from the outline,
-/// pixels (well beyond [`RIGID_NONE_MAX_PX`], so that the choice between translation
-/// and similarity is made on complete fits near the limit).
-const RIGID_GIVE_UP_PX: f64 = 3.0;
 /// Contour steps searched on either side of a sample's last match.
 const PATCH_SEARCH: usize = 4;
 /// A patch match is accepted when its RMS residual is at most this, pixels.
@@ -105,6 +101,10 @@ const RIGID_NONE_MAX_PX: f64 = 1.3;
 /// Contour steps searched on either side of a vertex's index for its moved reference
 /// position.
 const RIGID_SEARCH: isize = 24;
+/// A fit is abandoned as soon as one vertex is farther than this from the outline,
+/// pixels (well beyond [`RIGID_NONE_MAX_PX`], so that the choice between translation
+/// and similarity is made on complete fits near the limit).
+const RIGID_GIVE_UP_PX: f64 = 3.0;
 /// A similarity (scale, rotation) is used instead of the translation only when it lays
 /// the vertices closer by at least this RMS, pixels.
 const RIGID_SIMILARITY_GAIN_PX: f64 = 0.05;
@@ -1303,7 +1303,6 @@ impl DtmTracker {
                 t: c.centre.coords - a * r.centre.coords,
             }
         };
-        // RMS and max distance of the moved reference vertices from the outline.
         // RMS and max distance of the moved reference vertices from the outline (the
         // contour searched within RIGID_SEARCH steps of each vertex's index: a vertex
         // that slid farther makes the snap fail, conservatively); (∞, ∞) as soon as
