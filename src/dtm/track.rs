@@ -19,6 +19,10 @@
 //! 4. the vertices' contour indices must stay in cyclic order (otherwise the polygon
 //!    folds): the longest cyclically increasing subsequence is kept, the others are
 //!    put back on the contour between their neighbours (or dropped if there is no room);
+//!    then the rigid snap (beyond the paper): while the silhouette is the reference
+//!    one translated (or scaled and turned, from the two outlines' moments) and the
+//!    moved reference vertices lie on the new outline, every vertex takes its moved
+//!    reference position and step 5 is skipped (nothing is born or dies);
 //! 5. update: the critical values are recomputed over the union of the tracked
 //!    vertices and the unclaimed critical points, in contour order, and the
 //!    Visvalingam–Whyatt decimation removes the insignificant ones, with hysteresis
