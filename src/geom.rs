@@ -13,6 +13,18 @@ pub fn pt(x: f64, y: f64) -> Point {
     Point::new(x, y)
 }
 
+/// The parameter `t ∈ [0, 1]` of the point of the segment `ab` nearest to `q`
+/// (`a + t (b − a)`; 0 when the segment has no length).
+pub fn segment_param(a: &Point, b: &Point, q: &Point) -> f64 {
+    let ab = b - a;
+    let l2 = ab.norm_squared();
+    if l2 > 0.0 {
+        ((q - a).dot(&ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    }
+}
+
 /// Distance from `q` to the segment `ab` (to `a` when the segment has no length).
 ///
 /// ```
@@ -21,14 +33,7 @@ pub fn pt(x: f64, y: f64) -> Point {
 /// assert_eq!(segment_distance(&pt(0.0, 0.0), &pt(4.0, 0.0), &pt(7.0, 4.0)), 5.0);
 /// ```
 pub fn segment_distance(a: &Point, b: &Point, q: &Point) -> f64 {
-    let ab = b - a;
-    let l2 = ab.norm_squared();
-    let t = if l2 > 0.0 {
-        ((q - a).dot(&ab) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (a + ab * t - q).norm()
+    (a + (b - a) * segment_param(a, b, q) - q).norm()
 }
 
 /// Twice the signed area of the triangle `a b c` (positive when `a b c` turns

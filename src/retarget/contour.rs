@@ -2,7 +2,7 @@
 
 use nalgebra::Vector2;
 
-use crate::geom::{pt, Point};
+use crate::geom::{pt, segment_param, Point};
 
 /// A closed contour through the boundary pixels' centres, parameterised by arc length
 /// `s ∈ [0, total)` from its first pixel (any real `s` is taken modulo `total`).
@@ -183,14 +183,8 @@ impl Curve {
         let mut best = (0.0, f64::INFINITY);
         for i in 0..n {
             let (a, b) = (self.pts[i], self.pts[(i + 1) % n]);
-            let ab = b - a;
-            let l2 = ab.norm_squared();
-            let t = if l2 > 0.0 {
-                ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let d = (a + ab * t - p).norm();
+            let t = segment_param(&a, &b, p);
+            let d = (a + (b - a) * t - p).norm();
             if d < best.1 {
                 best = (self.cum[i] + t * (self.cum[i + 1] - self.cum[i]), d);
             }

@@ -11,7 +11,7 @@
 //!   by [`Pose::height_px`].
 
 use super::rng::{hash_unit, value_noise};
-use crate::geom::{pt, Point};
+use crate::geom::{pt, segment_distance, Point};
 use image::{GrayImage, RgbImage};
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
@@ -560,17 +560,6 @@ fn unit_or(v: Vector2<f64>, fallback: Vector2<f64>) -> Vector2<f64> {
     }
 }
 
-fn seg_dist(p: Point, a: Point, b: Point) -> f64 {
-    let ab = b - a;
-    let l2 = ab.norm_squared();
-    let t = if l2 > 0.0 {
-        ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (p - (a + ab * t)).norm()
-}
-
 impl Part {
     fn capsule(a: Point, b: Point, ra: f64, rb: f64, mat: Mat, mat2: Mat, split: f64) -> Part {
         let fv = unit_or(b - a, Vector2::new(0.0, 1.0));
@@ -703,7 +692,7 @@ fn quad_sd(v: &[Point; 4], p: Point) -> f64 {
     } else {
         let mut d = f64::INFINITY;
         for i in 0..4 {
-            d = d.min(seg_dist(p, v[i], v[(i + 1) % 4]));
+            d = d.min(segment_distance(&v[i], &v[(i + 1) % 4], &p));
         }
         d
     }
