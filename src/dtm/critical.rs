@@ -120,26 +120,14 @@ impl Moments {
 /// Centroid of the contour polygon (area centroid; the mean of the points when the
 /// polygon has no area).
 pub(crate) fn centroid(contour: &[[i32; 2]]) -> Point {
-    let n = contour.len();
-    let (ox, oy) = (contour[0][0] as f64, contour[0][1] as f64);
-    let (mut a2, mut cx, mut cy) = (0.0, 0.0, 0.0);
-    let (mut mx, mut my) = (0.0, 0.0);
-    for i in 0..n {
-        let (px, py) = (contour[i][0] as f64 - ox, contour[i][1] as f64 - oy);
-        let j = (i + 1) % n;
-        let (qx, qy) = (contour[j][0] as f64 - ox, contour[j][1] as f64 - oy);
-        let c = px * qy - qx * py;
-        a2 += c;
-        cx += (px + qx) * c;
-        cy += (py + qy) * c;
-        mx += px;
-        my += py;
+    if let Some(m) = Moments::of(contour) {
+        return m.centre;
     }
-    if a2.abs() > 1e-9 {
-        pt(ox + cx / (3.0 * a2), oy + cy / (3.0 * a2))
-    } else {
-        pt(ox + mx / n as f64, oy + my / n as f64)
-    }
+    let n = contour.len().max(1) as f64;
+    let (sx, sy) = contour
+        .iter()
+        .fold((0.0, 0.0), |a, q| (a.0 + q[0] as f64, a.1 + q[1] as f64));
+    pt(sx / n, sy / n)
 }
 
 /// Critical point detection on an ordered closed contour (see the module docs).

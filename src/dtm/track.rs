@@ -1277,13 +1277,13 @@ impl DtmTracker {
     /// Returns the weight given to the moved reference positions (0 = none, 1 =
     /// fully rigid).
     fn snap_rigid(&mut self, contour: &[[i32; 2]]) -> f64 {
-        let (Some(r), Some(c)) = (self.ref_moments, Moments::of(contour)) else {
-            return 0.0;
-        };
         let n = contour.len();
         if n < 8 || self.ring.len() < 3 || self.reference.is_none() {
             return 0.0;
         }
+        let (Some(r), Some(c)) = (self.ref_moments, Moments::of(contour)) else {
+            return 0.0;
+        };
         let off = self.cfg.boundary_offset_px;
         let shift = c.centre - r.centre;
         let translation = Affine {
