@@ -149,11 +149,25 @@ fn ring_linear_parts(
     now: &[Point],
 ) -> Vec<Option<Matrix2<f64>>> {
     let n = p0.len().min(now.len());
-    let mut around: Vec<Vec<usize>> = vec![Vec::new(); n];
+    // The triangles around each vertex, flat: `around[start[v]..start[v + 1]]`.
+    let mut start = vec![0usize; n + 1];
+    for t in tris {
+        for &v in t {
+            if v < n {
+                start[v + 1] += 1;
+            }
+        }
+    }
+    for v in 0..n {
+        start[v + 1] += start[v];
+    }
+    let mut fill = start.clone();
+    let mut around = vec![0usize; start[n]];
     for (k, t) in tris.iter().enumerate() {
         for &v in t {
             if v < n {
-                around[v].push(k);
+                around[fill[v]] = k;
+                fill[v] += 1;
             }
         }
     }
@@ -164,7 +178,12 @@ fn ring_linear_parts(
         .map(|(k, t)| {
             ring.clear();
             for &v in t {
-                for &u in around.get(v).into_iter().flatten() {
+                let near = if v < n {
+                    &around[start[v]..start[v + 1]]
+                } else {
+                    &[][..]
+                };
+                for &u in near {
                     for &w in &tris[u] {
                         if w < n && stamp[w] != k {
                             stamp[w] = k;
