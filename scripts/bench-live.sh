@@ -8,6 +8,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 secs=${1:-20}
 scripts/setup-debian.sh
+export PATH="$HOME/.cargo/bin:$PATH"
 cargo build --release --quiet
 bin=$PWD/target/release/dtm-retarget
 dir=target/bench-live

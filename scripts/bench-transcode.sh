@@ -7,6 +7,7 @@ cd "$(dirname "$0")/.."
 preset=${1:-veryfast}
 crf=${2:-18}
 scripts/setup-debian.sh
+export PATH="$HOME/.cargo/bin:$PATH"
 cargo build --release --quiet
 bin=target/release/dtm-retarget
 dir=target/bench-transcode

@@ -3,4 +3,5 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup-debian.sh
+export PATH="$HOME/.cargo/bin:$PATH"
 cargo run --release --quiet -- demo --output-dir demo-output --stats "$@"

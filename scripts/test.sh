@@ -6,6 +6,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup-debian.sh
+export PATH="$HOME/.cargo/bin:$PATH"
 DTM_VTEST=$(scripts/fetch-footage.sh)
 export DTM_VTEST DTM_REQUIRE_FOOTAGE=1
 cargo test --all-targets "$@"
