@@ -320,9 +320,9 @@ fn check(name: &str, motion: Motion, frames: u32, min_iou: f64, min_psnr: f64) {
     }
 }
 
-// The issue's targets (docs/RETARGET.md). Wave meets it (measured 0.922 / 0.923, PSNR
-// 31.6 / 29.7 dB); Dance does not yet (0.875): the arms end a few pixels short and
-// rotated. The translation target (0.97, `whole_body_translation_is_reproduced`
+// The issue's targets (docs/RETARGET.md). Wave meets it (measured 0.921 / 0.921, PSNR
+// 31.6 / 30.0 dB); Dance does not yet (0.888 / 0.887 with the legs turned about their
+// hips, 0.875 before): the arms end a few pixels short and rotated. The translation target (0.97, `whole_body_translation_is_reproduced`
 // below) is met: 0.975 / 0.973 (the tracker's rigid snap and the softened matte;
 // perfect tracking 0.977). Run the ignored one with
 // `cargo test --test retarget_truth -- --ignored --nocapture`.
@@ -333,7 +333,7 @@ fn wave_matches_the_truth() {
 }
 
 #[test]
-#[ignore = "issue 4 target (mean IoU >= 0.9) not met yet: measured 0.875"]
+#[ignore = "issue 4 target (mean IoU >= 0.9) not met yet: measured 0.888"]
 fn dance_matches_the_truth() {
     check("dance", Motion::Dance, 64, MIN_MEAN_IOU, MIN_PSNR_DB);
 }
@@ -343,7 +343,7 @@ fn dance_matches_the_truth() {
 
 #[test]
 fn dance_does_not_regress() {
-    check("dance", Motion::Dance, 64, 0.85, 27.0);
+    check("dance", Motion::Dance, 64, 0.87, 27.0);
 }
 
 #[test]
@@ -676,16 +676,20 @@ fn articulated_perfect_tracking(
     report(name, &run, &still, 1)
 }
 
-/// Measured: Wave 0.888, Dance 0.883 (both methods; 0.77 / 0.75 before the whole-body
-/// prior and the 1-ring motions) — on Dance above the real tracker's 0.874, on Wave
-/// below its 0.920: with the reference triangles kept, the triangles around a shoulder
-/// shear without bound as the arm rises, where the tracker re-triangulates
-/// (docs/RETARGET.md).
+/// Measured: Wave 0.892, Dance 0.910 (both methods; 0.77 / 0.75 before the whole-body
+/// prior and the 1-ring motions, 0.892 / 0.884 before the legs turned about their
+/// hips) — on Dance above the real tracker's 0.888, so the transfer and the warp reach
+/// the target when the tracking is exact; on Wave below the tracker's 0.921: with the
+/// reference triangles kept, the triangles around a shoulder shear without bound as the
+/// arm rises, where the tracker re-triangulates (docs/RETARGET.md).
 #[test]
 fn wave_and_dance_with_perfect_tracking() {
-    for (name, motion) in [("wave*", Motion::Wave), ("dance*", Motion::Dance)] {
+    for (name, motion, min) in [
+        ("wave*", Motion::Wave, 0.87),
+        ("dance*", Motion::Dance, 0.9),
+    ] {
         for (m, s) in articulated_perfect_tracking(name, motion, 64) {
-            assert!(s.mean_iou >= 0.85, "{name} {m:?}: {s:?}");
+            assert!(s.mean_iou >= min, "{name} {m:?}: {s:?}");
         }
     }
 }

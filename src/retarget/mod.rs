@@ -35,7 +35,10 @@
 //!    An affine motion of the whole performer is therefore reproduced exactly: the
 //!    subject moves by the conjugated map `p ↦ c′ + kT + A(p − c′)` (`c′` = the
 //!    subject's root node). Optional causal smoothing (one-euro filter) acts on the
-//!    decomposed parameters.
+//!    decomposed parameters. Beyond the paper, the legs (the DTM's branches attached
+//!    below the root) are then turned about their hips: each leg vertex follows the
+//!    rotation and scale of its vector to the hip (`lower_limb_pivot`; exact for
+//!    whole-body affine motions too).
 //!
 //! Vertices born during tracking get a reference position by pulling them back through
 //! the nearest triangle's motion, then a still position by the same barycentric
@@ -82,6 +85,7 @@
 mod contour;
 mod correspond;
 mod filter;
+mod limbs;
 mod motion;
 
 #[cfg(test)]
@@ -163,6 +167,12 @@ pub struct RetargetConfig {
     /// the whole-body motion; `s` is this fraction of the performer's size (as
     /// `size_measure` measures it: the silhouette's height by default).
     pub whole_body_prior_scale_frac_size: f64,
+    /// The lower limbs (branches of the DTM attached below the root node) turn about
+    /// their hips: each of their vertices is placed by the rotation and scale of its
+    /// vector to the hip, blended with the least-squares position by this weight
+    /// (0 = off, 1 = fully). Off while `smoothing` is on (it works on the unsmoothed
+    /// positions).
+    pub lower_limb_pivot: f64,
 }
 
 impl Default for RetargetConfig {
@@ -183,6 +193,7 @@ impl Default for RetargetConfig {
             smoothing_derivative_cutoff_per_frame: 0.1,
             whole_body_prior: 0.2,
             whole_body_prior_scale_frac_size: 0.03,
+            lower_limb_pivot: 1.0,
         }
     }
 }
@@ -233,6 +244,7 @@ impl Validate for RetargetConfig {
             0.001,
             1.0,
         );
+        c.range(&k("lower_limb_pivot"), self.lower_limb_pivot, 0.0, 1.0);
         // `size_measure` and `smoothing` are enums: serde already rejects anything else.
     }
 }

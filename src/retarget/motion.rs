@@ -9,6 +9,7 @@ use nalgebra::{Cholesky, DMatrix, Dyn, Matrix2, Vector2};
 use super::contour::Curve;
 use super::correspond::{correspond_full, Repair};
 use super::filter::{OneEuro, OneEuroParams};
+use super::limbs::{branches_into, place_about_hip, BodyMotion, Branch, BranchScratch};
 use super::{RetargetConfig, RetargetError, Smoothing, SubjectDtm};
 use crate::dtm::DtmFrame;
 use crate::geom::{cross, pt, segment_distance, Affine, Point};
@@ -338,6 +339,10 @@ pub struct Retargeter {
     filters: HashMap<[u32; 3], TriFilter>,
     t_filter: [OneEuro; 2],
     pose: SubjectPose,
+    branch_scratch: BranchScratch,
+    branches: Vec<Branch>,
+    core_weight: Vec<f64>,
+    core_closeness: Vec<f64>,
 }
 
 impl std::fmt::Debug for Retargeter {
@@ -396,6 +401,10 @@ impl Retargeter {
             filters: HashMap::new(),
             t_filter: [OneEuro::default(); 2],
             pose: SubjectPose::default(),
+            branch_scratch: BranchScratch::default(),
+            branches: Vec::new(),
+            core_weight: Vec::new(),
+            core_closeness: Vec::new(),
         })
     }
 
@@ -670,6 +679,54 @@ impl Retargeter {
                 q = s0[i];
             }
             self.pose.now.push(q);
+        }
+        // 6. The lower limbs turn about their hips (limbs.rs), relative to the motion of
+        //    the body without its branches (limbs and head).
+        let limbs = self.cfg.lower_limb_pivot > 0.0 && self.cfg.smoothing == Smoothing::None;
+        if let (true, Some(r), false) = (limbs, root, p0 == pnow) {
+            branches_into(&tris, &mut self.branch_scratch, &mut self.branches);
+            self.core_weight.clear();
+            self.core_weight.resize(n, 1.0);
+            for b in &self.branches {
+                for &v in &b.verts {
+                    self.core_weight[v] = 0.0;
+                }
+            }
+            let core = Affine::fit_robust(
+                &p0,
+                &pnow,
+                &self.core_weight,
+                self.cfg.whole_body_prior_scale_frac_size * self.performer_size,
+                WHOLE_BODY_ROUNDS,
+                &mut self.core_closeness,
+            );
+            let (cp, cs) = (
+                centroid3(&tri_pts(&p0, &tris[r])),
+                centroid3(&tri_pts(&s0, &tris[r])),
+            );
+            if let Some(core) = core {
+                let body = BodyMotion {
+                    a: core.a,
+                    t: core.t,
+                    tw: (core.apply(&cp) - cp) * self.k,
+                    cs,
+                };
+                for b in &self.branches {
+                    let [ca, cb] = b.chord;
+                    if 0.5 * (p0[ca].y + p0[cb].y) > cp.y {
+                        place_about_hip(
+                            b,
+                            &p0,
+                            &pnow,
+                            &s0,
+                            &body,
+                            self.k,
+                            self.cfg.lower_limb_pivot,
+                            &mut self.pose.now,
+                        );
+                    }
+                }
+            }
         }
         self.pose.ids = ids;
         self.pose.still = s0;
