@@ -19,111 +19,12 @@
 
 use nalgebra::{Matrix2, Vector2};
 
+pub(crate) use crate::dtm::{branches_into, Branch, BranchScratch};
 use crate::geom::{pt, Point};
-
-/// Branches with fewer triangles are bumps of the outline, not limbs.
-const MIN_BRANCH_TRIANGLES: usize = 3;
 
 /// A vertex closer than this to its hip (px) keeps its least-squares position: its
 /// vector's angle is not defined well enough.
 const MIN_ARM_PX: f64 = 1.0;
-
-/// One branch: the chord's two vertices and the branch's other vertices (indices into
-/// the frame's vertices).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub(crate) struct Branch {
-    pub chord: [usize; 2],
-    pub verts: Vec<usize>,
-}
-
-/// Reusable buffers of [`branches_into`].
-#[derive(Clone, Debug, Default)]
-pub(crate) struct BranchScratch {
-    keys: Vec<(usize, usize, usize)>,
-    /// Up to three neighbours of each triangle, with the shared edge.
-    adj: Vec<[(usize, usize, usize); 3]>,
-    degree: Vec<usize>,
-    comp: Vec<bool>,
-    stack: Vec<usize>,
-    members: Vec<usize>,
-}
-
-const NO: usize = usize::MAX;
-
-/// The branches of `tris` (vertex indices). Triangles sharing an edge are neighbours;
-/// an edge shared by more than two triangles (a folded DTM) links none of them.
-pub(crate) fn branches_into(tris: &[[usize; 3]], s: &mut BranchScratch, out: &mut Vec<Branch>) {
-    out.clear();
-    let nt = tris.len();
-    s.keys.clear();
-    for (k, t) in tris.iter().enumerate() {
-        for e in 0..3 {
-            let (a, b) = (t[e], t[(e + 1) % 3]);
-            s.keys.push((a.min(b), a.max(b), k));
-        }
-    }
-    s.keys.sort_unstable();
-    s.adj.clear();
-    s.adj.resize(nt, [(NO, NO, NO); 3]);
-    s.degree.clear();
-    s.degree.resize(nt, 0);
-    let mut i = 0;
-    while i < s.keys.len() {
-        let mut j = i + 1;
-        while j < s.keys.len() && s.keys[j].0 == s.keys[i].0 && s.keys[j].1 == s.keys[i].1 {
-            j += 1;
-        }
-        if j - i == 2 {
-            let (a, b, t1) = s.keys[i];
-            let t2 = s.keys[i + 1].2;
-            for (x, y) in [(t1, t2), (t2, t1)] {
-                if s.degree[x] < 3 {
-                    s.adj[x][s.degree[x]] = (y, a, b);
-                }
-                s.degree[x] += 1;
-            }
-        }
-        i = j;
-    }
-    s.comp.clear();
-    s.comp.resize(nt, false);
-    for start in 0..nt {
-        if s.degree[start] >= 3 || s.comp[start] {
-            continue;
-        }
-        s.stack.clear();
-        s.stack.push(start);
-        s.comp[start] = true;
-        s.members.clear();
-        let mut chord = None;
-        let mut chords = 0;
-        while let Some(k) = s.stack.pop() {
-            s.members.push(k);
-            for &(j, a, b) in s.adj[k].iter().take(s.degree[k].min(3)) {
-                if s.degree[j] >= 3 {
-                    chords += 1;
-                    chord = Some([a, b]);
-                } else if !s.comp[j] {
-                    s.comp[j] = true;
-                    s.stack.push(j);
-                }
-            }
-        }
-        let Some(chord) = chord else { continue };
-        if chords != 1 || s.members.len() < MIN_BRANCH_TRIANGLES {
-            continue;
-        }
-        let mut verts: Vec<usize> = s
-            .members
-            .iter()
-            .flat_map(|&k| tris[k])
-            .filter(|v| !chord.contains(v))
-            .collect();
-        verts.sort_unstable();
-        verts.dedup();
-        out.push(Branch { chord, verts });
-    }
-}
 
 /// The whole body's motion, as the transfer sees it: the performer's affine motion
 /// `p ↦ A p + t` and, for the subject, `s ↦ s + tw + (A − I)(s − cs)`.
