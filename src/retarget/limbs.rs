@@ -14,8 +14,10 @@
 //! is the performer's (a wider or narrower pelvis on the subject puts the legs a pixel
 //! or two too far out); here the hip's own motion is the whole body's at the subject's
 //! hip plus `k` × the performer's hip's deviation from it, and the leg turns about it.
-//! Relative to the whole body's affine motion `A`, so that a whole-body affine motion
-//! is still reproduced exactly.
+//! "The body" here is a robust affine fit `A` of the motion of the vertices outside all
+//! branches (the torso: the legs and arms moving on their own do not pull it); the legs'
+//! rotations are taken relative to `A` and `A` is applied again on the subject, so that
+//! a whole-body affine motion is still reproduced exactly.
 
 use nalgebra::{Matrix2, Vector2};
 
