@@ -613,3 +613,92 @@ fn scaling_and_turning_is_followed() {
     assert!(mean <= 3.0, "mean error {mean:.2} px");
     assert!(worst <= 12.0, "worst error {worst:.2} px");
 }
+
+/// A turning forearm's vertices stay on their material points: on the Dance clip, the
+/// tracked positions of the reference vertices nearest to the forearms, against their
+/// reference positions moved rigidly with their bones. Translation-only patch matching
+/// let them creep around the rounded hand ends and slide along the forearm (mean 5.5
+/// px); re-anchoring the limbs' curved stretches to the reference contour keeps them
+/// within ≈ 2 px (docs/DTM.md).
+#[test]
+fn turning_forearms_do_not_creep() {
+    use dtm_retarget::scene::{joints, Joint, Pose};
+    let (w, h) = (320u32, 240u32);
+    let mut cfg = SceneConfig::small_test();
+    cfg.width = w;
+    cfg.height = h;
+    cfg.motion = Motion::Dance;
+    cfg.still_frames = None;
+    cfg.absent_frames = None;
+    cfg.empty_frames = 0;
+    let scene = Scene::new(cfg.clone());
+    let bones = |pose: &Pose| {
+        let j = joints(&cfg.figure, pose);
+        let at = |k: Joint| j.iter().find(|(q, _)| *q == k).expect("joint").1;
+        [
+            (Joint::Pelvis, Joint::Neck),
+            (Joint::Neck, Joint::Head),
+            (Joint::LeftShoulder, Joint::LeftElbow),
+            (Joint::LeftElbow, Joint::LeftHand),
+            (Joint::RightShoulder, Joint::RightElbow),
+            (Joint::RightElbow, Joint::RightHand),
+            (Joint::LeftHip, Joint::LeftKnee),
+            (Joint::LeftKnee, Joint::LeftAnkle),
+            (Joint::RightHip, Joint::RightKnee),
+            (Joint::RightKnee, Joint::RightAnkle),
+        ]
+        .map(|(a, b)| (at(a), at(b)))
+    };
+    let seg_dist = |p: Point, (a, b): (Point, Point)| {
+        let ab = b - a;
+        let t = ((p - a).dot(&ab) / ab.norm_squared().max(1e-12)).clamp(0.0, 1.0);
+        (p - (a + ab * t)).norm()
+    };
+    let scfg = SilhouetteConfig::default();
+    let mut tracker = DtmTracker::new(&DtmConfig::default());
+    let mut mask = GrayImage::new(w, h);
+    // Reference: each vertex's position and bone, and the bones then.
+    let mut reference: Option<(HashMap<u32, (Point, usize)>, [(Point, Point); 10])> = None;
+    let (mut sum, mut count) = (0.0, 0usize);
+    for i in 0..64 {
+        let pose = scene.pose_at(i).expect("performer in view");
+        figure_mask_into(&cfg.figure, &pose, &mut mask);
+        let sil = Silhouette::from_mask(&mask, &scfg);
+        let f = tracker.update(sil.as_ref());
+        let b1 = bones(&pose);
+        if f.is_reference && reference.is_none() {
+            let owner = f
+                .vertices
+                .iter()
+                .map(|v| {
+                    let bi = (0..10)
+                        .min_by(|&x, &y| seg_dist(v.pos, b1[x]).total_cmp(&seg_dist(v.pos, b1[y])))
+                        .expect("bones");
+                    (v.id, (v.pos, bi))
+                })
+                .collect();
+            reference = Some((owner, b1));
+            continue;
+        }
+        let Some((owner, b0)) = reference.as_ref() else {
+            continue;
+        };
+        for v in &f.vertices {
+            let Some(&(p0, bi)) = owner.get(&v.id) else {
+                continue;
+            };
+            if bi != 3 && bi != 5 {
+                continue;
+            }
+            let ((a0, e0), (a1, e1)) = (b0[bi], b1[bi]);
+            let (u0, u1) = (e0 - a0, e1 - a1);
+            let r = nalgebra::Rotation2::new(u1.y.atan2(u1.x) - u0.y.atan2(u0.x));
+            sum += (v.pos - (a1 + r * (p0 - a0))).norm();
+            count += 1;
+        }
+    }
+    let mean = sum / count.max(1) as f64;
+    eprintln!("turning forearms: mean material error {mean:.2} px over {count} vertex-frames");
+    assert!(count > 300, "{count} forearm vertex-frames");
+    assert!(mean <= 3.5, "mean forearm error {mean:.2} px");
+}

@@ -320,9 +320,10 @@ fn check(name: &str, motion: Motion, frames: u32, min_iou: f64, min_psnr: f64) {
     }
 }
 
-// The issue's targets (docs/RETARGET.md). Wave meets it (measured 0.921 / 0.921, PSNR
-// 31.6 / 30.0 dB); Dance does not yet (0.888 / 0.887 with the legs turned about their
-// hips, 0.875 before): the arms end a few pixels short and rotated. The translation target (0.97, `whole_body_translation_is_reproduced`
+// The issue's targets (docs/RETARGET.md). Wave meets it (measured 0.923 / 0.925, PSNR
+// 31.6 / 30.7 dB); Dance does not yet (0.880 / 0.881 here, 0.89 averaged over seven
+// performer sizes; 0.875 at the end of session 5): the arms end a few pixels short and
+// rotated. The translation target (0.97, `whole_body_translation_is_reproduced`
 // below) is met: 0.975 / 0.973 (the tracker's rigid snap and the softened matte;
 // perfect tracking 0.977). Run the ignored one with
 // `cargo test --test retarget_truth -- --ignored --nocapture`.
@@ -333,7 +334,7 @@ fn wave_matches_the_truth() {
 }
 
 #[test]
-#[ignore = "issue 4 target (mean IoU >= 0.9) not met yet: measured 0.888"]
+#[ignore = "issue 4 target (mean IoU >= 0.9) not met yet: measured 0.880"]
 fn dance_matches_the_truth() {
     check("dance", Motion::Dance, 64, MIN_MEAN_IOU, MIN_PSNR_DB);
 }
@@ -678,8 +679,8 @@ fn articulated_perfect_tracking(
 
 /// Measured: Wave 0.892, Dance 0.910 (both methods; 0.77 / 0.75 before the whole-body
 /// prior and the 1-ring motions, 0.892 / 0.884 before the legs turned about their
-/// hips) — on Dance above the real tracker's 0.888, so the transfer and the warp reach
-/// the target when the tracking is exact; on Wave below the tracker's 0.921: with the
+/// hips) — on Dance above the real tracker's 0.880, so the transfer and the warp reach
+/// the target when the tracking is exact; on Wave below the tracker's 0.923: with the
 /// reference triangles kept, the triangles around a shoulder shear without bound as the
 /// arm rises, where the tracker re-triangulates (docs/RETARGET.md).
 #[test]

@@ -32,7 +32,7 @@
 //!    re-triangulated. Vertex identities persist through re-triangulation.
 
 use super::critical::{boundary_point, centroid, contour_area, refine_spans, Decimator, Moments};
-use super::graph::stick_figure_with;
+use super::graph::{branches_into, stick_figure_with, Branch, BranchScratch};
 use super::triangulate::{find_intersection, simplify_ring, triangulate_into};
 use super::{
     critical_points_into, CriticalPoints, CriticalScratch, DtmConfig, DtmFrame, TrackState,
@@ -115,6 +115,13 @@ const RIGID_SIMILARITY_GAIN_PX: f64 = 0.05;
 
 /// ICP iterations of the patch measurement (at most).
 const PATCH_ITERATIONS: usize = 6;
+
+/// A limb's vertex on a curved stretch is re-anchored to the reference when its
+/// reference patch, moved rigidly, fits the current outline within this RMS, pixels
+/// (docs/DTM.md: 1.2 of 0.5–2 measured).
+const ANCHOR_MAX_RMS_PX: f64 = 1.2;
+/// Rigid ICP iterations of the re-anchoring.
+const ANCHOR_ITERATIONS: usize = 8;
 
 /// `i` modulo `n` (n > 0), without a division in the common in-range case.
 #[inline(always)]
@@ -329,6 +336,15 @@ pub struct DtmTracker {
     prev_centroid: Option<Point>,
     /// The reference silhouette's moments (for the rigid snap).
     ref_moments: Option<Moments>,
+    /// The reference frame's contour, and each reference vertex's index on it (by id).
+    ref_contour: Vec<[i32; 2]>,
+    ref_cidx: Vec<(u32, usize)>,
+    branch_scratch: BranchScratch,
+    branches: Vec<Branch>,
+    in_branch: Vec<bool>,
+    anchor_src: Vec<nalgebra::Vector2<f64>>,
+    anchor_dst: Vec<nalgebra::Vector2<f64>>,
+    anchor_idx: Vec<isize>,
     /// Scratch of the rigid snap: each vertex's moved reference position and index.
     rigid_q: Vec<(Point, usize)>,
     rigid_qs: Vec<(Point, usize)>,
@@ -421,6 +437,14 @@ impl DtmTracker {
             prev_contour: Vec::new(),
             prev_centroid: None,
             ref_moments: None,
+            ref_contour: Vec::new(),
+            ref_cidx: Vec::new(),
+            branch_scratch: BranchScratch::default(),
+            branches: Vec::new(),
+            in_branch: Vec::new(),
+            anchor_src: Vec::new(),
+            anchor_dst: Vec::new(),
+            anchor_idx: Vec::new(),
             rigid_q: Vec::new(),
             rigid_qs: Vec::new(),
             shape: Vec::new(),
@@ -555,10 +579,127 @@ impl DtmTracker {
         &self.frame
     }
 
+    /// A limb's rounded end turns as the limb moves, and a translation-only patch
+    /// match lets its vertices creep around it (≈ 0.5 px per frame on a turning
+    /// forearm). Each patch-measured vertex of a branch (a limb, `dtm::graph`) on a
+    /// curved stretch that was in the reference DTM is matched again from the
+    /// *reference* contour: its reference patch is laid onto the current outline by a
+    /// rigid ICP (rotation and translation), and where that fits within
+    /// [`ANCHOR_MAX_RMS_PX`] the vertex goes to the contour point nearest its moved
+    /// reference position. Anchored to the reference, the error cannot accumulate.
+    fn anchor_limb_ends(&mut self, contour: &[[i32; 2]]) {
+        let (n, m) = (contour.len(), self.ring.len());
+        let h = PATCH_HALF as isize;
+        if self.reference.is_none()
+            || self.ref_contour.len() <= 2 * PATCH_HALF
+            || n <= 2 * PATCH_HALF
+        {
+            return;
+        }
+        branches_into(&self.tris, &mut self.branch_scratch, &mut self.branches);
+        self.in_branch.clear();
+        self.in_branch.resize(m, false);
+        for b in &self.branches {
+            for &v in &b.verts {
+                if v < m {
+                    self.in_branch[v] = true;
+                }
+            }
+        }
+        let off = self.cfg.boundary_offset_px;
+        let at = |c: &[[i32; 2]], k: isize| {
+            let q = c[wrap(k, c.len() as isize)];
+            nalgebra::Vector2::new(f64::from(q[0]), f64::from(q[1]))
+        };
+        let rot = |th: f64, d: nalgebra::Vector2<f64>| {
+            let (sn, cs) = th.sin_cos();
+            nalgebra::Vector2::new(cs * d.x - sn * d.y, sn * d.x + cs * d.y)
+        };
+        for i in 0..m {
+            let j = self.shape[i];
+            if j == NONE || !self.in_branch[i] || patch_direction(contour, j).0 {
+                continue;
+            }
+            let id = self.ring[i].id;
+            let Ok(k) = self.ref_cidx.binary_search_by_key(&id, |x| x.0) else {
+                continue;
+            };
+            let rc = self.ref_cidx[k].1 as isize;
+            self.anchor_src.clear();
+            self.anchor_idx.clear();
+            let mut s = -h;
+            while s <= h {
+                self.anchor_src.push(at(&self.ref_contour, rc + s));
+                self.anchor_idx.push(j as isize + s);
+                s += PATCH_STRIDE as isize;
+            }
+            let ns = self.anchor_src.len();
+            let c0 = self.anchor_src[ns / 2];
+            // Start: the turn between the two patches' end-to-end directions, the
+            // centre on the current match.
+            let u0 = self.anchor_src[ns - 1] - self.anchor_src[0];
+            let u1 = at(contour, j as isize + h) - at(contour, j as isize - h);
+            let mut th = (u0.x * u1.y - u0.y * u1.x).atan2(u0.dot(&u1));
+            let mut t = at(contour, j as isize) - c0;
+            let mut rms = f64::INFINITY;
+            for _ in 0..ANCHOR_ITERATIONS {
+                self.anchor_dst.clear();
+                let mut se = 0.0;
+                for (p, idx) in self.anchor_src.iter().zip(self.anchor_idx.iter_mut()) {
+                    let x = c0 + rot(th, p - c0) + t;
+                    let mut best = (f64::INFINITY, *idx);
+                    for dj in -(PATCH_SEARCH as isize)..=PATCH_SEARCH as isize {
+                        let d = (at(contour, *idx + dj) - x).norm_squared();
+                        if d < best.0 {
+                            best = (d, *idx + dj);
+                        }
+                    }
+                    *idx = best.1;
+                    se += best.0;
+                    self.anchor_dst.push(at(contour, best.1));
+                }
+                rms = (se / ns as f64).sqrt();
+                // The rigid motion that lays the reference patch on those points.
+                let pm = self.anchor_src.iter().sum::<nalgebra::Vector2<f64>>() / ns as f64;
+                let qm = self.anchor_dst.iter().sum::<nalgebra::Vector2<f64>>() / ns as f64;
+                let (mut sc, mut ss) = (0.0, 0.0);
+                for (p, q) in self.anchor_src.iter().zip(&self.anchor_dst) {
+                    let (a, b) = (p - pm, q - qm);
+                    sc += a.dot(&b);
+                    ss += a.x * b.y - a.y * b.x;
+                }
+                th = ss.atan2(sc);
+                t = qm - (c0 + rot(th, pm - c0));
+            }
+            if !(rms <= ANCHOR_MAX_RMS_PX) {
+                continue;
+            }
+            let q = Point::from(c0 + rot(th, self.ring[i].refp.coords - c0) + t);
+            if !finite(&q) || (q - boundary_point(contour, j, off)).norm() > PATCH_HALF as f64 {
+                continue;
+            }
+            let mut best = (f64::INFINITY, j);
+            for dj in -(h + 2)..=(h + 2) {
+                let jj = wrap(j as isize + dj, n as isize);
+                let e = (boundary_point(contour, jj, off) - q).norm_squared();
+                if e < best.0 {
+                    best = (e, jj);
+                }
+            }
+            self.shape[i] = best.1;
+        }
+    }
+
     fn take_reference(&mut self) {
         for v in &mut self.ring {
             v.refp = v.pos;
         }
+        self.ref_contour.clear();
+        self.ref_contour.extend_from_slice(&self.prev_contour);
+        self.ref_cidx.clear();
+        self.ref_cidx
+            .extend(self.ring.iter().map(|v| (v.id, v.cidx)));
+        self.ref_cidx.sort_unstable();
         self.ref_moments = Moments::of(&self.prev_contour);
         for t in &mut self.frame.triangles {
             t.motion_ref = Affine::identity();
@@ -905,6 +1046,7 @@ impl DtmTracker {
                     };
                 }
             }
+            self.anchor_limb_ends(contour);
             self.correct_slides(contour, size, trust);
         }
         self.pairs.clear();
