@@ -528,17 +528,23 @@ fn translation_does_not_slide_vertices() {
 /// reference vertices on the outline. Measured: 61 of 67 reference vertices alive,
 /// mean error 2.05 px, max 8.97 px; with a translation-only snap (the tracker alone on
 /// this clip) 55 alive, 6.99 / 16.97 px.
-#[test]
-fn scaling_and_turning_is_followed() {
-    let (w, h) = (320u32, 240u32);
+/// The renderer's performer in `motion` at `w`×`h`, in view in every frame.
+fn scene_in_view(motion: Motion, w: u32, h: u32) -> (SceneConfig, Scene) {
     let mut cfg = SceneConfig::small_test();
     cfg.width = w;
     cfg.height = h;
-    cfg.motion = Motion::Still;
+    cfg.motion = motion;
     cfg.still_frames = None;
     cfg.absent_frames = None;
     cfg.empty_frames = 0;
     let scene = Scene::new(cfg.clone());
+    (cfg, scene)
+}
+
+#[test]
+fn scaling_and_turning_is_followed() {
+    let (w, h) = (320u32, 240u32);
+    let (cfg, scene) = scene_in_view(Motion::Still, w, h);
     let mut m0 = GrayImage::new(w, h);
     figure_mask_into(&cfg.figure, &scene.pose_at(0).expect("pose"), &mut m0);
     let (mut n, mut cx, mut cy) = (0.0, 0.0, 0.0);
@@ -622,60 +628,36 @@ fn scaling_and_turning_is_followed() {
 /// within ≈ 2 px (docs/DTM.md).
 #[test]
 fn turning_forearms_do_not_creep() {
-    use dtm_retarget::scene::{joints, Joint, Pose};
+    use dtm_retarget::geom::segment_distance;
+    use dtm_retarget::scene::bones;
     let (w, h) = (320u32, 240u32);
-    let mut cfg = SceneConfig::small_test();
-    cfg.width = w;
-    cfg.height = h;
-    cfg.motion = Motion::Dance;
-    cfg.still_frames = None;
-    cfg.absent_frames = None;
-    cfg.empty_frames = 0;
-    let scene = Scene::new(cfg.clone());
-    let bones = |pose: &Pose| {
-        let j = joints(&cfg.figure, pose);
-        let at = |k: Joint| j.iter().find(|(q, _)| *q == k).expect("joint").1;
-        [
-            (Joint::Pelvis, Joint::Neck),
-            (Joint::Neck, Joint::Head),
-            (Joint::LeftShoulder, Joint::LeftElbow),
-            (Joint::LeftElbow, Joint::LeftHand),
-            (Joint::RightShoulder, Joint::RightElbow),
-            (Joint::RightElbow, Joint::RightHand),
-            (Joint::LeftHip, Joint::LeftKnee),
-            (Joint::LeftKnee, Joint::LeftAnkle),
-            (Joint::RightHip, Joint::RightKnee),
-            (Joint::RightKnee, Joint::RightAnkle),
-        ]
-        .map(|(a, b)| (at(a), at(b)))
-    };
-    let seg_dist = |p: Point, (a, b): (Point, Point)| {
-        let ab = b - a;
-        let t = ((p - a).dot(&ab) / ab.norm_squared().max(1e-12)).clamp(0.0, 1.0);
-        (p - (a + ab * t)).norm()
+    let (cfg, scene) = scene_in_view(Motion::Dance, w, h);
+    let nearest = |p: Point, b: &[(Point, Point); 10]| {
+        (0..10)
+            .min_by(|&x, &y| {
+                segment_distance(&b[x].0, &b[x].1, &p)
+                    .total_cmp(&segment_distance(&b[y].0, &b[y].1, &p))
+            })
+            .expect("bones")
     };
     let scfg = SilhouetteConfig::default();
     let mut tracker = DtmTracker::new(&DtmConfig::default());
     let mut mask = GrayImage::new(w, h);
     // Reference: each vertex's position and bone, and the bones then.
-    let mut reference: Option<(HashMap<u32, (Point, usize)>, [(Point, Point); 10])> = None;
+    type Owners = HashMap<u32, (Point, usize)>;
+    let mut reference: Option<(Owners, [(Point, Point); 10])> = None;
     let (mut sum, mut count) = (0.0, 0usize);
     for i in 0..64 {
         let pose = scene.pose_at(i).expect("performer in view");
         figure_mask_into(&cfg.figure, &pose, &mut mask);
         let sil = Silhouette::from_mask(&mask, &scfg);
         let f = tracker.update(sil.as_ref());
-        let b1 = bones(&pose);
+        let b1 = bones(&cfg.figure, &pose);
         if f.is_reference && reference.is_none() {
             let owner = f
                 .vertices
                 .iter()
-                .map(|v| {
-                    let bi = (0..10)
-                        .min_by(|&x, &y| seg_dist(v.pos, b1[x]).total_cmp(&seg_dist(v.pos, b1[y])))
-                        .expect("bones");
-                    (v.id, (v.pos, bi))
-                })
+                .map(|v| (v.id, (v.pos, nearest(v.pos, &b1))))
                 .collect();
             reference = Some((owner, b1));
             continue;

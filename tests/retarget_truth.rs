@@ -599,34 +599,10 @@ fn articulated_perfect_tracking(
     motion: Motion,
     frames: u32,
 ) -> Vec<(WarpMethod, Score)> {
-    use dtm_retarget::geom::{Affine, Point};
-    use dtm_retarget::scene::{joints, Joint};
-    const BONES: [(Joint, Joint); 10] = [
-        (Joint::Pelvis, Joint::Neck),
-        (Joint::Neck, Joint::Head),
-        (Joint::LeftShoulder, Joint::LeftElbow),
-        (Joint::LeftElbow, Joint::LeftHand),
-        (Joint::RightShoulder, Joint::RightElbow),
-        (Joint::RightElbow, Joint::RightHand),
-        (Joint::LeftHip, Joint::LeftKnee),
-        (Joint::LeftKnee, Joint::LeftAnkle),
-        (Joint::RightHip, Joint::RightKnee),
-        (Joint::RightKnee, Joint::RightAnkle),
-    ];
+    use dtm_retarget::geom::{segment_distance, Affine, Point};
     let figure = SceneConfig::small_test().figure;
-    let bones = |pose: &Pose| {
-        let j = joints(&figure, pose);
-        let at = |k: Joint| j.iter().find(|(q, _)| *q == k).expect("joint").1;
-        BONES
-            .iter()
-            .map(|&(a, b)| (at(a), at(b)))
-            .collect::<Vec<_>>()
-    };
-    let seg_dist = |p: Point, (a, b): (Point, Point)| {
-        let ab = b - a;
-        let t = ((p - a).dot(&ab) / ab.norm_squared().max(1e-12)).clamp(0.0, 1.0);
-        (p - (a + ab * t)).norm()
-    };
+    let bones = |pose: &Pose| dtm_retarget::scene::bones(&figure, pose);
+    let seg_dist = |p: Point, (a, b): (Point, Point)| segment_distance(&a, &b, &p);
     // Each reference vertex's bone, found at the first call.
     let mut owner: Vec<usize> = Vec::new();
     let run = perfect_tracking(

@@ -671,7 +671,7 @@ impl DtmTracker {
                 th = ss.atan2(sc);
                 t = qm - (c0 + rot(th, pm - c0));
             }
-            if !(rms <= ANCHOR_MAX_RMS_PX) {
+            if rms.is_nan() || rms > ANCHOR_MAX_RMS_PX {
                 continue;
             }
             let q = Point::from(c0 + rot(th, self.ring[i].refp.coords - c0) + t);

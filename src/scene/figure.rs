@@ -471,6 +471,26 @@ pub(crate) fn skeleton(spec: &FigureSpec, pose: &Pose) -> Skeleton {
     }
 }
 
+/// The skeleton's ten bones as segments `(from, to)`: torso (pelvis → neck), neck →
+/// head, then each arm (shoulder → elbow, elbow → hand) and each leg (hip → knee, knee →
+/// ankle), image-left before image-right. For ground truth that moves a point rigidly
+/// with its nearest bone.
+pub fn bones(spec: &FigureSpec, pose: &Pose) -> [(Point, Point); 10] {
+    let s = skeleton(spec, pose);
+    [
+        (s.pelvis, s.neck_base),
+        (s.neck_base, s.head),
+        (s.l_sh, s.l_el),
+        (s.l_el, s.l_hand),
+        (s.r_sh, s.r_el),
+        (s.r_el, s.r_hand),
+        (s.l_hip, s.l_knee),
+        (s.l_knee, s.l_ankle),
+        (s.r_hip, s.r_knee),
+        (s.r_knee, s.r_ankle),
+    ]
+}
+
 /// The skeleton points of `spec` in `pose`, in [`Joint`] declaration order.
 pub fn joints(spec: &FigureSpec, pose: &Pose) -> Vec<(Joint, Point)> {
     let s = skeleton(spec, pose);
@@ -1085,6 +1105,29 @@ mod tests {
         let out = retarget_pose(&pr, &now, &sr);
         assert!((out.root.x - (100.0 + 20.0)).abs() < 1e-9);
         assert!((out.angles.right_elbow - (sr.angles.right_elbow + 0.5)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bones_join_the_joints() {
+        let spec = FigureSpec::performer();
+        let pose = place_standing(&spec, 320, 240, 0.7);
+        let j = joints(&spec, &pose);
+        let at = |k: Joint| j.iter().find(|(q, _)| *q == k).expect("joint").1;
+        let want = [
+            (Joint::Pelvis, Joint::Neck),
+            (Joint::Neck, Joint::Head),
+            (Joint::LeftShoulder, Joint::LeftElbow),
+            (Joint::LeftElbow, Joint::LeftHand),
+            (Joint::RightShoulder, Joint::RightElbow),
+            (Joint::RightElbow, Joint::RightHand),
+            (Joint::LeftHip, Joint::LeftKnee),
+            (Joint::LeftKnee, Joint::LeftAnkle),
+            (Joint::RightHip, Joint::RightKnee),
+            (Joint::RightKnee, Joint::RightAnkle),
+        ];
+        for ((a, b), (ja, jb)) in bones(&spec, &pose).iter().zip(want) {
+            assert_eq!((*a, *b), (at(ja), at(jb)));
+        }
     }
 
     #[test]

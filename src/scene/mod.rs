@@ -27,8 +27,8 @@ pub mod rng;
 
 pub use background::{render_room, RoomStyle};
 pub use figure::{
-    figure_bounds, figure_mask_into, joints, place_standing, render_figure, retarget_pose, Clothes,
-    FigureSpec, Joint, JointAngles, Pose, Proportions, ShirtPattern,
+    bones, figure_bounds, figure_mask_into, joints, place_standing, render_figure, retarget_pose,
+    Clothes, FigureSpec, Joint, JointAngles, Pose, Proportions, ShirtPattern,
 };
 pub use motion::Motion;
 
