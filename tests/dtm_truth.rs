@@ -528,23 +528,11 @@ fn translation_does_not_slide_vertices() {
 /// reference vertices on the outline. Measured: 61 of 67 reference vertices alive,
 /// mean error 2.05 px, max 8.97 px; with a translation-only snap (the tracker alone on
 /// this clip) 55 alive, 6.99 / 16.97 px.
-/// The renderer's performer in `motion` at `w`×`h`, in view in every frame.
-fn scene_in_view(motion: Motion, w: u32, h: u32) -> (SceneConfig, Scene) {
-    let mut cfg = SceneConfig::small_test();
-    cfg.width = w;
-    cfg.height = h;
-    cfg.motion = motion;
-    cfg.still_frames = None;
-    cfg.absent_frames = None;
-    cfg.empty_frames = 0;
-    let scene = Scene::new(cfg.clone());
-    (cfg, scene)
-}
-
 #[test]
 fn scaling_and_turning_is_followed() {
     let (w, h) = (320u32, 240u32);
-    let (cfg, scene) = scene_in_view(Motion::Still, w, h);
+    let cfg = SceneConfig::in_view(w, h, Motion::Still);
+    let scene = Scene::new(cfg.clone());
     let mut m0 = GrayImage::new(w, h);
     figure_mask_into(&cfg.figure, &scene.pose_at(0).expect("pose"), &mut m0);
     let (mut n, mut cx, mut cy) = (0.0, 0.0, 0.0);
@@ -631,7 +619,8 @@ fn turning_forearms_do_not_creep() {
     use dtm_retarget::geom::segment_distance;
     use dtm_retarget::scene::bones;
     let (w, h) = (320u32, 240u32);
-    let (cfg, scene) = scene_in_view(Motion::Dance, w, h);
+    let cfg = SceneConfig::in_view(w, h, Motion::Dance);
+    let scene = Scene::new(cfg.clone());
     let nearest = |p: Point, b: &[(Point, Point); 10]| {
         (0..10)
             .min_by(|&x, &y| {

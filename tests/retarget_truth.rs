@@ -69,13 +69,7 @@ struct Run {
 
 /// Tracks the performer's clip and retargets every frame from the reference on.
 fn run(motion: Motion, frames: u32, subj_ref: &Pose, subj_sil: &Silhouette) -> Run {
-    let mut cfg = SceneConfig::small_test();
-    cfg.width = W;
-    cfg.height = H;
-    cfg.motion = motion;
-    cfg.still_frames = None;
-    cfg.absent_frames = None;
-    cfg.empty_frames = 0;
+    let cfg = SceneConfig::in_view(W, H, motion);
     let scene = Scene::new(cfg.clone());
     let scfg = SilhouetteConfig::default();
     let mut tracker = DtmTracker::new(&DtmConfig::default());
@@ -542,13 +536,7 @@ fn perfect_tracking(
     mut check: impl FnMut(&SubjectPose, &Pose, &Pose, f64),
 ) -> Run {
     let (subj_ref, _still, subj_sil) = subject();
-    let mut cfg = SceneConfig::small_test();
-    cfg.width = W;
-    cfg.height = H;
-    cfg.motion = motion;
-    cfg.still_frames = None;
-    cfg.absent_frames = None;
-    cfg.empty_frames = 0;
+    let cfg = SceneConfig::in_view(W, H, motion);
     let scene = Scene::new(cfg.clone());
     let mut tracker = DtmTracker::new(&DtmConfig::default());
     let mut mask = GrayImage::new(W, H);

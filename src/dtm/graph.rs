@@ -177,7 +177,8 @@ const NO: usize = usize::MAX;
 /// The branches of `tris` (vertex indices). Triangles sharing an edge are neighbours;
 /// an edge shared by more than two triangles (a folded DTM) links none of them.
 pub(crate) fn branches_into(tris: &[[usize; 3]], s: &mut BranchScratch, out: &mut Vec<Branch>) {
-    out.clear();
+    // `out`'s entries (and their vertex lists) are reused frame after frame.
+    let mut found = 0;
     let nt = tris.len();
     s.keys.clear();
     for (k, t) in tris.iter().enumerate() {
@@ -237,14 +238,21 @@ pub(crate) fn branches_into(tris: &[[usize; 3]], s: &mut BranchScratch, out: &mu
         if chords != 1 || s.members.len() < MIN_BRANCH_TRIANGLES {
             continue;
         }
-        let mut verts: Vec<usize> = s
-            .members
-            .iter()
-            .flat_map(|&k| tris[k])
-            .filter(|v| !chord.contains(v))
-            .collect();
-        verts.sort_unstable();
-        verts.dedup();
-        out.push(Branch { chord, verts });
+        if found == out.len() {
+            out.push(Branch::default());
+        }
+        let b = &mut out[found];
+        found += 1;
+        b.chord = chord;
+        b.verts.clear();
+        b.verts.extend(
+            s.members
+                .iter()
+                .flat_map(|&k| tris[k])
+                .filter(|v| !chord.contains(v)),
+        );
+        b.verts.sort_unstable();
+        b.verts.dedup();
     }
+    out.truncate(found);
 }

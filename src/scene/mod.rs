@@ -128,6 +128,21 @@ impl SceneConfig {
             height_fraction: 0.7,
         }
     }
+
+    /// [`SceneConfig::small_test`] at `width`×`height` with `motion`, the performer in
+    /// view in every frame (no empty, still or absent frames): for ground-truth tests
+    /// that track from the first frame.
+    pub fn in_view(width: u32, height: u32, motion: Motion) -> Self {
+        Self {
+            width,
+            height,
+            motion,
+            empty_frames: 0,
+            still_frames: None,
+            absent_frames: None,
+            ..Self::small_test()
+        }
+    }
 }
 
 /// Ground truth for one frame.
