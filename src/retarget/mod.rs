@@ -38,7 +38,12 @@
 //!    decomposed parameters. Beyond the paper, the legs (the DTM's branches attached
 //!    below the root) are then turned about their hips: each leg vertex follows the
 //!    rotation and scale of its vector to the hip (`lower_limb_pivot`; exact for
-//!    whole-body affine motions too).
+//!    whole-body affine motions too). Last, the outline follows the performer's along
+//!    the DTM's boundary ring: a vertex born during tracking moves towards the image
+//!    of its performer position now under the affine map that carries its nearest
+//!    reference vertices along the ring from their performer to their subject
+//!    positions now (`born_vertex_blend`), and a reference vertex a little towards its
+//!    ring neighbours' motion (`ring_blend`; exact for whole-body affine motions).
 //!
 //! Vertices born during tracking get a reference position by pulling them back through
 //! the nearest triangle's motion, then a still position by the same barycentric
@@ -87,6 +92,7 @@ mod correspond;
 mod filter;
 mod limbs;
 mod motion;
+mod ring;
 
 #[cfg(test)]
 mod tests;
@@ -173,6 +179,17 @@ pub struct RetargetConfig {
     /// (0 = off, 1 = fully). Off while `smoothing` is on (it works on the unsmoothed
     /// positions).
     pub lower_limb_pivot: f64,
+    /// A vertex born during tracking moves towards the image of its performer position
+    /// now under the affine map that carries its nearest reference vertices along the
+    /// DTM's ring from their performer to their subject positions now, by this weight
+    /// (0 = its least-squares position, 1 = fully; docs/RETARGET.md). Off while
+    /// `smoothing` is on.
+    pub born_vertex_blend: f64,
+    /// A reference vertex moves towards its ring neighbours' motion (their subject
+    /// motion at its still position plus its own deviation from their performer
+    /// motion) by this weight (0 = off; exact for whole-body affine motions). Off while
+    /// `smoothing` is on.
+    pub ring_blend: f64,
 }
 
 impl Default for RetargetConfig {
@@ -194,6 +211,8 @@ impl Default for RetargetConfig {
             whole_body_prior: 0.2,
             whole_body_prior_scale_frac_size: 0.03,
             lower_limb_pivot: 1.0,
+            born_vertex_blend: 0.75,
+            ring_blend: 0.25,
         }
     }
 }
@@ -245,6 +264,8 @@ impl Validate for RetargetConfig {
             1.0,
         );
         c.range(&k("lower_limb_pivot"), self.lower_limb_pivot, 0.0, 1.0);
+        c.range(&k("born_vertex_blend"), self.born_vertex_blend, 0.0, 1.0);
+        c.range(&k("ring_blend"), self.ring_blend, 0.0, 1.0);
         // `size_measure` and `smoothing` are enums: serde already rejects anything else.
     }
 }

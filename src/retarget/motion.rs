@@ -10,6 +10,7 @@ use super::contour::Curve;
 use super::correspond::{correspond_full, Repair};
 use super::filter::{OneEuro, OneEuroParams};
 use super::limbs::{branches_into, place_about_hip, BodyMotion, Branch, BranchScratch};
+use super::ring::{follow_ring, RingScratch};
 use super::{RetargetConfig, RetargetError, Smoothing, SubjectDtm};
 use crate::dtm::DtmFrame;
 use crate::geom::{cross, pt, segment_distance, Affine, Point};
@@ -343,6 +344,8 @@ pub struct Retargeter {
     branches: Vec<Branch>,
     core_weight: Vec<f64>,
     core_closeness: Vec<f64>,
+    is_ref: Vec<bool>,
+    ring_scratch: RingScratch,
 }
 
 impl std::fmt::Debug for Retargeter {
@@ -405,6 +408,8 @@ impl Retargeter {
             branches: Vec::new(),
             core_weight: Vec::new(),
             core_closeness: Vec::new(),
+            is_ref: Vec::new(),
+            ring_scratch: RingScratch::default(),
         })
     }
 
@@ -727,6 +732,27 @@ impl Retargeter {
                     }
                 }
             }
+        }
+        // 7. The outline follows the performer's along the ring (ring.rs): born vertices
+        //    from the performer's outline now, reference vertices a little towards their
+        //    ring neighbours' motion.
+        let ring = (self.cfg.born_vertex_blend > 0.0 || self.cfg.ring_blend > 0.0)
+            && self.cfg.smoothing == Smoothing::None
+            && p0 != pnow;
+        if ring {
+            self.is_ref.clear();
+            self.is_ref
+                .extend(ids.iter().map(|id| self.subject.positions.contains_key(id)));
+            follow_ring(
+                &self.is_ref,
+                &p0,
+                &pnow,
+                &s0,
+                self.cfg.born_vertex_blend,
+                self.cfg.ring_blend,
+                &mut self.pose.now,
+                &mut self.ring_scratch,
+            );
         }
         self.pose.ids = ids;
         self.pose.still = s0;
