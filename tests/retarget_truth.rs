@@ -298,10 +298,9 @@ fn report(
     out
 }
 
-/// Lower bounds: IoU from the issue; PSNR a little under what we measure (see the
-/// printed figures).
+/// The issue's lower bound of the mean IoU (the PSNR bounds, a little under what we
+/// measure, are given per test).
 const MIN_MEAN_IOU: f64 = 0.9;
-const MIN_PSNR_DB: f64 = 20.0;
 
 /// Runs a motion clip end to end and checks both warp methods against bounds.
 fn check(name: &str, motion: Motion, frames: u32, min_iou: f64, min_psnr: f64) {
@@ -314,31 +313,24 @@ fn check(name: &str, motion: Motion, frames: u32, min_iou: f64, min_psnr: f64) {
     }
 }
 
-// The issue's targets (docs/RETARGET.md). Wave meets it (measured 0.923 / 0.925, PSNR
-// 31.6 / 30.7 dB); Dance does not yet (0.880 / 0.881 here, 0.89 averaged over seven
-// performer sizes; 0.875 at the end of session 5): the arms end a few pixels short and
-// rotated. The translation target (0.97, `whole_body_translation_is_reproduced`
-// below) is met: 0.975 / 0.973 (the tracker's rigid snap and the softened matte;
-// perfect tracking 0.977). Run the ignored one with
-// `cargo test --test retarget_truth -- --ignored --nocapture`.
+// The issue's targets (docs/RETARGET.md), all met. Measured (piecewise_affine / tps):
+// Wave 0.928 / 0.929, PSNR 31.1 / 30.3 dB; Dance 0.901 / 0.902, PSNR 27.5 / 29.2 dB
+// (0.880 before born vertices followed the performer's outline along the ring; 0.902
+// averaged over seven performer sizes); the translation (0.97,
+// `whole_body_translation_is_reproduced` below) 0.975 / 0.973 (the tracker's rigid snap
+// and the softened matte; perfect tracking 0.977).
 
 #[test]
 fn wave_matches_the_truth() {
     check("wave", Motion::Wave, 64, MIN_MEAN_IOU, 28.0);
 }
 
+/// The PSNR bound a little under the measured 27.5 dB: the born vertices' positions now
+/// follow the performer's outline while their still positions (the texture) stay where
+/// the correspondence put them, which costs Dance 1.4 dB (docs/RETARGET.md).
 #[test]
-#[ignore = "issue 4 target (mean IoU >= 0.9) not met yet: measured 0.880"]
 fn dance_matches_the_truth() {
-    check("dance", Motion::Dance, 64, MIN_MEAN_IOU, MIN_PSNR_DB);
-}
-
-// A guard at the measured level (a little under it), so that nothing gets worse
-// unnoticed while the target above is open.
-
-#[test]
-fn dance_does_not_regress() {
-    check("dance", Motion::Dance, 64, 0.87, 27.0);
+    check("dance", Motion::Dance, 64, MIN_MEAN_IOU, 26.5);
 }
 
 #[test]
@@ -641,10 +633,10 @@ fn articulated_perfect_tracking(
     report(name, &run, &still, 1)
 }
 
-/// Measured: Wave 0.892, Dance 0.910 (both methods; 0.77 / 0.75 before the whole-body
+/// Measured: Wave 0.894, Dance 0.911 (both methods; 0.77 / 0.75 before the whole-body
 /// prior and the 1-ring motions, 0.892 / 0.884 before the legs turned about their
-/// hips) — on Dance above the real tracker's 0.880, so the transfer and the warp reach
-/// the target when the tracking is exact; on Wave below the tracker's 0.923: with the
+/// hips) — on Dance about the real tracker's 0.901, so the transfer and the warp reach
+/// the target when the tracking is exact; on Wave below the tracker's 0.928: with the
 /// reference triangles kept, the triangles around a shoulder shear without bound as the
 /// arm rises, where the tracker re-triangulates (docs/RETARGET.md).
 #[test]
