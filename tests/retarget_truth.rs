@@ -635,7 +635,7 @@ fn articulated_perfect_tracking(
 
 /// Measured: Wave 0.894, Dance 0.911 (both methods; 0.77 / 0.75 before the whole-body
 /// prior and the 1-ring motions, 0.892 / 0.884 before the legs turned about their
-/// hips) — on Dance about the real tracker's 0.901, so the transfer and the warp reach
+/// hips) — on Dance above the real tracker's 0.901, so the transfer and the warp reach
 /// the target when the tracking is exact; on Wave below the tracker's 0.928: with the
 /// reference triangles kept, the triangles around a shoulder shear without bound as the
 /// arm rises, where the tracker re-triangulates (docs/RETARGET.md).

@@ -15,8 +15,16 @@
 //!   form (weight `ring_blend`): the neighbours' subject motion (still → now, an affine
 //!   fit) at its still position, plus its own deviation from the neighbours' performer
 //!   motion (reference → now), carried over by `F`'s linear part. For an affine motion
-//!   of the whole performer both fits are that motion and the deviation is zero, so
-//!   the transfer stays exact.
+//!   of the whole performer the performer fit is that motion (the deviation is zero)
+//!   and the subject fit is the subject's exact motion, so reference vertices stay
+//!   exact. Born vertices do not: `F` carries the performer's outline, not the
+//!   correspondence that gave them their still positions, so under a whole-body affine
+//!   motion they move off the still positions' exact image by as much as the
+//!   correspondence is not affine over their neighbours (the translation clip: −0.0005
+//!   IoU over seven sizes, docs/RETARGET.md).
+//!
+//! A fit over nearly collinear neighbours can be finite but wild: a vertex moves at most
+//! as far as its farthest neighbour lies from it (else it stays).
 
 use crate::geom::{Affine, Point};
 
@@ -50,6 +58,10 @@ pub(crate) fn follow_ring(
     s: &mut RingScratch,
 ) {
     let n = now.len();
+    debug_assert!(is_ref.len() == n && p0.len() == n && pnow.len() == n && s0.len() == n);
+    if is_ref.len() != n || p0.len() != n || pnow.len() != n || s0.len() != n {
+        return;
+    }
     let refs = is_ref.iter().filter(|&&r| r).count();
     if n < 4 || refs < 4 {
         return;
@@ -90,7 +102,12 @@ pub(crate) fn follow_ring(
         } else {
             f.apply(&pnow[u])
         };
-        if finite(&q) {
+        let reach = s
+            .near
+            .iter()
+            .map(|&i| (placed[i] - placed[u]).norm())
+            .fold(0.0, f64::max);
+        if finite(&q) && (q - placed[u]).norm() <= reach {
             now[u] += (q - now[u]) * w;
         }
     }
@@ -153,6 +170,25 @@ mod tests {
         for (q, e) in now.iter().zip(&exact) {
             assert!((q - e).norm() < 1e-9, "{q:?} {e:?}");
         }
+        // A reference vertex the least squares put off (its neighbours exact) goes back
+        // to its exact position at weight 1, half way at weight 0.5.
+        for (w, back) in [(1.0, 1.0), (0.5, 0.5)] {
+            let mut now = exact.clone();
+            let off = nalgebra::Vector2::new(1.5, -2.5);
+            now[3] += off;
+            follow_ring(
+                &is_ref,
+                &p0,
+                &pnow,
+                &s0,
+                0.0,
+                w,
+                &mut now,
+                &mut RingScratch::default(),
+            );
+            let want = exact[3] + off * (1.0 - back);
+            assert!((now[3] - want).norm() < 1e-9, "{w}: {:?} {want:?}", now[3]);
+        }
     }
 
     #[test]
@@ -183,6 +219,32 @@ mod tests {
         assert!((half[5] - want).norm() < 1e-9, "{:?}", half[5]);
         for i in (0..12).filter(|&i| i != 5) {
             assert_eq!(half[i], exact[i]);
+        }
+    }
+
+    #[test]
+    fn born_neighbours_across_the_rings_start_follow_it_too() {
+        let pnow = ring(12);
+        let g = affine([0.8, -0.4, 0.3, 1.1], [2.0, 6.0]);
+        let exact: Vec<Point> = pnow.iter().map(|p| g.apply(p)).collect();
+        let mut now = exact.clone();
+        now[0] += nalgebra::Vector2::new(-2.0, 1.0);
+        now[11] += nalgebra::Vector2::new(2.5, 2.0);
+        let mut is_ref = vec![true; 12];
+        is_ref[0] = false;
+        is_ref[11] = false;
+        follow_ring(
+            &is_ref,
+            &pnow,
+            &pnow,
+            &exact,
+            1.0,
+            0.0,
+            &mut now,
+            &mut RingScratch::default(),
+        );
+        for (q, e) in now.iter().zip(&exact) {
+            assert!((q - e).norm() < 1e-9, "{q:?} {e:?}");
         }
     }
 

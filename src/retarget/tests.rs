@@ -116,6 +116,8 @@ fn config_defaults_validate_and_ranges_are_checked() {
         samples: 1,
         band_frac: 2.0,
         smoothing_beta: -1.0,
+        born_vertex_blend: 1.5,
+        ring_blend: f64::NAN,
         ..RetargetConfig::default()
     };
     let mut c = Checker::new();
@@ -126,7 +128,9 @@ fn config_defaults_validate_and_ranges_are_checked() {
         [
             "retarget.samples",
             "retarget.band_frac",
-            "retarget.smoothing_beta"
+            "retarget.smoothing_beta",
+            "retarget.born_vertex_blend",
+            "retarget.ring_blend"
         ]
     );
 }
