@@ -42,6 +42,11 @@ pub fn cross(a: &Point, b: &Point, c: &Point) -> f64 {
     (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x)
 }
 
+/// Both coordinates of `p` are finite (no NaN, no ±∞).
+pub fn finite(p: &Point) -> bool {
+    p.x.is_finite() && p.y.is_finite()
+}
+
 /// Unsigned area of the triangle `a b c`.
 pub fn triangle_area(a: &Point, b: &Point, c: &Point) -> f64 {
     0.5 * cross(a, b, c).abs()

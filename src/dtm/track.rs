@@ -38,7 +38,7 @@ use super::{
     critical_points_into, CriticalPoints, CriticalScratch, DtmConfig, DtmFrame, TrackState,
     Triangle, Vertex,
 };
-use crate::geom::{cross, pt, segment_distance, triangle_area, Affine, Point};
+use crate::geom::{cross, finite, pt, segment_distance, triangle_area, Affine, Point};
 use crate::segment::Silhouette;
 
 const NONE: usize = usize::MAX;
@@ -412,10 +412,6 @@ fn nearest_contour(contour: &[[i32; 2]], p: &Point) -> usize {
         }
     }
     best.1
-}
-
-fn finite(p: &Point) -> bool {
-    p.x.is_finite() && p.y.is_finite()
 }
 
 impl DtmTracker {

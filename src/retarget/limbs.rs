@@ -21,7 +21,7 @@
 
 use nalgebra::{Matrix2, Vector2};
 
-pub(crate) use crate::dtm::{branches_into, Branch, BranchScratch};
+use crate::dtm::Branch;
 use crate::geom::{pt, Point};
 
 /// A vertex closer than this to its hip (px) keeps its least-squares position: its
@@ -94,6 +94,7 @@ pub(crate) fn place_about_hip(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dtm::{branches_into, BranchScratch};
 
     /// A strip of `n` quads (two triangles each) along x, hanging off a fan of three
     /// triangles around vertex 0 (the "body").

@@ -9,11 +9,11 @@ use nalgebra::{Cholesky, DMatrix, Dyn, Matrix2, Vector2};
 use super::contour::Curve;
 use super::correspond::{correspond_full, Repair};
 use super::filter::{OneEuro, OneEuroParams};
-use super::limbs::{branches_into, place_about_hip, BodyMotion, Branch, BranchScratch};
-use super::ring::{follow_ring, RingScratch};
+use super::limbs::{place_about_hip, BodyMotion};
+use super::ring::{follow_ring, RingFrame, RingScratch};
 use super::{RetargetConfig, RetargetError, Smoothing, SubjectDtm};
-use crate::dtm::DtmFrame;
-use crate::geom::{cross, pt, segment_distance, Affine, Point};
+use crate::dtm::{branches_into, Branch, BranchScratch, DtmFrame};
+use crate::geom::{cross, finite, pt, segment_distance, Affine, Point};
 use crate::segment::Silhouette;
 
 /// The subject's DTM in one frame: what the warp needs.
@@ -107,7 +107,7 @@ impl RefMap {
             b[0] * s[0].x + b[1] * s[1].x + b[2] * s[2].x,
             b[0] * s[0].y + b[1] * s[1].y + b[2] * s[2].y,
         );
-        (p.x.is_finite() && p.y.is_finite()).then_some(p)
+        finite(&p).then_some(p)
     }
 }
 
@@ -312,10 +312,6 @@ fn wrap_pi(a: f64) -> f64 {
     } else {
         0.0
     }
-}
-
-fn finite(p: &Point) -> bool {
-    p.x.is_finite() && p.y.is_finite()
 }
 
 fn finite_m(a: &Matrix2<f64>) -> bool {
@@ -743,11 +739,9 @@ impl Retargeter {
             self.is_ref.clear();
             self.is_ref
                 .extend(ids.iter().map(|id| self.subject.positions.contains_key(id)));
+            let frame = RingFrame::new(&self.is_ref, &p0, &pnow, &s0);
             follow_ring(
-                &self.is_ref,
-                &p0,
-                &pnow,
-                &s0,
+                &frame,
                 self.cfg.born_vertex_blend,
                 self.cfg.ring_blend,
                 &mut self.pose.now,

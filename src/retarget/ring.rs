@@ -26,7 +26,7 @@
 //! A fit over nearly collinear neighbours can be finite but wild: a vertex moves at most
 //! as far as its farthest neighbour lies from it (else it stays).
 
-use crate::geom::{Affine, Point};
+use crate::geom::{finite, Affine, Point};
 
 /// Reference vertices along the ring that a vertex is compared with.
 pub(crate) const RING_NEIGHBOURS: usize = 8;
@@ -38,27 +38,49 @@ pub(crate) struct RingScratch {
     near: Vec<usize>,
 }
 
-fn finite(p: &Point) -> bool {
-    p.x.is_finite() && p.y.is_finite()
+/// One frame as [`follow_ring`] sees it, every slice in ring order: `is_ref[i]` —
+/// vertex `i` is a reference vertex; `p0` / `pnow` — the performer's reference / current
+/// positions; `s0` — the still's.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct RingFrame<'a> {
+    is_ref: &'a [bool],
+    p0: &'a [Point],
+    pnow: &'a [Point],
+    s0: &'a [Point],
 }
 
-/// Moves `now` (the subject's positions, in ring order) as the module docs say.
-/// `is_ref[i]`: vertex `i` is a reference vertex; `p0` / `pnow` are the performer's
-/// reference / current positions, `s0` the still's; `born_weight` and `ref_weight` are
-/// the two blends (0 = leave as is, 1 = fully).
-#[allow(clippy::too_many_arguments)]
+impl<'a> RingFrame<'a> {
+    pub(crate) fn new(
+        is_ref: &'a [bool],
+        p0: &'a [Point],
+        pnow: &'a [Point],
+        s0: &'a [Point],
+    ) -> Self {
+        Self {
+            is_ref,
+            p0,
+            pnow,
+            s0,
+        }
+    }
+}
+
+/// Moves `now` (the subject's positions, in ring order) as the module docs say;
+/// `born_weight` and `ref_weight` are the two blends (0 = leave as is, 1 = fully).
 pub(crate) fn follow_ring(
-    is_ref: &[bool],
-    p0: &[Point],
-    pnow: &[Point],
-    s0: &[Point],
+    f: &RingFrame,
     born_weight: f64,
     ref_weight: f64,
     now: &mut [Point],
     s: &mut RingScratch,
 ) {
+    let RingFrame {
+        is_ref,
+        p0,
+        pnow,
+        s0,
+    } = *f;
     let n = now.len();
-    debug_assert!(is_ref.len() == n && p0.len() == n && pnow.len() == n && s0.len() == n);
     if is_ref.len() != n || p0.len() != n || pnow.len() != n || s0.len() != n {
         return;
     }
@@ -88,7 +110,7 @@ pub(crate) fn follow_ring(
             d += 1;
         }
         let placed = &s.placed;
-        let Some(f) = Affine::fit_weighted(s.near.iter().map(|&i| (pnow[i], placed[i], 1.0)))
+        let Some(fw) = Affine::fit_weighted(s.near.iter().map(|&i| (pnow[i], placed[i], 1.0)))
         else {
             continue;
         };
@@ -98,9 +120,9 @@ pub(crate) fn follow_ring(
             let (Some(a), Some(b)) = (a, b) else {
                 continue;
             };
-            b.apply(&s0[u]) + f.a * (pnow[u] - a.apply(&p0[u]))
+            b.apply(&s0[u]) + fw.a * (pnow[u] - a.apply(&p0[u]))
         } else {
-            f.apply(&pnow[u])
+            fw.apply(&pnow[u])
         };
         let reach = s
             .near
@@ -157,16 +179,8 @@ mod tests {
         let exact: Vec<Point> = s0.iter().map(|s| b.apply(s)).collect();
         let mut now = exact.clone();
         let is_ref = vec![true; p0.len()];
-        follow_ring(
-            &is_ref,
-            &p0,
-            &pnow,
-            &s0,
-            1.0,
-            1.0,
-            &mut now,
-            &mut RingScratch::default(),
-        );
+        let f = RingFrame::new(&is_ref, &p0, &pnow, &s0);
+        follow_ring(&f, 1.0, 1.0, &mut now, &mut RingScratch::default());
         for (q, e) in now.iter().zip(&exact) {
             assert!((q - e).norm() < 1e-9, "{q:?} {e:?}");
         }
@@ -176,16 +190,7 @@ mod tests {
             let mut now = exact.clone();
             let off = nalgebra::Vector2::new(1.5, -2.5);
             now[3] += off;
-            follow_ring(
-                &is_ref,
-                &p0,
-                &pnow,
-                &s0,
-                0.0,
-                w,
-                &mut now,
-                &mut RingScratch::default(),
-            );
+            follow_ring(&f, 0.0, w, &mut now, &mut RingScratch::default());
             let want = exact[3] + off * (1.0 - back);
             assert!((now[3] - want).norm() < 1e-9, "{w}: {:?} {want:?}", now[3]);
         }
@@ -208,13 +213,13 @@ mod tests {
         let mut s0 = exact.clone();
         s0[5] = pt(-9.0, 9.0);
         let mut half = now.clone();
-        let mut s = RingScratch::default();
-        follow_ring(&is_ref, &p0, &pnow, &s0, 1.0, 0.0, &mut now, &mut s);
+        let f = RingFrame::new(&is_ref, &p0, &pnow, &s0);
+        follow_ring(&f, 1.0, 0.0, &mut now, &mut RingScratch::default());
         for (q, e) in now.iter().zip(&exact) {
             assert!((q - e).norm() < 1e-9, "{q:?} {e:?}");
         }
         // Half the weight: half way; reference vertices untouched at weight 0.
-        follow_ring(&is_ref, &p0, &pnow, &s0, 0.5, 0.0, &mut half, &mut s);
+        follow_ring(&f, 0.5, 0.0, &mut half, &mut RingScratch::default());
         let want = exact[5] + nalgebra::Vector2::new(1.5, -1.0);
         assert!((half[5] - want).norm() < 1e-9, "{:?}", half[5]);
         for i in (0..12).filter(|&i| i != 5) {
@@ -233,16 +238,8 @@ mod tests {
         let mut is_ref = vec![true; 12];
         is_ref[0] = false;
         is_ref[11] = false;
-        follow_ring(
-            &is_ref,
-            &pnow,
-            &pnow,
-            &exact,
-            1.0,
-            0.0,
-            &mut now,
-            &mut RingScratch::default(),
-        );
+        let f = RingFrame::new(&is_ref, &pnow, &pnow, &exact);
+        follow_ring(&f, 1.0, 0.0, &mut now, &mut RingScratch::default());
         for (q, e) in now.iter().zip(&exact) {
             assert!((q - e).norm() < 1e-9, "{q:?} {e:?}");
         }
@@ -255,16 +252,8 @@ mod tests {
         now[0].x += 1.0;
         let before = now.clone();
         let is_ref = [true, true, true, false, false, false];
-        follow_ring(
-            &is_ref,
-            &p,
-            &p,
-            &p,
-            1.0,
-            1.0,
-            &mut now,
-            &mut RingScratch::default(),
-        );
+        let f = RingFrame::new(&is_ref, &p, &p, &p);
+        follow_ring(&f, 1.0, 1.0, &mut now, &mut RingScratch::default());
         assert_eq!(now, before);
     }
 }

@@ -50,7 +50,7 @@ use image::RgbaImage;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{Checker, Validate};
-use crate::geom::{pt, Point};
+use crate::geom::{finite, pt, Point};
 
 pub use matte::{is_binary_matte, sharpen_matte, soften_matte};
 pub use plate::clean_plate;
@@ -457,7 +457,6 @@ impl Warper {
                 got: src_pts.len(),
             });
         }
-        let finite = |p: &Point| p.x.is_finite() && p.y.is_finite();
         if !dst_pts.iter().all(finite) {
             return Err(WarpError::NonFinite { what: "dst_pts" });
         }

@@ -15,7 +15,7 @@
 use nalgebra::{DMatrix, LU};
 
 use super::WarpError;
-use crate::geom::{pt, Point};
+use crate::geom::{finite, pt, Point};
 
 /// `φ(r) = r² log r` as a function of `r²` (`½ r² ln r²`), exact (std `ln`); `φ(0) = 0`.
 #[inline]
@@ -171,7 +171,6 @@ impl Tps {
                 what: "regularization (must be finite and ≥ 0)",
             });
         }
-        let finite = |p: &Point| p.x.is_finite() && p.y.is_finite();
         if !from.iter().all(finite) || !to.iter().all(finite) {
             return Err(WarpError::NonFinite {
                 what: "control point",
