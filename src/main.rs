@@ -613,7 +613,15 @@ fn execute_with(
     opts: &RunOpts,
     mut watcher: Option<ConfigWatcher>,
 ) -> Result<(), Failure> {
-    let (p, info) = pipeline::build(spec, cfg)?;
+    let stats = opts
+        .stats_json
+        .iter()
+        .map(|p| dtm_retarget::media::Endpoint::new("--stats-json", p.to_string_lossy()));
+    let build = pipeline::BuildOptions {
+        extra_outputs: stats.collect(),
+        ..Default::default()
+    };
+    let (p, info) = pipeline::build_with(spec, cfg, build)?;
     let mut preview = match &info.preview {
         Some(slot) => {
             let (w, h) = info.output_size.unwrap_or((640, 480));

@@ -305,3 +305,111 @@ fn a_shaking_camera_is_warned_about() {
         "{err}"
     );
 }
+
+/// The bytes and the frame count of a file, to show that a refused run left it alone.
+fn fingerprint(p: &Path) -> Vec<u8> {
+    std::fs::read(p).unwrap()
+}
+
+#[test]
+fn an_output_that_is_an_input_is_refused_and_the_input_kept() {
+    let d = tmpdir("cli-overwrite");
+    let clip = d.join("a.mp4");
+    write_clip(&clip, 40, 64, 48, 30, false);
+    let still = d.join("still.png");
+    write_subject(&still);
+    std::os::unix::fs::symlink(&clip, d.join("link.mp4")).unwrap();
+    std::fs::hard_link(&clip, d.join("hard.mp4")).unwrap();
+    let before = fingerprint(&clip);
+    for out in ["a.mp4", "link.mp4", "hard.mp4"] {
+        let o = transcode(&clip, &still, &d.join(out), &[]);
+        assert_usage_error(&o, "--output");
+        assert!(stderr(&o).contains("--performer"), "{}", stderr(&o));
+        let o = analyze(&clip, &["--overlay", s(&d.join(out))]);
+        assert_usage_error(&o, "--overlay");
+        assert_eq!(fingerprint(&clip), before, "{out} changed the input");
+    }
+    // A subject still that a PNG pattern output would write over.
+    let numbered = d.join("00003.png");
+    write_subject(&numbered);
+    let masks = d.join("%05d.png");
+    let o = transcode(
+        &clip,
+        &numbered,
+        &d.join("o.mp4"),
+        &["--subject-masks", s(&masks)],
+    );
+    assert_usage_error(&o, "--subject-masks");
+    assert!(stderr(&o).contains("--subject "), "{}", stderr(&o));
+    let o = transcode(
+        &clip,
+        &still,
+        &d.join("o.mp4"),
+        &["--overlay", s(&d.join("o.mp4"))],
+    );
+    assert_usage_error(&o, "--overlay");
+    let o = transcode(&clip, &still, &d.join("o.mp4"), &["--stats-json", s(&clip)]);
+    assert_usage_error(&o, "--stats-json");
+    assert_eq!(fingerprint(&clip), before);
+    assert_eq!(ffprobe(&clip).0, 40);
+    assert!(!d.join("o.mp4").exists(), "a refused run creates no output");
+}
+
+#[test]
+fn a_failed_run_keeps_the_earlier_output_and_a_good_run_replaces_it() {
+    let d = tmpdir("cli-staged");
+    let clip = d.join("in.mkv");
+    write_clip(&clip, 30, 64, 48, 30, true);
+    let out = d.join("overlay.mp4");
+    std::fs::write(&out, b"an earlier result").unwrap();
+    let partials = || -> Vec<std::path::PathBuf> {
+        std::fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.to_string_lossy().contains(".partial"))
+            .collect()
+    };
+    // The dtm stage fails at frame 10: the run fails, the earlier file stays, and what
+    // was encoded is kept, playable, beside it.
+    let o = bin()
+        .args([
+            "analyze",
+            "--performer",
+            s(&clip),
+            "--overlay",
+            s(&out),
+            "--quiet",
+        ])
+        .env("DTM_TEST_FAIL_STAGE", "dtm:10")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert_eq!(std::fs::read(&out).unwrap(), b"an earlier result");
+    let kept = partials();
+    assert_eq!(kept.len(), 1, "{kept:?}");
+    let n = ffprobe(&kept[0]).0;
+    assert!((1..=10).contains(&n), "{n} frames kept");
+    std::fs::remove_file(&kept[0]).unwrap();
+    // A failed run with no earlier file leaves its playable part at the target.
+    let fresh = d.join("fresh.mp4");
+    let o = bin()
+        .args([
+            "analyze",
+            "--performer",
+            s(&clip),
+            "--overlay",
+            s(&fresh),
+            "--quiet",
+        ])
+        .env("DTM_TEST_FAIL_STAGE", "dtm:10")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let n = ffprobe(&fresh).0;
+    assert!((1..=10).contains(&n), "{n} frames kept");
+    // A run that finishes replaces the earlier file and leaves nothing beside it.
+    let o = analyze(&clip, &["--overlay", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(ffprobe(&out).0, 30);
+    assert!(partials().is_empty(), "{:?}", partials());
+}

@@ -4,8 +4,10 @@
 //! pictures with their timing ([`FrameWriter`]). A V4L2 camera plugs in as another
 //! [`FrameSource`].
 
+mod clash;
 mod pattern;
 mod sequence;
+mod staged;
 mod video;
 
 use std::path::{Path, PathBuf};
@@ -13,8 +15,10 @@ use std::path::{Path, PathBuf};
 use image::{GrayImage, RgbImage, RgbaImage};
 use serde::{Deserialize, Serialize};
 
+pub use clash::{clashes, Endpoint};
 pub use pattern::Pattern;
 pub use sequence::{ImageSequenceSource, PngSequenceWriter};
+pub use staged::StagedPath;
 pub use video::{VideoFileSource, VideoFileWriter};
 
 /// A rational number (time bases, frame rates).
@@ -129,8 +133,14 @@ impl Picture<'_> {
 pub trait FrameWriter: Send {
     /// Writes one frame.
     fn write(&mut self, timing: &Timing, picture: Picture<'_>) -> Result<(), MediaError>;
-    /// Finalises the output (drains the encoder, writes the trailer). Idempotent.
+    /// Finalises the output (drains the encoder, writes the trailer) and puts it in
+    /// place. Idempotent.
     fn finish(&mut self) -> Result<(), MediaError>;
+    /// Finalises after the run failed: the output is kept playable, but an existing
+    /// file at the target is not replaced by it. Idempotent.
+    fn abandon(&mut self) -> Result<(), MediaError> {
+        self.finish()
+    }
 }
 
 /// Errors of sources and writers.

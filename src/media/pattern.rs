@@ -94,6 +94,26 @@ impl Pattern {
         ))
     }
 
+    /// The frame index whose file `path` is, when this pattern writes that file
+    /// (compared as text: give both absolute, or both relative to one folder).
+    pub fn index_of_path(&self, path: &std::path::Path) -> Option<u64> {
+        let s = path.to_str()?;
+        let digits = s.strip_prefix(&self.prefix)?.strip_suffix(&self.suffix)?;
+        if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
+            return None;
+        }
+        let index: u64 = digits.parse().ok()?;
+        (self.path(index).as_path() == path).then_some(index)
+    }
+
+    /// Whether the two patterns can name the same file (same text around the
+    /// number, or a file of one fits the other).
+    pub fn overlaps(&self, other: &Pattern) -> bool {
+        (self.prefix == other.prefix && self.suffix == other.suffix)
+            || self.index_of_path(&other.path(0)).is_some()
+            || other.index_of_path(&self.path(0)).is_some()
+    }
+
     /// The pattern as written.
     pub fn as_str(&self) -> &str {
         &self.original

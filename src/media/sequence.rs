@@ -119,12 +119,21 @@ impl PngSequenceWriter {
 impl FrameWriter for PngSequenceWriter {
     fn write(&mut self, timing: &Timing, picture: Picture<'_>) -> Result<(), MediaError> {
         let path = self.pattern.path(timing.index);
+        // Each picture is written beside its name and renamed: no half-written PNG.
+        let mut staged = super::StagedPath::new(&path);
+        let tmp = staged.temp();
         let r = match picture {
-            Picture::Rgb(i) => i.save_with_format(&path, image::ImageFormat::Png),
-            Picture::Rgba(i) => i.save_with_format(&path, image::ImageFormat::Png),
-            Picture::Gray(i) => i.save_with_format(&path, image::ImageFormat::Png),
+            Picture::Rgb(i) => i.save_with_format(tmp, image::ImageFormat::Png),
+            Picture::Rgba(i) => i.save_with_format(tmp, image::ImageFormat::Png),
+            Picture::Gray(i) => i.save_with_format(tmp, image::ImageFormat::Png),
         };
-        r.map_err(|source| MediaError::WriteImage { path, source })
+        r.map_err(|source| MediaError::WriteImage {
+            path: path.clone(),
+            source,
+        })?;
+        staged
+            .commit()
+            .map_err(|source| MediaError::Create { path, source })
     }
 
     fn finish(&mut self) -> Result<(), MediaError> {

@@ -360,6 +360,7 @@ struct Opened {
 /// 4:2:0 by repeating the last column/row.
 pub struct VideoFileWriter {
     path: PathBuf,
+    staged: super::staged::StagedPath,
     octx: Option<ff::format::context::Output>,
     codec: Codec,
     mp4: bool,
@@ -417,7 +418,10 @@ impl VideoFileWriter {
                 });
             }
         }
-        let octx = ff::format::output(&path).map_err(|source| MediaError::Ffmpeg {
+        // Written beside the target and renamed when finished: an input or a good
+        // earlier output at `path` is never truncated by a run that does not finish.
+        let staged = super::staged::StagedPath::new(path);
+        let octx = ff::format::output(&staged.temp()).map_err(|source| MediaError::Ffmpeg {
             path: path.to_path_buf(),
             what: "cannot create output".into(),
             source,
@@ -434,6 +438,7 @@ impl VideoFileWriter {
         };
         Ok(Self {
             path: path.to_path_buf(),
+            staged,
             octx: Some(octx),
             codec,
             mp4,
@@ -659,16 +664,48 @@ impl FrameWriter for VideoFileWriter {
     }
 
     fn finish(&mut self) -> Result<(), MediaError> {
+        if self.finalise()? {
+            self.staged.commit().map_err(|source| MediaError::Create {
+                path: self.path.clone(),
+                source,
+            })?;
+        }
+        Ok(())
+    }
+
+    fn abandon(&mut self) -> Result<(), MediaError> {
+        if self.finalise()? {
+            self.staged.abandon().map_err(|source| MediaError::Create {
+                path: self.path.clone(),
+                source,
+            })?;
+        }
+        Ok(())
+    }
+}
+
+impl VideoFileWriter {
+    /// Drains the encoder and writes the trailer into the temporary file; false when
+    /// there is nothing to keep (no frame written, already finished, or it failed).
+    fn finalise(&mut self) -> Result<bool, MediaError> {
         if self.finished {
-            return Ok(());
+            return Ok(false);
         }
         self.finished = true;
         if self.opened.is_none() {
             // Nothing was written: leave no empty, unplayable file behind.
             self.octx = None;
-            let _ = std::fs::remove_file(&self.path);
-            return Ok(());
+            self.staged.discard();
+            return Ok(false);
         }
+        let r = self.drain_and_close();
+        if r.is_err() {
+            self.staged.discard();
+        }
+        r.map(|()| true)
+    }
+
+    fn drain_and_close(&mut self) -> Result<(), MediaError> {
         let err = self.err("cannot finish encoding");
         self.opened
             .as_mut()

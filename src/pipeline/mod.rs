@@ -288,6 +288,9 @@ pub enum BuildError {
         #[source]
         source: image::ImageError,
     },
+    /// An output names an input or another output; every such output is listed.
+    #[error("{}", .0.join("\n  "))]
+    Clash(Vec<String>),
     /// An output could not be created.
     #[error("cannot create output `{sink}`")]
     Sink {
@@ -316,6 +319,50 @@ impl PipelineSpec {
     /// Parses a pipeline description.
     pub fn from_toml(text: &str) -> Result<PipelineSpec, String> {
         toml::from_str(text).map_err(|e: toml::de::Error| e.message().trim().to_string())
+    }
+
+    /// The files the run reads and the files it writes, named as the user named them:
+    /// the command's flags for `analyze`, `transcode` and `live`, the description's
+    /// keys for a pipeline file.
+    pub fn endpoints(&self) -> (Vec<media::Endpoint>, Vec<media::Endpoint>) {
+        let flags = matches!(self.name.as_str(), "analyze" | "transcode" | "live");
+        let role = |flag: &str, key: String| if flags { flag.to_string() } else { key };
+        let mut inputs = Vec::new();
+        match &self.source.device {
+            Some(d) => inputs.push(media::Endpoint::new(
+                role("--device", "source.device".into()),
+                d,
+            )),
+            None => inputs.push(media::Endpoint::new(
+                role("--performer", "source.path".into()),
+                &self.source.path,
+            )),
+        }
+        if let Some(sub) = &self.subject {
+            inputs.push(media::Endpoint::new(
+                role("--subject", "subject.image".into()),
+                &sub.image,
+            ));
+            for (flag, key, path) in [
+                ("--subject-mask", "subject.mask", &sub.mask),
+                ("--background", "subject.background", &sub.background),
+            ] {
+                if let Some(p) = path {
+                    inputs.push(media::Endpoint::new(role(flag, key.into()), p));
+                }
+            }
+        }
+        let outputs = self
+            .sinks
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.target == SinkTarget::File)
+            .map(|(i, s)| {
+                let flag = format!("--{}", s.content.name().replace('_', "-"));
+                media::Endpoint::new(role(&flag, format!("sinks[{i}].path")), &s.path)
+            })
+            .collect();
+        (inputs, outputs)
     }
 
     /// Every inconsistency at once (stage order, sink needs, output patterns).
@@ -501,10 +548,15 @@ pub struct BuildOptions {
     /// what a slow stage does to a live pipeline. Also read from the environment
     /// variable `DTM_TEST_SLOW_STAGE=name:ms`.
     pub slow_stage: Option<(String, u64)>,
+    /// Test aid: `(stage name, n)` — that stage fails at its n-th frame. Also read from
+    /// the environment variable `DTM_TEST_FAIL_STAGE=name:n`.
+    pub fail_stage: Option<(String, u64)>,
+    /// Files the caller writes besides the sinks (`--stats-json`), checked with them.
+    pub extra_outputs: Vec<media::Endpoint>,
 }
 
-fn slow_stage_from_env() -> Option<(String, u64)> {
-    let v = std::env::var("DTM_TEST_SLOW_STAGE").ok()?;
+fn stage_aid_from_env(var: &str) -> Option<(String, u64)> {
+    let v = std::env::var(var).ok()?;
     let (name, ms) = v.split_once(':')?;
     Some((name.to_string(), ms.parse().ok()?))
 }
@@ -527,6 +579,12 @@ pub fn build_with(
     let problems = spec.check();
     if !problems.is_empty() {
         return Err(BuildError::Invalid(problems));
+    }
+    let (inputs, mut outputs) = spec.endpoints();
+    outputs.extend(opts.extra_outputs.iter().cloned());
+    let clashes = media::clashes(&inputs, &outputs);
+    if !clashes.is_empty() {
+        return Err(BuildError::Clash(clashes));
     }
     let live = spec.source.is_live();
     let subject = match &spec.subject {
@@ -610,7 +668,12 @@ pub fn build_with(
         preview: None,
         output_size,
     };
-    let slow = opts.slow_stage.or_else(slow_stage_from_env);
+    let slow = opts
+        .slow_stage
+        .or_else(|| stage_aid_from_env("DTM_TEST_SLOW_STAGE"));
+    let failing = opts
+        .fail_stage
+        .or_else(|| stage_aid_from_env("DTM_TEST_FAIL_STAGE"));
     let mut p = Pipeline::new("decode", Box::new(source));
     let default_link = if live {
         cfg.live.link()
@@ -640,6 +703,13 @@ pub fn build_with(
         let stage = match &slow {
             Some((name, ms)) if name == st.kind.name() => {
                 Box::new(stages::SlowStage::new(stage, *ms))
+                    as Box<dyn crate::runtime::Stage<Frame>>
+            }
+            _ => stage,
+        };
+        let stage = match &failing {
+            Some((name, n)) if name == st.kind.name() => {
+                Box::new(stages::FailingStage::new(stage, *n))
                     as Box<dyn crate::runtime::Stage<Frame>>
             }
             _ => stage,

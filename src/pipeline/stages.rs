@@ -425,12 +425,13 @@ impl WarpStage {
 /// Writes the DTM of every frame as one JSON object per line.
 pub struct DtmLogSink {
     path: std::path::PathBuf,
+    staged: media::StagedPath,
     out: std::io::BufWriter<std::fs::File>,
     line: String,
 }
 
 impl DtmLogSink {
-    /// Creates (truncates) the log file.
+    /// Creates the log, written beside `path` and moved there when finished.
     pub fn create(path: &str) -> Result<Self, MediaError> {
         let p = std::path::PathBuf::from(path);
         if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -439,12 +440,14 @@ impl DtmLogSink {
                 source,
             })?;
         }
-        let f = std::fs::File::create(&p).map_err(|source| MediaError::Create {
+        let staged = media::StagedPath::new(&p);
+        let f = std::fs::File::create(staged.temp()).map_err(|source| MediaError::Create {
             path: p.clone(),
             source,
         })?;
         Ok(Self {
             path: p,
+            staged,
             out: std::io::BufWriter::new(f),
             line: String::new(),
         })
@@ -467,12 +470,29 @@ impl Sink<Frame> for DtmLogSink {
     }
 
     fn finish(&mut self) -> Result<(), BoxError> {
-        use std::io::Write;
-        self.out.flush().map_err(|source| MediaError::Create {
+        self.flush()?;
+        self.staged.commit().map_err(|e| self.io_error(e))?;
+        Ok(())
+    }
+
+    fn abandon(&mut self) -> Result<(), BoxError> {
+        self.flush()?;
+        self.staged.abandon().map_err(|e| self.io_error(e))?;
+        Ok(())
+    }
+}
+
+impl DtmLogSink {
+    fn io_error(&self, source: std::io::Error) -> MediaError {
+        MediaError::Create {
             path: self.path.clone(),
             source,
-        })?;
-        Ok(())
+        }
+    }
+
+    fn flush(&mut self) -> Result<(), MediaError> {
+        use std::io::Write;
+        self.out.flush().map_err(|e| self.io_error(e))
     }
 }
 
@@ -566,6 +586,11 @@ impl Sink<Frame> for WriterSink {
         self.writer.finish()?;
         Ok(())
     }
+
+    fn abandon(&mut self) -> Result<(), BoxError> {
+        self.writer.abandon()?;
+        Ok(())
+    }
 }
 
 /// Test aid: a stage made slow on purpose (see `BuildOptions::slow_stage`).
@@ -587,6 +612,33 @@ impl SlowStage {
 impl Stage<Frame> for SlowStage {
     fn process(&mut self, f: Frame, out: &mut Output<'_, Frame>) -> Result<(), BoxError> {
         std::thread::sleep(self.delay);
+        self.inner.process(f, out)
+    }
+    fn flush(&mut self, out: &mut Output<'_, Frame>) -> Result<(), BoxError> {
+        self.inner.flush(out)
+    }
+}
+
+/// Test aid: a stage that fails at its `n`-th frame (0-based; see
+/// `BuildOptions::fail_stage`), to show what a failed run leaves behind.
+pub struct FailingStage {
+    inner: Box<dyn Stage<Frame>>,
+    left: u64,
+}
+
+impl FailingStage {
+    /// `inner`, failing when frame `n` arrives.
+    pub fn new(inner: Box<dyn Stage<Frame>>, n: u64) -> Self {
+        Self { inner, left: n }
+    }
+}
+
+impl Stage<Frame> for FailingStage {
+    fn process(&mut self, f: Frame, out: &mut Output<'_, Frame>) -> Result<(), BoxError> {
+        if self.left == 0 {
+            return Err("failure injected by DTM_TEST_FAIL_STAGE".into());
+        }
+        self.left -= 1;
         self.inner.process(f, out)
     }
     fn flush(&mut self, out: &mut Output<'_, Frame>) -> Result<(), BoxError> {

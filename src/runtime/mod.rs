@@ -133,9 +133,14 @@ pub trait Stage<T>: Send {
 pub trait Sink<T>: Send {
     /// Consumes one item.
     fn consume(&mut self, item: &T) -> Result<(), BoxError>;
-    /// Called once at end of stream (or after an upstream failure): finalise outputs.
+    /// Called once at end of stream: finalise outputs.
     fn finish(&mut self) -> Result<(), BoxError> {
         Ok(())
+    }
+    /// Called once instead of [`finish`](Self::finish) when the run failed: finalise
+    /// outputs so they stay usable, without replacing earlier good ones.
+    fn abandon(&mut self) -> Result<(), BoxError> {
+        self.finish()
     }
 }
 
@@ -574,7 +579,13 @@ impl<T: Item + Clone> Pipeline<T> {
                     }
                     drop(rx);
                     // Finalise even after an upstream failure, so that files stay playable.
-                    shared2.guard(&name2, || sink.finish());
+                    shared2.guard(&name2, || {
+                        if shared2.failed.load(Ordering::SeqCst) {
+                            sink.abandon()
+                        } else {
+                            sink.finish()
+                        }
+                    });
                     let mut g = shared2.latencies.lock().unwrap_or_else(|p| p.into_inner());
                     for (seq, ms) in lat {
                         let e = g.entry(seq).or_insert(0.0);
