@@ -7,7 +7,12 @@
 //! dtm-scenes render  --clip NAME --output FILE|PATTERN [--truth PATTERN] [--frames N]
 //! dtm-scenes time-background --clip NAME [--frames N]     # one JSON line
 //! dtm-scenes time-warp [--reps N] [--points FILE.json]    # one JSON line
+//! dtm-scenes eval [--split dev|test|all] [--json FILE] [--sheets DIR] [--size WxH]
+//!                 [--scenes a,b] [--photos DIR] [--config FILE]… [--set K=V]…
 //! ```
+//!
+//! `eval` runs the real `transcode` pipeline on each scene of the zoo
+//! (`dtm_retarget::scene::zoo`) and prints one row per scene plus mean and worst.
 //!
 //! Clips (`list`) are [`SceneConfig`]s with fixed seeds; the frames a script reads
 //! back from a lossless (`.mkv`, FFV1) file are bit-identical to the ones rendered
@@ -59,6 +64,38 @@ enum Cmd {
         clip: String,
         #[arg(long)]
         frames: Option<u32>,
+    },
+    /// Run the transcode pipeline on the scene zoo and score it against the truth:
+    /// matte IoU and low-pass PSNR over the motion frames, jitter while holding still.
+    Eval {
+        /// Which half: dev (tune on it), test (report on it) or all.
+        #[arg(long, default_value = "all")]
+        split: String,
+        /// Write every score and the summary as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Write a contact sheet per scene (performer | result | truth at five frames, PNG).
+        #[arg(long)]
+        sheets: Option<PathBuf>,
+        /// Frame and still size.
+        #[arg(long, default_value = "480x360")]
+        size: String,
+        /// Only these scenes (comma-separated names).
+        #[arg(long)]
+        scenes: Option<String>,
+        /// The folder with the zoo's photographs (default: target/test-data/photos).
+        #[arg(long)]
+        photos: Option<PathBuf>,
+        /// Keep each scene's files (performer.mkv, still.png) in this folder
+        /// (default: a temporary folder, removed at the end).
+        #[arg(long)]
+        work: Option<PathBuf>,
+        /// Config files, as for dtm-retarget (later wins).
+        #[arg(long)]
+        config: Vec<PathBuf>,
+        /// Config overrides `section.key=value`.
+        #[arg(long)]
+        set: Vec<String>,
     },
     /// Time the warp (fit + grid + sampling) of a 640×480 still with 60 control
     /// points; write the points to `--points` for a peer to use the same ones.
@@ -147,7 +184,196 @@ fn run() -> Result<()> {
         } => render(&name, &output, truth.as_deref(), frames),
         Cmd::TimeBackground { clip: name, frames } => time_background(&name, frames),
         Cmd::TimeWarp { reps, points } => time_warp(reps, points),
+        Cmd::Eval {
+            split,
+            json,
+            sheets,
+            size,
+            scenes,
+            photos,
+            work,
+            config,
+            set,
+        } => {
+            let opts = EvalOpts {
+                split,
+                json,
+                sheets,
+                size,
+                scenes,
+                photos,
+                work,
+                config,
+                set,
+            };
+            eval(&opts)
+        }
     }
+}
+
+struct EvalOpts {
+    split: String,
+    json: Option<PathBuf>,
+    sheets: Option<PathBuf>,
+    size: String,
+    scenes: Option<String>,
+    photos: Option<PathBuf>,
+    work: Option<PathBuf>,
+    config: Vec<PathBuf>,
+    set: Vec<String>,
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32)> {
+    let (w, h) = s
+        .split_once('x')
+        .with_context(|| format!("--size {s}: expected WIDTHxHEIGHT, e.g. 480x360"))?;
+    let w: u32 = w
+        .parse()
+        .with_context(|| format!("--size {s}: bad width"))?;
+    let h: u32 = h
+        .parse()
+        .with_context(|| format!("--size {s}: bad height"))?;
+    if !(64..=4096).contains(&w) || !(48..=4096).contains(&h) {
+        bail!("--size {s}: expected a width in [64, 4096] and a height in [48, 4096]");
+    }
+    Ok((w, h))
+}
+
+fn eval(o: &EvalOpts) -> Result<()> {
+    use dtm_retarget::pipeline::evaluate::{contact_sheet, evaluate, SceneScore};
+    use dtm_retarget::scene::zoo::{self, Split};
+    let which = match o.split.as_str() {
+        "dev" => Some(Split::Dev),
+        "test" => Some(Split::Test),
+        "all" => None,
+        other => bail!("--split {other}: expected dev, test or all"),
+    };
+    let (w, h) = parse_size(&o.size)?;
+    let cfg = dtm_retarget::config::ConfigLoader::load(&o.config, &o.set)?;
+    let photos = o
+        .photos
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("target/test-data/photos"));
+    let mut scenes = zoo::split(zoo::zoo(w, h, &photos), which);
+    if let Some(names) = &o.scenes {
+        let want: Vec<&str> = names.split(',').map(str::trim).collect();
+        for n in &want {
+            if !scenes.iter().any(|s| s.name == *n) {
+                bail!("--scenes: no scene {n} in this split");
+            }
+        }
+        scenes.retain(|s| want.contains(&s.name));
+    }
+    let work = o.work.clone().unwrap_or_else(|| {
+        std::env::temp_dir().join(format!("dtm-scenes-eval-{}", std::process::id()))
+    });
+    if let Some(d) = &o.sheets {
+        std::fs::create_dir_all(d).with_context(|| format!("--sheets {}", d.display()))?;
+    }
+    println!(
+        "{:<18} {:<5} {:>7} {:>7} {:>8} {:>9} {:>8} {:>8} {:>7}",
+        "scene", "split", "IoU", "IoU min", "PSNR dB", "still IoU", "still dB", "jitter", "ms r+w"
+    );
+    let sheet_at: Vec<u32> = (0..5)
+        .map(|k| zoo::EMPTY_FRAMES + zoo::SETTLE_FRAMES + 8 + k * 27)
+        .collect();
+    let mut all: Vec<SceneScore> = Vec::new();
+    for s in &scenes {
+        let (score, frames) = evaluate(s, &cfg, &work.join(s.name), &sheet_at)?;
+        println!(
+            "{:<18} {:<5} {:>7.3} {:>7.3} {:>8.2} {:>9.3} {:>8.2} {:>8.3} {:>7.2}",
+            score.name,
+            score.split,
+            score.iou,
+            score.iou_min,
+            score.psnr_db,
+            score.still_iou,
+            score.still_psnr_db,
+            score.jitter_px,
+            score.retarget_warp_ms
+        );
+        if let Some(d) = &o.sheets {
+            let p = d.join(format!("{}.png", s.name));
+            contact_sheet(&frames, 180)
+                .save(&p)
+                .with_context(|| format!("cannot write {}", p.display()))?;
+        }
+        all.push(score);
+    }
+    if o.work.is_none() {
+        let _ = std::fs::remove_dir_all(&work);
+    }
+    let halves: Vec<(&str, Vec<SceneScore>)> = ["dev", "test"]
+        .into_iter()
+        .map(|h| (h, all.iter().filter(|s| s.split == h).cloned().collect()))
+        .filter(|(_, v): &(&str, Vec<SceneScore>)| !v.is_empty())
+        .collect();
+    let mut summaries = serde_json::Map::new();
+    for (half, scores) in &halves {
+        let summary = summarise(scores);
+        for (label, v) in [("mean", &summary.mean), ("worst", &summary.worst)] {
+            println!(
+                "{:<18} {:<5} {:>7.3} {:>7.3} {:>8.2} {:>9.3} {:>8.2} {:>8.3} {:>7.2}",
+                label, half, v[0], v[1], v[2], v[3], v[4], v[5], v[6]
+            );
+        }
+        summaries.insert(
+            half.to_string(),
+            serde_json::json!({"scenes": scores.len(), "mean": summary.mean, "worst": summary.worst}),
+        );
+    }
+    if let Some(p) = &o.json {
+        let doc = serde_json::json!({
+            "size": [w, h],
+            "split": o.split,
+            "scenes": all,
+            "summary": summaries,
+            "columns": ["iou", "iou_min", "psnr_db", "still_iou", "still_psnr_db", "jitter_px", "retarget_warp_ms"],
+        });
+        std::fs::write(p, serde_json::to_string_pretty(&doc)?)
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    Ok(())
+}
+
+struct Summary {
+    mean: [f64; 7],
+    worst: [f64; 7],
+}
+
+/// Mean and worst of each column (worst: lowest IoU and PSNR, highest jitter and time).
+fn summarise(all: &[dtm_retarget::pipeline::evaluate::SceneScore]) -> Summary {
+    let n = all.len().max(1) as f64;
+    let mut mean = [0.0; 7];
+    let mut worst = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::INFINITY,
+        0.0,
+        0.0,
+    ];
+    for s in all {
+        let c = [
+            s.iou,
+            s.iou_min,
+            s.psnr_db,
+            s.still_iou,
+            s.still_psnr_db,
+            s.jitter_px,
+            s.retarget_warp_ms,
+        ];
+        for k in 0..7 {
+            mean[k] += c[k] / n;
+            worst[k] = if k < 5 {
+                worst[k].min(c[k])
+            } else {
+                worst[k].max(c[k])
+            };
+        }
+    }
+    Summary { mean, worst }
 }
 
 fn scene(name: &str, frames: Option<u32>) -> Result<Scene> {

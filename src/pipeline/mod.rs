@@ -7,6 +7,7 @@
 //! [`build`] opens the source and the outputs (failures there are input errors, found
 //! before processing) and returns a runnable [`Pipeline`].
 
+pub mod evaluate;
 mod live;
 mod log;
 mod overlay;

@@ -15,6 +15,76 @@ pub enum RoomStyle {
     Lounge,
 }
 
+/// What is behind the figure: a painted room or a photograph.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub enum Backdrop {
+    /// The painted [`RoomStyle::Studio`] room.
+    #[default]
+    Studio,
+    /// The painted [`RoomStyle::Lounge`] room.
+    Lounge,
+    /// A photograph (PNG or JPEG, format guessed from the content), scaled to cover
+    /// the frame keeping its aspect ratio and centre-cropped (see [`backdrop_image`]).
+    Photo {
+        /// Path of the image file (relative paths are relative to the working
+        /// directory).
+        path: String,
+    },
+}
+
+/// The `width × height` background for `backdrop`:
+/// - [`Backdrop::Studio`] / [`Backdrop::Lounge`]: [`render_room`] with that style and
+///   `seed`;
+/// - [`Backdrop::Photo`]: the image converted to RGB, resized (triangle filter) by the
+///   smallest factor that makes it cover the frame in both directions, and
+///   centre-cropped to `width × height`. When the file cannot be opened or decoded
+///   (or is empty), falls back to `render_room(width, height, seed, default)`;
+///   never panics.
+///
+/// Deterministic: the same arguments (and file contents) give the same image.
+pub fn backdrop_image(
+    b: &Backdrop,
+    width: u32,
+    height: u32,
+    seed: u64,
+    default: RoomStyle,
+) -> RgbImage {
+    match b {
+        Backdrop::Studio => render_room(width, height, seed, RoomStyle::Studio),
+        Backdrop::Lounge => render_room(width, height, seed, RoomStyle::Lounge),
+        Backdrop::Photo { path } => load_cover(path, width, height)
+            .unwrap_or_else(|| render_room(width, height, seed, default)),
+    }
+}
+
+/// Loads `path` and scales it to cover `width × height`; `None` when it cannot be read.
+fn load_cover(path: &str, width: u32, height: u32) -> Option<RgbImage> {
+    let img = image::ImageReader::open(path)
+        .ok()?
+        .with_guessed_format()
+        .ok()?
+        .decode()
+        .ok()?
+        .to_rgb8();
+    let (iw, ih) = img.dimensions();
+    if iw == 0 || ih == 0 {
+        return None;
+    }
+    if width == 0 || height == 0 {
+        return Some(RgbImage::new(width, height));
+    }
+    let k = (width as f64 / iw as f64).max(height as f64 / ih as f64);
+    let nw = ((iw as f64 * k).round() as u32).max(width);
+    let nh = ((ih as f64 * k).round() as u32).max(height);
+    let big = if (nw, nh) == (iw, ih) {
+        img
+    } else {
+        image::imageops::resize(&img, nw, nh, image::imageops::FilterType::Triangle)
+    };
+    let (x0, y0) = ((nw - width) / 2, (nh - height) / 2);
+    Some(image::imageops::crop_imm(&big, x0, y0, width, height).to_image())
+}
+
 type C = [f64; 3];
 
 fn lerp(a: C, b: C, t: f64) -> C {
@@ -455,5 +525,48 @@ mod tests {
             render_room(64, 48, 1, RoomStyle::Lounge)
         );
         assert_eq!(render_room(0, 5, 1, RoomStyle::Studio).dimensions(), (0, 5));
+    }
+
+    #[test]
+    fn photo_backdrop_covers_the_frame_or_falls_back() {
+        // Missing file: the fallback room.
+        let missing = Backdrop::Photo {
+            path: "/nonexistent/dtm-backdrop.png".into(),
+        };
+        assert_eq!(
+            backdrop_image(&missing, 64, 48, 3, RoomStyle::Studio),
+            render_room(64, 48, 3, RoomStyle::Studio)
+        );
+        assert_eq!(
+            backdrop_image(&Backdrop::Lounge, 64, 48, 3, RoomStyle::Studio),
+            render_room(64, 48, 3, RoomStyle::Lounge)
+        );
+        // A 40 × 20 photo, red left half and blue right half, into a 64 × 48 frame:
+        // scaled ×2.4 to 96 × 48, then 16 columns cropped on each side.
+        let photo = image::RgbImage::from_fn(40, 20, |x, _| {
+            if x < 20 {
+                image::Rgb([220, 20, 20])
+            } else {
+                image::Rgb([20, 20, 220])
+            }
+        });
+        let path =
+            std::env::temp_dir().join(format!("dtm-backdrop-test-{}.png", std::process::id()));
+        photo.save(&path).unwrap();
+        let b = Backdrop::Photo {
+            path: path.to_string_lossy().into_owned(),
+        };
+        let img = backdrop_image(&b, 64, 48, 3, RoomStyle::Studio);
+        let _ = std::fs::remove_file(&path);
+        assert_eq!(img.dimensions(), (64, 48));
+        for (x, _, p) in img.enumerate_pixels() {
+            let [r, g, bl] = p.0;
+            assert!(g < 40, "not from the photo at x = {x}: {:?}", p.0);
+            if x < 30 {
+                assert!(r > 200 && bl < 40, "x = {x}: {:?}", p.0);
+            } else if x > 33 {
+                assert!(bl > 200 && r < 40, "x = {x}: {:?}", p.0);
+            }
+        }
     }
 }

@@ -117,6 +117,46 @@ impl Proportions {
             ankle_radius: 0.034,
         }
     }
+
+    /// Slim proportions (a third preset): [`Proportions::average`] with limbs 0.8×
+    /// as thick, the torso 0.88× as wide and the legs 1.06× as long (see
+    /// [`Proportions::scaled`]).
+    pub fn slim() -> Self {
+        Self::average().scaled(0.8, 0.88, 1.0, 1.06)
+    }
+
+    /// These proportions with four groups of lengths multiplied by a factor each:
+    /// - `limb_thickness`: the arm and leg radii (`upper_arm_radius`,
+    ///   `forearm_radius`, `wrist_radius`, `thigh_radius`, `knee_radius`,
+    ///   `ankle_radius`; not the neck);
+    /// - `torso_width`: the torso half-widths (`shoulder_half_width`,
+    ///   `chest_half_width`, `waist_half_width`, `hip_half_width`,
+    ///   `pelvis_half_width`);
+    /// - `head`: `head_radius`;
+    /// - `legs`: the leg lengths (`thigh`, `shin`).
+    ///
+    /// Everything else is unchanged. A negative or non-finite factor is treated as 1.
+    pub fn scaled(&self, limb_thickness: f64, torso_width: f64, head: f64, legs: f64) -> Self {
+        let f = |k: f64| if k.is_finite() && k >= 0.0 { k } else { 1.0 };
+        let (lt, tw, hd, lg) = (f(limb_thickness), f(torso_width), f(head), f(legs));
+        Self {
+            head_radius: self.head_radius * hd,
+            shoulder_half_width: self.shoulder_half_width * tw,
+            chest_half_width: self.chest_half_width * tw,
+            waist_half_width: self.waist_half_width * tw,
+            hip_half_width: self.hip_half_width * tw,
+            pelvis_half_width: self.pelvis_half_width * tw,
+            thigh: self.thigh * lg,
+            shin: self.shin * lg,
+            upper_arm_radius: self.upper_arm_radius * lt,
+            forearm_radius: self.forearm_radius * lt,
+            wrist_radius: self.wrist_radius * lt,
+            thigh_radius: self.thigh_radius * lt,
+            knee_radius: self.knee_radius * lt,
+            ankle_radius: self.ankle_radius * lt,
+            ..self.clone()
+        }
+    }
 }
 
 /// The pattern printed on a shirt.
@@ -130,6 +170,14 @@ pub enum ShirtPattern {
     Checks,
     /// Polka dots of the secondary colour.
     Dots,
+    /// Stripes along each segment's axis (vertical on the upright torso, lengthwise
+    /// on sleeves).
+    VerticalStripes,
+    /// A plain shirt (main colour) with a chest emblem: a filled disc of radius 4.5%
+    /// of the body height in the secondary colour, centred 20% of the body height
+    /// above the pelvis on the torso axis, with a five-pointed star in the main colour
+    /// inside it. Sleeves are plain; `pattern_scale` is not used.
+    Logo,
 }
 
 /// Clothes and colouring of a figure (sRGB colours).
@@ -312,6 +360,60 @@ impl Pose {
             },
         }
     }
+}
+
+/// Where the reference pose stands in the frame (see [`place`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub enum Placement {
+    /// Full figure, horizontally centred, soles near the bottom ([`place_standing`]).
+    #[default]
+    Standing,
+    /// A webcam at a desk: horizontally centred, the pelvis (the root) 3% of the body
+    /// height below the bottom edge of the frame, so the picture shows the figure from
+    /// the hips up, cut by the bottom edge.
+    Desk,
+    /// Like [`Placement::Standing`] but with the root at `x = x_fraction × (width −
+    /// 1)` (0 = left edge, 1 = right edge).
+    OffCentre {
+        /// Horizontal root position as a fraction of the frame width; a non-finite
+        /// value is treated as 0.5 (centred).
+        x_fraction: f64,
+    },
+}
+
+/// The reference pose ([`Pose::standing`]) of body height `height_fraction × height`
+/// placed in a `width × height` frame according to `placement`:
+/// - [`Placement::Standing`]: exactly [`place_standing`];
+/// - [`Placement::OffCentre`]: [`place_standing`] with the root moved horizontally
+///   to `x_fraction × (width − 1)`;
+/// - [`Placement::Desk`]: root at `x = (width − 1) / 2` and `y = height − 0.5 + 0.03 ×
+///   body height`, i.e. 3% of the body height below the frame's bottom edge (the outer
+///   edge of the last pixel row, pixel centres being at integer coordinates).
+///
+/// A non-finite `height_fraction` is treated as 0.7, a negative one as 0.
+pub fn place(
+    spec: &FigureSpec,
+    width: u32,
+    height: u32,
+    height_fraction: f64,
+    placement: Placement,
+) -> Pose {
+    let mut pose = place_standing(spec, width, height, height_fraction);
+    match placement {
+        Placement::Standing => {}
+        Placement::OffCentre { x_fraction } => {
+            let f = if x_fraction.is_finite() {
+                x_fraction
+            } else {
+                0.5
+            };
+            pose.root.x = f * (width as f64 - 1.0);
+        }
+        Placement::Desk => {
+            pose.root.y = height as f64 - 0.5 + 0.03 * pose.height_px;
+        }
+    }
+    pose
 }
 
 /// The reference pose placed in a `width × height` frame: horizontally centred, body
@@ -519,6 +621,9 @@ pub fn joints(spec: &FigureSpec, pose: &Pose) -> Vec<(Joint, Point)> {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Mat {
     Shirt,
+    /// The shirt's chest part: rendered like `Shirt`, plus the emblem of
+    /// [`ShirtPattern::Logo`].
+    Chest,
     Trousers,
     Skin,
     Hair,
@@ -790,8 +895,8 @@ pub(crate) fn parts(spec: &FigureSpec, pose: &Pose) -> Vec<Part> {
             v: chest_quad,
             round: cr,
         },
-        mat: Mat::Shirt,
-        mat2: Mat::Shirt,
+        mat: Mat::Chest,
+        mat2: Mat::Chest,
         split: 2.0,
         o: s.pelvis,
         fu: s.right,
@@ -942,8 +1047,24 @@ fn material_color(cl: &Clothes, part: &Part, mat: Mat, u: f64, v: f64, h: f64) -
                         mix(cl.shirt, cl.shirt, 0.0)
                     }
                 }
+                ShirtPattern::VerticalStripes => {
+                    if (su.floor() as i64).rem_euclid(2) == 0 {
+                        mix(cl.shirt, cl.shirt, 0.0)
+                    } else {
+                        mix(cl.shirt_secondary, cl.shirt_secondary, 0.0)
+                    }
+                }
+                ShirtPattern::Logo => mix(cl.shirt, cl.shirt, 0.0),
             };
             scale(c, grain)
+        }
+        Mat::Chest => {
+            if cl.pattern == ShirtPattern::Logo {
+                if let Some(c) = emblem_color(cl, u * inv_h, v * inv_h) {
+                    return scale(c, grain);
+                }
+            }
+            material_color(cl, part, Mat::Shirt, u, v, h)
         }
         Mat::Trousers => {
             let fade = value_noise(cl.seed ^ 0x7a, u * inv_h * 25.0, v * inv_h * 5.0);
@@ -990,6 +1111,32 @@ fn material_color(cl: &Clothes, part: &Part, mat: Mat, u: f64, v: f64, h: f64) -
             }
         }
     }
+}
+
+/// Centre of the [`ShirtPattern::Logo`] emblem above the pelvis, body heights.
+const EMBLEM_HEIGHT: f64 = 0.2;
+/// Radius of the emblem's disc, body heights.
+const EMBLEM_RADIUS: f64 = 0.045;
+
+/// Colour of the [`ShirtPattern::Logo`] emblem at chest-frame coordinates `(u, v)` in
+/// body heights (u across, v up from the pelvis), `None` outside the disc.
+fn emblem_color(cl: &Clothes, u: f64, v: f64) -> Option<[f64; 3]> {
+    let (du, dv) = (u, v - EMBLEM_HEIGHT);
+    let r = (du * du + dv * dv).sqrt();
+    if r > EMBLEM_RADIUS {
+        return None;
+    }
+    // Five-pointed star, one point up: the boundary radius goes linearly in angle
+    // from the outer radius at each point to the inner radius between points.
+    let theta = du.atan2(dv); // 0 = straight up the torso axis
+    let k = (theta * 5.0 / std::f64::consts::TAU).rem_euclid(1.0);
+    let tri = (1.0 - 2.0 * k).abs(); // 1 at a point, 0 between two points
+    let (outer, inner) = (0.7 * EMBLEM_RADIUS, 0.3 * EMBLEM_RADIUS);
+    Some(if r < inner + (outer - inner) * tri {
+        mix(cl.shirt, cl.shirt, 0.0)
+    } else {
+        mix(cl.shirt_secondary, cl.shirt_secondary, 0.0)
+    })
 }
 
 #[inline]
@@ -1166,5 +1313,110 @@ mod tests {
             runs >= 3,
             "arms should be separate from the torso: {runs} runs"
         );
+    }
+
+    #[test]
+    fn scaled_and_slim_proportions() {
+        let a = Proportions::average();
+        assert_eq!(a.scaled(1.0, 1.0, 1.0, 1.0), a);
+        let b = a.scaled(0.5, 2.0, 1.5, 1.25);
+        assert!((b.forearm_radius - 0.5 * a.forearm_radius).abs() < 1e-15);
+        assert!((b.ankle_radius - 0.5 * a.ankle_radius).abs() < 1e-15);
+        assert!((b.pelvis_half_width - 2.0 * a.pelvis_half_width).abs() < 1e-15);
+        assert!((b.shoulder_half_width - 2.0 * a.shoulder_half_width).abs() < 1e-15);
+        assert!((b.head_radius - 1.5 * a.head_radius).abs() < 1e-15);
+        assert!((b.thigh + b.shin - 1.25 * (a.thigh + a.shin)).abs() < 1e-15);
+        assert_eq!(
+            (b.neck_radius, b.torso_length, b.upper_arm),
+            (a.neck_radius, a.torso_length, a.upper_arm)
+        );
+        assert_eq!(a.scaled(f64::NAN, -1.0, 1.0, 1.0), a);
+        let s = Proportions::slim();
+        assert!(s.thigh_radius < a.thigh_radius && s.chest_half_width < a.chest_half_width);
+        assert!(s.shin > a.shin && s.head_radius == a.head_radius);
+    }
+
+    #[test]
+    fn placements() {
+        let spec = FigureSpec::performer();
+        let st = place_standing(&spec, 320, 240, 0.7);
+        assert_eq!(place(&spec, 320, 240, 0.7, Placement::Standing), st);
+        let off = place(
+            &spec,
+            320,
+            240,
+            0.7,
+            Placement::OffCentre { x_fraction: 0.25 },
+        );
+        assert!((off.root.x - 0.25 * 319.0).abs() < 1e-12);
+        assert_eq!((off.root.y, off.angles), (st.root.y, st.angles));
+        // Desk: the pelvis below the frame, the head and shoulders inside it.
+        let desk = place(&spec, 320, 240, 0.9, Placement::Desk);
+        assert!((desk.root.x - st.root.x).abs() < 1e-12);
+        assert!((desk.root.y - (239.5 + 0.03 * 216.0)).abs() < 1e-9);
+        let (lo, hi) = figure_bounds(&spec, &desk);
+        assert!(lo.y > 0.0 && lo.y < 240.0 && hi.y > 240.0, "{lo:?} {hi:?}");
+        let j = joints(&spec, &desk);
+        let at = |k: Joint| j.iter().find(|(q, _)| *q == k).unwrap().1;
+        assert!(at(Joint::Pelvis).y > 240.0 && at(Joint::Neck).y < 239.0);
+        assert!(at(Joint::Head).y > 0.0);
+    }
+
+    /// Counts (main, secondary) shirt-coloured pixels on the chest, away from the arms:
+    /// main is red, secondary blue.
+    fn chest_colours(pattern: ShirtPattern) -> (RgbImage, Pose, usize, usize) {
+        let mut spec = FigureSpec::performer();
+        spec.clothes.shirt = [200, 30, 30];
+        spec.clothes.shirt_secondary = [30, 30, 200];
+        spec.clothes.pattern = pattern;
+        let pose = Pose::standing(pt(100.0, 150.0), 240.0);
+        let mut rgb = RgbImage::new(200, 300);
+        let mut m = GrayImage::new(200, 300);
+        render_figure(&spec, &pose, &mut rgb, &mut m);
+        let (mut red, mut blue) = (0, 0);
+        for y in (150 - 67)..(150 - 24) {
+            for x in (100 - 16)..=(100 + 16) {
+                let c = rgb.get_pixel(x, y).0;
+                let (r, b) = (c[0] as u32, c[2] as u32);
+                if r > 2 * b {
+                    red += 1;
+                } else if b > 2 * r {
+                    blue += 1;
+                }
+            }
+        }
+        (rgb, pose, red, blue)
+    }
+
+    #[test]
+    fn vertical_stripes_and_logo_show_both_colours_on_the_torso() {
+        let (rgb, _, red, blue) = chest_colours(ShirtPattern::VerticalStripes);
+        assert!(red > 200 && blue > 200, "{red} {blue}");
+        // Vertical: every pixel column of the chest is one colour.
+        for x in (100 - 16)..=(100 + 16) {
+            let classes: Vec<bool> = ((150 - 67)..(150 - 24))
+                .map(|y| rgb.get_pixel(x, y).0.map(u32::from))
+                .filter(|c| c[0] > 2 * c[2] || c[2] > 2 * c[0])
+                .map(|c| c[0] > c[2])
+                .collect();
+            assert!(classes.windows(2).all(|w| w[0] == w[1]), "column {x}");
+        }
+        assert_ne!(rgb, chest_colours(ShirtPattern::Stripes).0);
+        let (rgb, pose, red, blue) = chest_colours(ShirtPattern::Logo);
+        assert!(red > 300 && blue > 100, "{red} {blue}");
+        // The disc (blue) around a red star, centred 0.2 h = 48 px above the pelvis.
+        let cy = (pose.root.y - 48.0) as u32;
+        let is_blue = |x: u32, y: u32| {
+            let c = rgb.get_pixel(x, y).0.map(u32::from);
+            c[2] > 2 * c[0]
+        };
+        assert!(!is_blue(100, cy) && is_blue(110, cy) && is_blue(90, cy));
+        assert!(!is_blue(100, cy + 20) && !is_blue(100, cy - 20));
+        // Only on the chest: no blue anywhere else on the figure.
+        let blue_total = (0..300)
+            .flat_map(|y| (0..200).map(move |x| (x, y)))
+            .filter(|&(x, y)| is_blue(x, y))
+            .count();
+        assert_eq!(blue_total, blue);
     }
 }

@@ -2,8 +2,8 @@
 //! textured background, with sensor noise, brightness drift and a cast shadow.
 //!
 //! A [`Scene`] renders frame `i` of a clip described by a [`SceneConfig`]:
-//! 1. the precomputed room background ([`background::render_room`], style
-//!    [`RoomStyle::Studio`]);
+//! 1. the precomputed background ([`background::backdrop_image`] of
+//!    [`SceneConfig::backdrop`]; by default the [`RoomStyle::Studio`] room);
 //! 2. a soft-edged cast shadow of the figure (background × 0.62 inside, fading over a
 //!    penumbra of ~0.6% of the body height), cast towards the upper right onto the
 //!    floor and the wall, anchored at the soles;
@@ -13,7 +13,8 @@
 //!
 //! Timeline: frames `[0, empty_frames)` show the empty room. The performer then simply
 //! *appears* in the reference pose ([`Scene::reference_pose`], a [`Pose::standing`]
-//! centred in the frame) and moves according to [`SceneConfig::motion`]. During
+//! placed according to [`SceneConfig::placement`], by default centred in the frame)
+//! and moves according to [`SceneConfig::motion`]. During
 //! `still_frames` the pose is frozen; during `absent_frames` the room is empty again.
 //! The motion clock only runs on frames where the performer is in view and not still.
 //!
@@ -24,11 +25,13 @@ pub mod background;
 pub mod figure;
 pub mod motion;
 pub mod rng;
+pub mod zoo;
 
-pub use background::{render_room, RoomStyle};
+pub use background::{backdrop_image, render_room, Backdrop, RoomStyle};
 pub use figure::{
-    bones, figure_bounds, figure_mask_into, joints, place_standing, render_figure, retarget_pose,
-    Clothes, FigureSpec, Joint, JointAngles, Pose, Proportions, ShirtPattern,
+    bones, figure_bounds, figure_mask_into, joints, place, place_standing, render_figure,
+    retarget_pose, Clothes, FigureSpec, Joint, JointAngles, Placement, Pose, Proportions,
+    ShirtPattern,
 };
 pub use motion::Motion;
 
@@ -71,6 +74,11 @@ pub struct SceneConfig {
     pub empty_frames: u32,
     /// Frames `[start, end)` during which the performer stands motionless.
     pub still_frames: Option<(u32, u32)>,
+    /// The performer stands in the reference pose for this many frames after entering
+    /// (`[empty_frames, empty_frames + settle_frames)`, which should not overlap
+    /// `still_frames` or `absent_frames`), so the reference is captured before it moves.
+    #[serde(default)]
+    pub settle_frames: u32,
     /// Frames `[start, end)` during which the performer is out of view (leaves and
     /// comes back in the pose where it left).
     pub absent_frames: Option<(u32, u32)>,
@@ -80,12 +88,22 @@ pub struct SceneConfig {
     pub figure: FigureSpec,
     /// Body height as a fraction of the frame height.
     pub height_fraction: f64,
+    /// Where the reference pose stands in the frame (see [`place`]); absent in a
+    /// serialised configuration means [`Placement::Standing`].
+    #[serde(default)]
+    pub placement: Placement,
+    /// What is behind the performer (see [`backdrop_image`]; a photo that cannot be
+    /// read falls back to the [`RoomStyle::Studio`] room); absent in a serialised
+    /// configuration means [`Backdrop::Studio`].
+    #[serde(default)]
+    pub backdrop: Backdrop,
 }
 
 impl SceneConfig {
     /// The demo clip: 640×480, 30 fps, 240 frames (8 s), [`Motion::Dance`]; 30 empty
     /// frames, still over frames 120–149, exposure step ×1.08 at frame 160, absent over
-    /// frames 200–214, noise σ = 3, drift ±5%, shadow on, body 70% of the frame height.
+    /// frames 200–214, noise σ = 3, drift ±5%, shadow on, body 70% of the frame height,
+    /// standing centred in the Studio room.
     pub fn demo() -> Self {
         Self {
             width: 640,
@@ -99,16 +117,20 @@ impl SceneConfig {
             shadow: true,
             empty_frames: 30,
             still_frames: Some((120, 150)),
+            settle_frames: 0,
             absent_frames: Some((200, 215)),
             motion: Motion::Dance,
             figure: FigureSpec::performer(),
             height_fraction: 0.7,
+            placement: Placement::Standing,
+            backdrop: Backdrop::Studio,
         }
     }
 
     /// A small, quick clip: 320×240, 30 fps, 90 frames (3 s), [`Motion::Wave`]; 10
     /// empty frames, still over frames 50–59, no exposure step, nobody absent, noise
-    /// σ = 2, drift ±3%, shadow on, body 70% of the frame height.
+    /// σ = 2, drift ±3%, shadow on, body 70% of the frame height, standing centred in
+    /// the Studio room.
     pub fn small_test() -> Self {
         Self {
             width: 320,
@@ -122,10 +144,13 @@ impl SceneConfig {
             shadow: true,
             empty_frames: 10,
             still_frames: Some((50, 60)),
+            settle_frames: 0,
             absent_frames: None,
             motion: Motion::Wave,
             figure: FigureSpec::performer(),
             height_fraction: 0.7,
+            placement: Placement::Standing,
+            backdrop: Backdrop::Studio,
         }
     }
 
@@ -204,8 +229,20 @@ const NOISE_TABLE: usize = 4096;
 impl Scene {
     /// Precomputes the background, the reference pose and the noise table.
     pub fn new(cfg: SceneConfig) -> Self {
-        let background = render_room(cfg.width, cfg.height, cfg.seed, RoomStyle::Studio);
-        let reference = place_standing(&cfg.figure, cfg.width, cfg.height, cfg.height_fraction);
+        let background = backdrop_image(
+            &cfg.backdrop,
+            cfg.width,
+            cfg.height,
+            cfg.seed,
+            RoomStyle::Studio,
+        );
+        let reference = place(
+            &cfg.figure,
+            cfg.width,
+            cfg.height,
+            cfg.height_fraction,
+            cfg.placement,
+        );
         let fps = if cfg.fps.is_finite() && cfg.fps > 0.0 {
             cfg.fps
         } else {
@@ -250,8 +287,9 @@ impl Scene {
         &self.background
     }
 
-    /// The performer's reference pose: [`Pose::standing`], horizontally centred, soles
-    /// near the bottom of the frame (see [`place_standing`]). Every motion starts here.
+    /// The performer's reference pose: [`Pose::standing`] placed according to
+    /// [`SceneConfig::placement`] (see [`place`]; by default horizontally centred, soles
+    /// near the bottom of the frame as in [`place_standing`]). Every motion starts here.
     pub fn reference_pose(&self) -> Pose {
         self.reference
     }
@@ -279,7 +317,9 @@ impl Scene {
             (Some(s), Some(a)) => overlap(span, (s.0.max(a.0), s.1.min(a.1))),
             _ => 0,
         };
-        let active = (index - e) as i64 - still as i64 - absent as i64 + both as i64;
+        let settle = overlap(span, (e, e.saturating_add(self.cfg.settle_frames)));
+        let active =
+            (index - e) as i64 - still as i64 - absent as i64 + both as i64 - settle as i64;
         active.max(0) as f64 / self.fps
     }
 
@@ -523,6 +563,7 @@ fn shadow_coverage(spec: &FigureSpec, pose: &Pose, w: u32, h: u32) -> Option<Sha
 /// The subject's still photograph: `spec` in `pose` over its own room
 /// ([`RoomStyle::Lounge`], different from the performer's), with mild sensor noise
 /// (σ = 1.5). Alpha is 255 on the figure (exactly [`figure_mask_into`]) and 0 elsewhere.
+/// Equal to [`subject_still_on`] with [`Backdrop::Lounge`].
 pub fn subject_still(
     spec: &FigureSpec,
     pose: &Pose,
@@ -530,7 +571,24 @@ pub fn subject_still(
     height: u32,
     seed: u64,
 ) -> RgbaImage {
-    let mut rgb = render_room(width, height, seed ^ 0x5AB7, RoomStyle::Lounge);
+    subject_still_on(spec, pose, width, height, seed, &Backdrop::Lounge)
+}
+
+/// Like [`subject_still`] but over `backdrop` ([`backdrop_image`] with the seed
+/// derived from `seed`; a photo that cannot be read falls back to the
+/// [`RoomStyle::Lounge`] room): [`Backdrop::Studio`] paints the Studio room,
+/// [`Backdrop::Lounge`] the Lounge room, [`Backdrop::Photo`] the photograph. Mild
+/// sensor noise (σ = 1.5) over the whole picture; alpha is 255 on the figure (exactly
+/// [`figure_mask_into`]) and 0 elsewhere.
+pub fn subject_still_on(
+    spec: &FigureSpec,
+    pose: &Pose,
+    width: u32,
+    height: u32,
+    seed: u64,
+    backdrop: &Backdrop,
+) -> RgbaImage {
+    let mut rgb = backdrop_image(backdrop, width, height, seed ^ 0x5AB7, RoomStyle::Lounge);
     let mut mask = GrayImage::new(width, height);
     render_figure(spec, pose, &mut rgb, &mut mask);
     let mut g = SplitMix64::new(mix64(seed ^ 0x57111));
@@ -778,7 +836,18 @@ mod tests {
             Motion::Wave,
             Motion::Dance,
             Motion::ElbowBend,
+            Motion::JumpingJacks,
+            Motion::Squat,
+            Motion::Sway,
+            Motion::SideStep,
+            Motion::FastArms,
+            Motion::ArmsRest,
+            Motion::OneArm,
+            Motion::Bend,
+            Motion::Kick,
         ] {
+            // ArmsRest brings the arms down to 6° on purpose.
+            let min_abduction = if motion == Motion::ArmsRest { 0.1 } else { 0.5 };
             for base in [SceneConfig::demo(), SceneConfig::small_test()] {
                 let mut cfg = base;
                 cfg.motion = motion;
@@ -792,7 +861,11 @@ mod tests {
                             "{motion:?} {i}"
                         );
                         // Arms stay abducted from the torso.
-                        assert!(p.angles.left_shoulder >= 0.5 && p.angles.right_shoulder >= 0.5);
+                        assert!(
+                            p.angles.left_shoulder >= min_abduction
+                                && p.angles.right_shoulder >= min_abduction,
+                            "{motion:?} {i}"
+                        );
                     }
                 }
             }
@@ -838,6 +911,119 @@ mod tests {
         assert!(img.pixels().zip(m.pixels()).all(|(a, b)| a.0[3] == b.0[0]));
         assert!(count(&m) > 2000);
         assert_eq!(img, subject_still(&spec, &pose, 200, 240, 5));
+    }
+
+    #[test]
+    fn new_fields_default_to_todays_scene() {
+        for cfg in [SceneConfig::demo(), SceneConfig::small_test()] {
+            assert_eq!(cfg.placement, Placement::Standing);
+            assert_eq!(cfg.backdrop, Backdrop::Studio);
+        }
+        let c = tiny();
+        let s = Scene::new(c.clone());
+        assert_eq!(
+            s.background(),
+            &render_room(c.width, c.height, c.seed, RoomStyle::Studio)
+        );
+        assert_eq!(
+            s.reference_pose(),
+            place_standing(&c.figure, c.width, c.height, c.height_fraction)
+        );
+    }
+
+    #[test]
+    fn desk_placement_cuts_the_figure_at_the_bottom_edge() {
+        let mut cfg = SceneConfig::in_view(320, 240, Motion::Still);
+        cfg.placement = Placement::Desk;
+        cfg.height_fraction = 1.4;
+        let s = Scene::new(cfg);
+        let r = s.reference_pose();
+        assert!(r.root.y > 240.0, "root {:?} inside the frame", r.root);
+        assert!((r.root.x - 159.5).abs() < 1e-12);
+        let (lo, _) = figure_bounds(&s.config().figure, &r);
+        assert!(lo.y > 0.0 && lo.y < 120.0, "top {}", lo.y);
+        let (_, t) = s.render(0);
+        let (x0, y0, x1, y1) = bbox(&t.mask).unwrap();
+        assert_eq!(y1, 239, "cut by the bottom edge");
+        assert!(y0 > 0 && x0 > 0 && x1 < 319);
+        // Off-centre placement moves the root horizontally only.
+        let mut cfg = SceneConfig::in_view(320, 240, Motion::Still);
+        cfg.placement = Placement::OffCentre { x_fraction: 0.3 };
+        let p = Scene::new(cfg.clone()).reference_pose();
+        cfg.placement = Placement::Standing;
+        let q = Scene::new(cfg).reference_pose();
+        assert!((p.root.x - 0.3 * 319.0).abs() < 1e-12 && p.root.y == q.root.y);
+    }
+
+    #[test]
+    fn photo_backdrops() {
+        // Missing file: the Studio room.
+        let mut cfg = tiny();
+        cfg.backdrop = Backdrop::Photo {
+            path: "/nonexistent/dtm-scene-photo.png".into(),
+        };
+        let s = Scene::new(cfg.clone());
+        assert_eq!(s.background(), Scene::new(tiny()).background());
+        // A small generated photo covers the whole frame.
+        let photo = RgbImage::from_fn(30, 30, |x, y| {
+            image::Rgb([(20 + 6 * x) as u8, 30, (20 + 6 * y) as u8])
+        });
+        let path =
+            std::env::temp_dir().join(format!("dtm-scene-photo-test-{}.png", std::process::id()));
+        photo.save(&path).unwrap();
+        cfg.backdrop = Backdrop::Photo {
+            path: path.to_string_lossy().into_owned(),
+        };
+        let s = Scene::new(cfg.clone());
+        let still = subject_still_on(
+            &FigureSpec::subject(),
+            &s.reference_pose(),
+            160,
+            120,
+            5,
+            &cfg.backdrop,
+        );
+        let _ = std::fs::remove_file(&path);
+        let bg = s.background();
+        assert_eq!(bg.dimensions(), (160, 120));
+        assert!(
+            bg.pixels().all(|p| (28..=32).contains(&p.0[1])),
+            "not the photo"
+        );
+        // Cover: 30 × 30 scaled to 160 × 160 and cropped vertically, so the full
+        // red range spans the width and the middle of the blue range the height.
+        let (l, r) = (bg.get_pixel(0, 60).0[0], bg.get_pixel(159, 60).0[0]);
+        assert!(l < 30 && r > 180, "{l} {r}");
+        let (t, b) = (bg.get_pixel(80, 0).0[2], bg.get_pixel(80, 119).0[2]);
+        assert!(t > 35 && t < 70 && b > 140 && b < 175, "{t} {b}");
+        // The still over the photo: figure where alpha is set, photo elsewhere.
+        let mut m = GrayImage::new(160, 120);
+        figure_mask_into(&FigureSpec::subject(), &s.reference_pose(), &mut m);
+        assert!(still
+            .pixels()
+            .zip(m.pixels())
+            .all(|(a, b)| a.0[3] == b.0[0]));
+        let g: Vec<u8> = still
+            .pixels()
+            .filter(|p| p.0[3] == 0)
+            .map(|p| p.0[1])
+            .collect();
+        let mean = g.iter().map(|&v| v as f64).sum::<f64>() / g.len() as f64;
+        assert!((mean - 30.0).abs() < 1.0, "{mean}");
+    }
+
+    #[test]
+    fn subject_still_on_matches_subject_still() {
+        let spec = FigureSpec::subject();
+        let pose = place_standing(&spec, 120, 160, 0.75);
+        assert_eq!(
+            subject_still(&spec, &pose, 120, 160, 9),
+            subject_still_on(&spec, &pose, 120, 160, 9, &Backdrop::Lounge)
+        );
+        assert_ne!(
+            subject_still(&spec, &pose, 120, 160, 9),
+            subject_still_on(&spec, &pose, 120, 160, 9, &Backdrop::Studio)
+        );
     }
 
     /// Writes a demo frame and the subject still to /tmp for visual inspection.

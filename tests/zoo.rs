@@ -1,0 +1,80 @@
+//! Four scenes of the zoo's test half at 320×240 through the real transcode pipeline
+//! (`dtm_retarget::pipeline::evaluate`: the clip decoded from a lossless file, the
+//! background model, the DTM, retargeting and the warp), scored against the truth.
+//!
+//! The bounds sit 0.02 IoU and 1 dB under the values measured when they were set
+//! (stated beside each); the whole zoo is `scripts/eval.sh` (`dtm-scenes eval`).
+//! The photographs come from Debian's opencv-doc (`scripts/fetch-footage.sh`); without
+//! them a scene over a photograph is skipped, unless `DTM_REQUIRE_FOOTAGE=1`.
+
+mod common;
+
+use std::path::PathBuf;
+
+use dtm_retarget::config::Config;
+use dtm_retarget::pipeline::evaluate::evaluate;
+use dtm_retarget::scene::zoo::{self, Split};
+
+fn photos() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/test-data/photos")
+}
+
+/// Scores `name` at 320×240 and checks it against the bounds.
+fn check(name: &str, min_iou: f64, min_psnr_db: f64, max_jitter_px: f64) {
+    let scenes = zoo::zoo(320, 240, &photos());
+    let scene = scenes.iter().find(|s| s.name == name).expect("a zoo scene");
+    assert_eq!(scene.split, Split::Test, "CI scores the test half only");
+    let missing = scene.photos_missing();
+    if !missing.is_empty() {
+        assert!(
+            std::env::var("DTM_REQUIRE_FOOTAGE").as_deref() != Ok("1"),
+            "{missing:?} missing: run scripts/fetch-footage.sh"
+        );
+        eprintln!("skipping {name}: {missing:?} not found (scripts/fetch-footage.sh)");
+        return;
+    }
+    let dir = common::tmpdir(&format!("zoo-{name}"));
+    let (s, _) = evaluate(scene, &Config::default(), &dir, &[]).expect("the pipeline runs");
+    eprintln!(
+        "{name}: IoU {:.3} (min {:.3}), PSNR {:.2} dB (still {:.2}), jitter {:.3} px, {} frames",
+        s.iou, s.iou_min, s.psnr_db, s.still_psnr_db, s.jitter_px, s.frames
+    );
+    assert!(s.frames > 100, "{} frames scored", s.frames);
+    assert!(s.iou >= min_iou, "{name}: IoU {:.3} < {min_iou}", s.iou);
+    assert!(
+        s.psnr_db >= min_psnr_db,
+        "{name}: PSNR {:.2} dB < {min_psnr_db}",
+        s.psnr_db
+    );
+    assert!(
+        s.jitter_px <= max_jitter_px,
+        "{name}: jitter {:.3} px > {max_jitter_px}",
+        s.jitter_px
+    );
+}
+
+// Measured 2026-12-16 at 320×240 with the default config: IoU, PSNR, jitter.
+
+#[test]
+fn squat_checks() {
+    // measured 0.914, 26.79 dB, 0.089 px
+    check("squat-checks", 0.894, 25.79, 0.59);
+}
+
+#[test]
+fn armsrest_logo_over_a_photograph() {
+    // measured 0.935, 25.63 dB, 0.221 px
+    check("armsrest-logo", 0.915, 24.63, 0.72);
+}
+
+#[test]
+fn bend_dots() {
+    // measured 0.932, 23.01 dB, 0.153 px
+    check("bend-dots", 0.912, 22.01, 0.65);
+}
+
+#[test]
+fn desk_onearm() {
+    // measured 0.769, 17.31 dB, 7.833 px: the webcam framing is the zoo's weak spot
+    check("desk-onearm", 0.749, 16.31, 8.33);
+}
