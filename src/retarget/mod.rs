@@ -44,6 +44,8 @@
 //!    reference vertices along the ring from their performer to their subject
 //!    positions now (`born_vertex_blend`), and a reference vertex a little towards its
 //!    ring neighbours' motion (`ring_blend`; exact for whole-body affine motions).
+//!    Then the body parts (the DTM's branches, each split in two, and the torso) are
+//!    pulled towards moving as similarities (`part_rigidity`, `parts.rs`).
 //!
 //! Vertices born during tracking get a reference position by pulling them back through
 //! the nearest triangle's motion, then a still position by the same barycentric
@@ -92,6 +94,7 @@ mod correspond;
 mod filter;
 mod limbs;
 mod motion;
+mod parts;
 mod ring;
 
 #[cfg(test)]
@@ -190,6 +193,11 @@ pub struct RetargetConfig {
     /// motion) by this weight (0 = off; exact for whole-body affine motions). Off while
     /// `smoothing` is on.
     pub ring_blend: f64,
+    /// Last, the subject's body parts move as similarities: each branch of the DTM (a
+    /// limb, the head) split at half its length into two parts, the rest the torso;
+    /// each vertex moves towards the mean of its parts' least-squares similarities by
+    /// this weight (0 = off, 1 = rigid parts; exact for whole-body similarities).
+    pub part_rigidity: f64,
 }
 
 impl Default for RetargetConfig {
@@ -213,6 +221,7 @@ impl Default for RetargetConfig {
             lower_limb_pivot: 1.0,
             born_vertex_blend: 0.75,
             ring_blend: 0.25,
+            part_rigidity: 0.0,
         }
     }
 }
@@ -266,6 +275,7 @@ impl Validate for RetargetConfig {
         c.range(&k("lower_limb_pivot"), self.lower_limb_pivot, 0.0, 1.0);
         c.range(&k("born_vertex_blend"), self.born_vertex_blend, 0.0, 1.0);
         c.range(&k("ring_blend"), self.ring_blend, 0.0, 1.0);
+        c.range(&k("part_rigidity"), self.part_rigidity, 0.0, 1.0);
         // `size_measure` and `smoothing` are enums: serde already rejects anything else.
     }
 }

@@ -10,6 +10,7 @@ use super::contour::Curve;
 use super::correspond::{correspond_full, Repair};
 use super::filter::{OneEuro, OneEuroParams};
 use super::limbs::{place_about_hip, BodyMotion};
+use super::parts::{rigid_parts, PartScratch};
 use super::ring::{follow_ring, RingFrame, RingScratch};
 use super::{RetargetConfig, RetargetError, Smoothing, SubjectDtm};
 use crate::dtm::{branches_into, Branch, BranchScratch, DtmFrame};
@@ -342,6 +343,7 @@ pub struct Retargeter {
     core_closeness: Vec<f64>,
     is_ref: Vec<bool>,
     ring_scratch: RingScratch,
+    part_scratch: PartScratch,
 }
 
 impl std::fmt::Debug for Retargeter {
@@ -406,6 +408,7 @@ impl Retargeter {
             core_closeness: Vec::new(),
             is_ref: Vec::new(),
             ring_scratch: RingScratch::default(),
+            part_scratch: PartScratch::default(),
         })
     }
 
@@ -746,6 +749,16 @@ impl Retargeter {
                 self.cfg.ring_blend,
                 &mut self.pose.now,
                 &mut self.ring_scratch,
+            );
+        }
+        // 8. The body parts move as similarities (parts.rs).
+        if self.cfg.part_rigidity > 0.0 && p0 != pnow {
+            rigid_parts(
+                &tris,
+                &s0,
+                &mut self.pose.now,
+                self.cfg.part_rigidity,
+                &mut self.part_scratch,
             );
         }
         self.pose.ids = ids;
