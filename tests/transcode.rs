@@ -213,3 +213,83 @@ fn a_performer_who_leaves_and_comes_back() {
     assert!(states[85..].iter().all(|s| s == "tracking"), "{states:?}");
     assert_eq!(ffprobe(&out).0, 100);
 }
+
+/// Fraction of `mask`'s pixels that are set.
+fn coverage(path: &Path) -> u64 {
+    image::open(path)
+        .unwrap()
+        .into_luma8()
+        .pixels()
+        .filter(|p| p.0[0] > 127)
+        .count() as u64
+}
+
+#[test]
+fn a_small_performer_walking_keeps_a_tall_subject_in_the_picture() {
+    let d = tmpdir("tc-keep");
+    // A performer 35 % of the frame tall walks 100 px; the still's subject is about
+    // 2.6 times taller, so the scaled walk (≈ 260 px) would carry it out of the
+    // 240 px wide still.
+    let cfg = SceneConfig {
+        frames: 110,
+        height_fraction: 0.35,
+        still_frames: None,
+        settle_frames: 20,
+        motion: Motion::Translate {
+            dx_px_per_s: 40.0,
+            dy_px_per_s: 0.0,
+        },
+        ..SceneConfig::small_test()
+    };
+    let (clip, still) = inputs(&d, cfg);
+    let still_area = image::open(&still)
+        .unwrap()
+        .into_rgba8()
+        .pixels()
+        .filter(|p| p.0[3] > 127)
+        .count() as u64;
+    let run = |name: &str, extra: &[&str]| -> (Vec<u64>, String, PathBuf) {
+        let masks = d.join(format!("{name}/%05d.png"));
+        let log = d.join(format!("{name}.jsonl"));
+        let mut args = vec!["--subject-masks", s(&masks), "--dtm-log", s(&log)];
+        args.extend_from_slice(extra);
+        let o = transcode(&clip, &still, &d.join(format!("{name}.mp4")), &args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let areas = (80..110)
+            .map(|i| coverage(&d.join(format!("{name}/{i:05}.png"))))
+            .collect();
+        (areas, stderr(&o), log)
+    };
+    let (kept, err, log) = run("kept", &[]);
+    assert!(
+        kept.iter().all(|&a| a * 2 >= still_area),
+        "subject areas {kept:?} of {still_area}"
+    );
+    assert_eq!(err.matches("held inside it").count(), 1, "{err}");
+    // The log has what was rendered: inside the still on each axis, or centred on it
+    // where the subject has grown larger than the picture.
+    for line in std::fs::read_to_string(&log).unwrap().lines() {
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        let Some(sv) = v["subject_vertices"].as_array() else {
+            continue;
+        };
+        for (key, size) in [("x", 240.0), ("y", 270.0)] {
+            let c: Vec<f64> = sv.iter().map(|p| p[key].as_f64().unwrap()).collect();
+            let lo = c.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = c.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let inside = lo >= -1e-6 && hi <= size - 1.0 + 1e-6;
+            let centred = hi - lo > size - 1.0 && (lo + hi - (size - 1.0)).abs() < 1e-6;
+            assert!(
+                inside || centred,
+                "frame {}: {key} in [{lo}, {hi}]",
+                v["frame"]
+            );
+        }
+    }
+    // The same run without the limit loses the subject: the test can fail.
+    let (free, _, _) = run("free", &["--set", "retarget.keep_in_frame=false"]);
+    assert!(
+        free.iter().any(|&a| a * 2 < still_area),
+        "subject areas {free:?} of {still_area}"
+    );
+}

@@ -12,7 +12,7 @@ use super::{draw_overlay, Frame, SinkContent};
 use crate::dtm::{DtmConfig, DtmTracker, TrackState};
 use crate::media::{self, FrameSource, FrameWriter, InputConfig, MediaError, Picture, StreamInfo};
 use crate::media::{BackgroundMode, OutputConfig};
-use crate::retarget::{RetargetConfig, Retargeter, SubjectPose};
+use crate::retarget::{keep_in_frame, RetargetConfig, Retargeter, SubjectPose};
 use crate::runtime::{BoxError, Output, Sink, Source, Stage};
 use crate::segment::{BackgroundConfig, Segmenter, SilhouetteConfig};
 use crate::warp::{WarpConfig, Warper};
@@ -209,6 +209,7 @@ pub struct RetargetStage {
     retargeter: Option<Retargeter>,
     last: Option<Arc<SubjectPose>>,
     warned_flips: bool,
+    warned_frame: bool,
     controls: Option<ControlWatch>,
 }
 
@@ -221,6 +222,7 @@ impl RetargetStage {
             retargeter: None,
             last: None,
             warned_flips: false,
+            warned_frame: false,
             controls: None,
         }
     }
@@ -258,7 +260,20 @@ impl Stage<Frame> for RetargetStage {
                     );
                 }
                 if !pose.ids.is_empty() {
-                    self.last = Some(Arc::new(pose.clone()));
+                    let mut pose = pose.clone();
+                    if self.cfg.keep_in_frame {
+                        let (w, h) = self.subject.image.dimensions();
+                        let d = keep_in_frame(&mut pose.now, &pose.still, w, h);
+                        if d != nalgebra::Vector2::zeros() && !self.warned_frame {
+                            self.warned_frame = true;
+                            eprintln!(
+                                "warning: frame {}: the subject would leave the still by {:.0} px; it is held inside it (retarget.keep_in_frame)",
+                                f.timing.index,
+                                d.norm()
+                            );
+                        }
+                    }
+                    self.last = Some(Arc::new(pose));
                 }
             }
             _ => {} // searching before the reference: no pose; lost: hold the last pose

@@ -92,6 +92,7 @@
 mod contour;
 mod correspond;
 mod filter;
+mod keep;
 mod limbs;
 mod motion;
 mod parts;
@@ -108,6 +109,7 @@ use crate::config::{Checker, Validate};
 use crate::geom::Point;
 
 pub use correspond::correspond;
+pub use keep::keep_in_frame;
 pub use motion::{Retargeter, SubjectPose};
 
 /// How the size ratio `k` (subject / performer), which scales the translation, is
@@ -198,6 +200,11 @@ pub struct RetargetConfig {
     /// each vertex moves towards the mean of its parts' least-squares similarities by
     /// this weight (0 = off, 1 = rigid parts; exact for whole-body similarities).
     pub part_rigidity: f64,
+    /// The subject is held inside its still: when its vertices' bounding box would
+    /// leave the picture, the whole pose is shifted back (the smallest shift), and a
+    /// warning says so once. Sides where the still's subject is cut by the picture's
+    /// edge stay open.
+    pub keep_in_frame: bool,
 }
 
 impl Default for RetargetConfig {
@@ -222,6 +229,7 @@ impl Default for RetargetConfig {
             born_vertex_blend: 0.75,
             ring_blend: 0.25,
             part_rigidity: 0.0,
+            keep_in_frame: true,
         }
     }
 }
