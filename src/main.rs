@@ -49,6 +49,21 @@ struct ConfigArgs {
     /// Override one value: section.key=value (repeatable; applied last).
     #[arg(long = "set", value_name = "K=V")]
     sets: Vec<String>,
+    /// Follow the person nearest to this point of the input frame (pixels; sets
+    /// silhouette.performer_at).
+    #[arg(long = "performer-at", value_name = "X,Y", value_parser = parse_point)]
+    performer_at: Option<[f64; 2]>,
+}
+
+fn parse_point(s: &str) -> Result<[f64; 2], String> {
+    let bad = || format!("expected X,Y in pixels of the input frame, e.g. 320,240 (got {s:?})");
+    let (x, y) = s.split_once(',').ok_or_else(bad)?;
+    let x: f64 = x.trim().parse().map_err(|_| bad())?;
+    let y: f64 = y.trim().parse().map_err(|_| bad())?;
+    if !(x.is_finite() && y.is_finite() && x >= 0.0 && y >= 0.0) {
+        return Err(bad());
+    }
+    Ok([x, y])
 }
 
 #[derive(Args, Debug, Clone, Default)]
@@ -278,6 +293,9 @@ fn config_layers(
     for s in &args.sets {
         l.add_set(s)?;
     }
+    if let Some([x, y]) = args.performer_at {
+        l.add_set(&format!("silhouette.performer_at=[{x:?}, {y:?}]"))?;
+    }
     l.build()
 }
 
@@ -347,6 +365,7 @@ fn run_file(a: RunArgs) -> Result<(), Failure> {
         &ConfigArgs {
             configs: a.config.configs.clone(),
             sets: config_sets.clone(),
+            performer_at: a.config.performer_at,
         },
         Some(&spec.config),
     )?;

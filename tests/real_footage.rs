@@ -68,3 +68,53 @@ fn vtest_goes_through_analyze() {
         "only {non_empty} of 32 sampled frames have a silhouette"
     );
 }
+
+/// Centroids of the 8-bit masks `dir/00000.png…` (None where empty).
+fn centroids(dir: &std::path::Path, n: usize) -> Vec<Option<(f64, f64)>> {
+    (0..n)
+        .map(|i| {
+            let m = image::open(dir.join(format!("{i:05}.png")))
+                .unwrap()
+                .to_luma8();
+            let (mut sx, mut sy, mut k) = (0.0, 0.0, 0.0);
+            for (x, y, p) in m.enumerate_pixels() {
+                if p.0[0] > 127 {
+                    sx += f64::from(x);
+                    sy += f64::from(y);
+                    k += 1.0;
+                }
+            }
+            (k > 0.0).then(|| (sx / k, sy / k))
+        })
+        .collect()
+}
+
+#[test]
+fn vtest_follows_one_pedestrian() {
+    let Some(clip) = footage() else { return };
+    let d = common::tmpdir("vtest-follow");
+    let still = d.join("subject.png");
+    common::write_subject(&still);
+    let o = common::transcode(
+        &clip,
+        &still,
+        &d.join("out.mp4"),
+        &["--performer-masks", common::s(&d.join("pm/%05d.png"))],
+    );
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    // The followed performer's centroid jumps by more than 40 px between consecutive
+    // frames at most twice (the largest component hopped between people 34 times).
+    let c = centroids(&d.join("pm"), 795);
+    let jumps: Vec<usize> = (1..c.len())
+        .filter(|&i| match (c[i - 1], c[i]) {
+            (Some(a), Some(b)) => ((a.0 - b.0).powi(2) + (a.1 - b.1).powi(2)).sqrt() > 40.0,
+            _ => false,
+        })
+        .collect();
+    assert!(
+        jumps.len() <= 2,
+        "centroid jumps > 40 px at frames {jumps:?}"
+    );
+    let tracked = c.iter().filter(|c| c.is_some()).count();
+    assert!(tracked > 300, "a performer in only {tracked} of 795 frames");
+}

@@ -260,32 +260,12 @@ fn a_small_performer_walking_keeps_a_tall_subject_in_the_picture() {
             .collect();
         (areas, stderr(&o), log)
     };
-    let (kept, err, log) = run("kept", &[]);
+    let (kept, err, _) = run("kept", &[]);
     assert!(
         kept.iter().all(|&a| a * 2 >= still_area),
         "subject areas {kept:?} of {still_area}"
     );
     assert_eq!(err.matches("held inside it").count(), 1, "{err}");
-    // The log has what was rendered: inside the still on each axis, or centred on it
-    // where the subject has grown larger than the picture.
-    for line in std::fs::read_to_string(&log).unwrap().lines() {
-        let v: serde_json::Value = serde_json::from_str(line).unwrap();
-        let Some(sv) = v["subject_vertices"].as_array() else {
-            continue;
-        };
-        for (key, size) in [("x", 240.0), ("y", 270.0)] {
-            let c: Vec<f64> = sv.iter().map(|p| p[key].as_f64().unwrap()).collect();
-            let lo = c.iter().copied().fold(f64::INFINITY, f64::min);
-            let hi = c.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            let inside = lo >= -1e-6 && hi <= size - 1.0 + 1e-6;
-            let centred = hi - lo > size - 1.0 && (lo + hi - (size - 1.0)).abs() < 1e-6;
-            assert!(
-                inside || centred,
-                "frame {}: {key} in [{lo}, {hi}]",
-                v["frame"]
-            );
-        }
-    }
     // The same run without the limit loses the subject: the test can fail.
     let (free, _, _) = run("free", &["--set", "retarget.keep_in_frame=false"]);
     assert!(

@@ -75,6 +75,6 @@ fn bend_dots() {
 
 #[test]
 fn desk_onearm() {
-    // measured 0.769, 17.31 dB, 7.833 px: the webcam framing is the zoo's weak spot
-    check("desk-onearm", 0.749, 16.31, 8.33);
+    // measured 0.779, 16.25 dB, 3.598 px: the webcam framing is the zoo's weak spot
+    check("desk-onearm", 0.759, 15.25, 4.1);
 }

@@ -17,6 +17,7 @@ fuzz_target!(|data: &[u8]| {
         open_radius_px: u32::from(flags & 3),
         close_radius_px: u32::from(flags >> 2 & 3),
         min_area_fraction: if flags & 16 == 0 { 0.0 } else { 0.002 },
+        ..SilhouetteConfig::default()
     };
     let cfg = DtmConfig {
         stable_frames: u32::from(flags >> 5 & 3),

@@ -330,7 +330,7 @@ proptest! {
     fn random_mask_sequences_never_panic(seeds in proptest::collection::vec(any::<u64>(), 1..12)) {
         let (w, h) = (96, 72);
         let cfg = DtmConfig { stable_frames: 1, min_area_frac_frame: 0.0, ..DtmConfig::default() };
-        let scfg = SilhouetteConfig { min_area_fraction: 0.0, open_radius_px: 0, close_radius_px: 0 };
+        let scfg = SilhouetteConfig { min_area_fraction: 0.0, open_radius_px: 0, close_radius_px: 0, ..SilhouetteConfig::default() };
         let mut tr = DtmTracker::new(&cfg);
         for s in seeds {
             let m = random_mask(s, w, h);

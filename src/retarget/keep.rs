@@ -19,6 +19,19 @@ fn bounds(points: &[Point]) -> Option<(Vector2<f64>, Vector2<f64>)> {
     (lo.x.is_finite() && hi.x.is_finite()).then_some((lo, hi))
 }
 
+/// The mean of `now` minus the mean of `still` over the vertices finite in both.
+fn translation(now: &[Point], still: &[Point]) -> Option<Vector2<f64>> {
+    let mut sum = Vector2::zeros();
+    let mut n = 0.0;
+    for (a, b) in now.iter().zip(still) {
+        if finite(a) && finite(b) {
+            sum += a - b;
+            n += 1.0;
+        }
+    }
+    (n > 0.0).then(|| sum / n)
+}
+
 /// The shift along one axis that brings `[lo, hi]` inside `[0, max]`, leaving alone
 /// the sides where the still's subject is already cut (`open_lo`, `open_hi`); a box
 /// larger than the picture between two closed sides is centred.
@@ -31,16 +44,18 @@ fn axis_shift(lo: f64, hi: f64, max: f64, open_lo: bool, open_hi: bool) -> f64 {
     }
 }
 
-/// Shifts `now` by the smallest translation that puts its bounding box inside
-/// `[0, width − 1] × [0, height − 1]` — except on the sides where the subject in the
-/// still (`still`, the same vertices there) is cut by the picture's edge, as a webcam
-/// framing cut at the hips is: those sides stay open. On an axis closed on both sides
-/// where the box is larger than the picture, it is centred. Returns the shift (zero
-/// when nothing had to move).
+/// Limits the subject's whole-body translation so that it stays in the picture: the
+/// still's bounding box of the subject (`still`, the same vertices there), moved by
+/// the pose's translation (the mean of `now` − the mean of `still`), must lie inside
+/// `[0, width − 1] × [0, height − 1]`; when it does not, `now` is shifted back by the
+/// smallest shift that makes it. Limbs may still reach out of the picture. Sides where
+/// the subject in the still is cut by the picture's edge (a webcam framing cut at the
+/// hips) stay open. Returns the shift (zero when nothing had to move).
 pub fn keep_in_frame(now: &mut [Point], still: &[Point], width: u32, height: u32) -> Vector2<f64> {
-    let (Some((lo, hi)), Some((slo, shi))) = (bounds(now), bounds(still)) else {
+    let (Some((slo, shi)), Some(t)) = (bounds(still), translation(now, still)) else {
         return Vector2::zeros();
     };
+    let (lo, hi) = (slo + t, shi + t);
     let (mx, my) = (
         width.saturating_sub(1) as f64,
         height.saturating_sub(1) as f64,
@@ -63,33 +78,45 @@ mod tests {
     use crate::geom::pt;
     use proptest::prelude::*;
 
-    #[test]
-    fn inside_is_untouched_and_outside_comes_back_to_the_edge() {
-        let still = [pt(20.0, 20.0), pt(60.0, 80.0)];
-        let mut v = vec![pt(10.0, 10.0), pt(50.0, 80.0)];
-        assert_eq!(keep_in_frame(&mut v, &still, 100, 100), Vector2::zeros());
-        assert_eq!(v, vec![pt(10.0, 10.0), pt(50.0, 80.0)]);
-        let mut v = vec![pt(-30.0, 10.0), pt(10.0, 105.0)];
-        let d = keep_in_frame(&mut v, &still, 100, 100);
-        assert_eq!(d, Vector2::new(30.0, -6.0));
-        assert_eq!(v, vec![pt(0.0, 4.0), pt(40.0, 99.0)]);
+    fn moved(p: &[Point], dx: f64, dy: f64) -> Vec<Point> {
+        p.iter().map(|q| pt(q.x + dx, q.y + dy)).collect()
     }
 
     #[test]
-    fn a_box_larger_than_the_picture_is_centred() {
-        let mut v = vec![pt(-20.0, 0.0), pt(130.0, 10.0)];
-        keep_in_frame(&mut v, &[pt(30.0, 10.0), pt(60.0, 20.0)], 101, 50);
-        assert!((v[0].x + 25.0).abs() < 1e-12 && (v[1].x - 125.0).abs() < 1e-12);
+    fn inside_is_untouched_and_a_translation_out_comes_back_to_the_edge() {
+        let still = [pt(20.0, 20.0), pt(60.0, 80.0), pt(40.0, 50.0)];
+        let mut v = moved(&still, -10.0, 5.0);
+        assert_eq!(keep_in_frame(&mut v, &still, 100, 100), Vector2::zeros());
+        let mut v = moved(&still, -50.0, 25.0);
+        let d = keep_in_frame(&mut v, &still, 100, 100);
+        assert_eq!(d, Vector2::new(30.0, -6.0));
+        assert_eq!(v, moved(&still, -20.0, 19.0));
+    }
+
+    #[test]
+    fn a_limb_may_reach_out_while_the_body_stays() {
+        // One vertex (a raised hand) leaves the top; the mean barely moves.
+        let still = [
+            pt(20.0, 20.0),
+            pt(60.0, 80.0),
+            pt(40.0, 50.0),
+            pt(40.0, 60.0),
+        ];
+        let mut v = still.to_vec();
+        v[0] = pt(20.0, -15.0);
+        let before = v.clone();
+        assert_eq!(keep_in_frame(&mut v, &still, 100, 100), Vector2::zeros());
+        assert_eq!(v, before);
     }
 
     #[test]
     fn a_side_where_the_still_is_cut_stays_open() {
         // The still's subject is cut by the bottom edge (a webcam framing).
         let still = [pt(30.0, 40.0), pt(60.0, 99.0)];
-        let mut v = vec![pt(30.0, 50.0), pt(60.0, 130.0)];
+        let mut v = moved(&still, 0.0, 30.0);
         assert_eq!(keep_in_frame(&mut v, &still, 100, 100), Vector2::zeros());
         // The top is still closed.
-        let mut v = vec![pt(30.0, -10.0), pt(60.0, 90.0)];
+        let mut v = moved(&still, 0.0, -50.0);
         assert_eq!(
             keep_in_frame(&mut v, &still, 100, 100),
             Vector2::new(0.0, 10.0)
@@ -98,16 +125,16 @@ mod tests {
 
     proptest! {
         #[test]
-        fn the_box_ends_inside_and_shapes_are_kept(
-            x in -500.0f64..500.0, y in -500.0f64..500.0, w in 1.0f64..60.0, h in 1.0f64..60.0,
+        fn the_moved_still_box_ends_inside_and_shapes_are_kept(
+            x in -500.0f64..500.0, y in -500.0f64..500.0,
         ) {
-            let mut v = vec![pt(x, y), pt(x + w, y + h), pt(x + 0.3 * w, y + 0.7 * h)];
+            let still = [pt(10.0, 10.0), pt(30.0, 50.0), pt(20.0, 30.0)];
+            let mut v = moved(&still, x, y);
             let before = v.clone();
-            keep_in_frame(&mut v, &[pt(10.0, 10.0), pt(20.0, 20.0)], 64, 64);
-            for p in &v {
-                prop_assert!(p.x >= -1e-9 && p.x <= 63.0 + 1e-9 && p.y >= -1e-9 && p.y <= 63.0 + 1e-9);
-            }
-            let d = v[0] - before[0];
+            let d = keep_in_frame(&mut v, &still, 64, 64);
+            let t = Vector2::new(x, y) + d;
+            prop_assert!(10.0 + t.x >= -1e-9 && 30.0 + t.x <= 63.0 + 1e-9);
+            prop_assert!(10.0 + t.y >= -1e-9 && 50.0 + t.y <= 63.0 + 1e-9);
             for (a, b) in v.iter().zip(&before) {
                 prop_assert!(((a - b) - d).norm() < 1e-9);
             }

@@ -200,10 +200,11 @@ pub struct RetargetConfig {
     /// each vertex moves towards the mean of its parts' least-squares similarities by
     /// this weight (0 = off, 1 = rigid parts; exact for whole-body similarities).
     pub part_rigidity: f64,
-    /// The subject is held inside its still: when its vertices' bounding box would
-    /// leave the picture, the whole pose is shifted back (the smallest shift), and a
-    /// warning says so once. Sides where the still's subject is cut by the picture's
-    /// edge stay open.
+    /// The subject is held inside its still: when the still's bounding box of the
+    /// subject, moved by the pose's whole-body translation, would leave the picture,
+    /// the pose is shifted back (the smallest shift), and a warning says so once.
+    /// Limbs may still reach out; sides where the still's subject is cut by the
+    /// picture's edge stay open.
     pub keep_in_frame: bool,
 }
 

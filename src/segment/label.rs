@@ -220,7 +220,7 @@ pub fn fill_run(row: &mut [u64], x0: u32, x1: u32) {
 }
 
 /// Result of [`largest_filled`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Region {
     /// Pixels in the filled region.
     pub area: u32,
@@ -228,6 +228,8 @@ pub struct Region {
     pub bbox: [u32; 4],
     /// Topmost, then leftmost pixel.
     pub start: [u32; 2],
+    /// The component's centroid (before its holes are filled), pixels.
+    pub centroid: [f64; 2],
 }
 
 /// Scratch for [`largest_filled`].
@@ -238,6 +240,103 @@ pub struct FillScratch {
     outside: Vec<bool>,
     /// The runs of the filled region (the component's runs, then the holes' runs).
     pub filled_runs: Vec<Run>,
+    stats: Vec<CompStats>,
+}
+
+/// Which component [`chosen_filled`] takes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Choice {
+    /// The largest.
+    Largest,
+    /// The one whose centroid is nearest to this point (pixels), at any distance.
+    Nearest([f64; 2]),
+    /// The one that continues a track: among the components of at least the minimum
+    /// area whose centroid is within `max_jump` pixels of `centre`, the one whose
+    /// bounding box overlaps `bbox` most, else the nearest; none otherwise.
+    Continue {
+        /// Where the tracked silhouette's centroid is expected, pixels.
+        centre: [f64; 2],
+        /// The tracked silhouette's last inclusive bounding box `[x0, y0, x1, y1]`
+        /// (`None`: match by the centroid only).
+        bbox: Option<[u32; 4]>,
+        /// How far a centroid may be from `centre` without an overlap, pixels.
+        max_jump: f64,
+    },
+}
+
+/// A component's size, centroid and bounding box.
+#[derive(Clone, Copy, Debug, Default)]
+struct CompStats {
+    area: u32,
+    sx: f64,
+    sy: f64,
+    bbox: [u32; 4],
+}
+
+fn overlap(a: &[u32; 4], b: &[u32; 4]) -> u64 {
+    let w = (a[2].min(b[2]) + 1).saturating_sub(a[0].max(b[0]));
+    let h = (a[3].min(b[3]) + 1).saturating_sub(a[1].max(b[1]));
+    u64::from(w) * u64::from(h)
+}
+
+/// Per component root: area, coordinate sums and bounding box.
+fn component_stats(l: &Labeler, out: &mut Vec<CompStats>) {
+    out.clear();
+    out.resize(l.runs.len(), CompStats::default());
+    for (r, &p) in l.runs.iter().zip(&l.parent) {
+        let c = &mut out[p as usize];
+        let n = r.len();
+        if c.area == 0 {
+            c.bbox = [r.x0, r.y, r.x1 - 1, r.y];
+        }
+        c.area += n;
+        c.sx += f64::from(n) * (f64::from(r.x0) + f64::from(r.x1 - 1)) * 0.5;
+        c.sy += f64::from(n) * f64::from(r.y);
+        c.bbox = [
+            c.bbox[0].min(r.x0),
+            c.bbox[1].min(r.y),
+            c.bbox[2].max(r.x1 - 1),
+            c.bbox[3].max(r.y),
+        ];
+    }
+}
+
+/// The root chosen by `choice` among the labelled components.
+fn choose(l: &Labeler, stats: &[CompStats], min_area: u32, choice: Choice) -> Option<u32> {
+    let dist = |c: &CompStats, q: [f64; 2]| {
+        let a = f64::from(c.area);
+        ((c.sx / a - q[0]).powi(2) + (c.sy / a - q[1]).powi(2)).sqrt()
+    };
+    let candidates = || {
+        stats
+            .iter()
+            .enumerate()
+            .filter(move |(_, c)| c.area > 0 && c.area >= min_area)
+    };
+    match choice {
+        Choice::Largest => l.largest().map(|(r, _)| r),
+        Choice::Nearest(q) => candidates()
+            .min_by(|a, b| dist(a.1, q).total_cmp(&dist(b.1, q)))
+            .map(|(i, _)| i as u32),
+        Choice::Continue {
+            centre,
+            bbox,
+            max_jump,
+        } => {
+            let near = || candidates().filter(move |(_, c)| dist(c, centre) <= max_jump);
+            let best = near()
+                .map(|(i, c)| (i, bbox.map_or(0, |b| overlap(&c.bbox, &b))))
+                .filter(|&(_, o)| o > 0)
+                .max_by_key(|&(_, o)| o);
+            match best {
+                Some((i, _)) => Some(i as u32),
+                None => near()
+                    .map(|(i, c)| (i, dist(c, centre)))
+                    .min_by(|a, b| a.1.total_cmp(&b.1))
+                    .map(|(i, _)| i as u32),
+            }
+        }
+    }
 }
 
 /// Finds the largest 8-connected component of `m`, fills its holes, and writes the
@@ -249,10 +348,24 @@ pub fn largest_filled(
     out: &mut BitMask,
     s: &mut FillScratch,
 ) -> Option<Region> {
+    chosen_filled(m, min_area, Choice::Largest, out, s)
+}
+
+/// As [`largest_filled`], with the component chosen by `choice`; also returns the
+/// component's centroid.
+pub fn chosen_filled(
+    m: &BitMask,
+    min_area: u32,
+    choice: Choice,
+    out: &mut BitMask,
+    s: &mut FillScratch,
+) -> Option<Region> {
     out.resize(m.width(), m.height());
     s.filled_runs.clear();
     s.comp.label(m, 0, m.width(), 0, m.height(), false, true);
-    let (root, comp_area) = s.comp.largest()?;
+    component_stats(&s.comp, &mut s.stats);
+    let root = choose(&s.comp, &s.stats, min_area, choice)?;
+    let comp_area = s.stats[root as usize].area;
     let (mut bx0, mut by0, mut bx1, mut by1) = (u32::MAX, u32::MAX, 0u32, 0u32);
     for (r, &p) in s.comp.runs.iter().zip(&s.comp.parent) {
         if p == root {
@@ -290,10 +403,12 @@ pub fn largest_filled(
         s.filled_runs.clear();
         return None;
     }
+    let c = &s.stats[root as usize];
     Some(Region {
         area,
         bbox: [bx0, by0, bx1, by1],
         start,
+        centroid: [c.sx / f64::from(c.area), c.sy / f64::from(c.area)],
     })
 }
 

@@ -172,6 +172,17 @@ pub struct SilhouetteConfig {
     pub close_radius_px: u32,
     /// Smallest silhouette, as a fraction of the frame's area.
     pub min_area_fraction: f64,
+    /// Follow one performer: each frame takes the component that continues the
+    /// previous frame's silhouette (the most overlap of the bounding boxes, else the
+    /// nearest centroid within half the silhouette's size), not the largest; when it
+    /// leaves, nobody is taken for `reacquire_after_frames`, then the person nearest to
+    /// where it left. `false`: the largest component every frame.
+    pub follow: bool,
+    /// Frames without the followed performer before anybody else may be taken.
+    pub reacquire_after_frames: u32,
+    /// Whom to follow first: the component nearest to this point `[x, y]` (pixels of
+    /// the input frame; `--performer-at X,Y`). Empty: the largest.
+    pub performer_at: Vec<f64>,
 }
 
 impl Default for SilhouetteConfig {
@@ -180,6 +191,9 @@ impl Default for SilhouetteConfig {
             open_radius_px: 1,
             close_radius_px: 2,
             min_area_fraction: 0.005,
+            follow: true,
+            reacquire_after_frames: 15,
+            performer_at: Vec::new(),
         }
     }
 }
@@ -204,10 +218,36 @@ impl Validate for SilhouetteConfig {
             0.0,
             1.0,
         );
+        c.range(
+            &format!("{section}.reacquire_after_frames"),
+            self.reacquire_after_frames,
+            0,
+            100_000,
+        );
+        match self.performer_at[..] {
+            [] => {}
+            [x, y] => {
+                c.range(&format!("{section}.performer_at[0]"), x, 0.0, 1e6);
+                c.range(&format!("{section}.performer_at[1]"), y, 0.0, 1e6);
+            }
+            _ => c.issue(
+                &format!("{section}.performer_at"),
+                format!("{:?}", self.performer_at),
+                "[] or [x, y] in pixels",
+            ),
+        }
     }
 }
 
 impl SilhouetteConfig {
+    /// `performer_at` as a point, when set.
+    pub fn performer_at(&self) -> Option<[f64; 2]> {
+        match self.performer_at[..] {
+            [x, y] => Some([x, y]),
+            _ => None,
+        }
+    }
+
     /// The smallest accepted area in pixels for a frame of `width × height` (at least 1).
     pub fn min_area_px(&self, width: u32, height: u32) -> u32 {
         let a = (self.min_area_fraction.clamp(0.0, 1.0) * width as f64 * height as f64).ceil();
@@ -250,6 +290,62 @@ pub struct SilhouetteScratch {
     filled: BitMask,
     morph: MorphScratch,
     fill: FillScratch,
+    follow: Follow,
+}
+
+/// How far the followed silhouette's centroid may move from one frame to the next
+/// (beyond its predicted position), as a fraction of the silhouette's larger side.
+const MAX_JUMP_FRACTION: f64 = 0.2;
+
+/// Whom [`SilhouetteScratch::extract`] follows from frame to frame.
+#[derive(Clone, Debug, Default)]
+struct Follow {
+    /// The followed silhouette's last centroid, bounding box and centroid velocity
+    /// (pixels per frame).
+    last: Option<([f64; 2], [u32; 4], [f64; 2])>,
+    /// Frames since it was last seen.
+    lost: u32,
+    /// Whom to take first (`silhouette.performer_at`).
+    first: Option<[f64; 2]>,
+    /// The frame size it follows in (another size starts over).
+    size: (u32, u32),
+}
+
+impl Follow {
+    fn choice(&self, cfg: &SilhouetteConfig) -> label::Choice {
+        match self.last {
+            _ if !cfg.follow => label::Choice::Largest,
+            Some((c, bbox, v)) if self.lost < cfg.reacquire_after_frames => {
+                let k = f64::from(self.lost + 1);
+                let size = f64::from((bbox[2] - bbox[0]).max(bbox[3] - bbox[1]) + 1);
+                label::Choice::Continue {
+                    centre: [c[0] + v[0] * k, c[1] + v[1] * k],
+                    bbox: (self.lost == 0).then_some(bbox),
+                    max_jump: MAX_JUMP_FRACTION * size + f64::from(self.lost) * 0.02 * size,
+                }
+            }
+            Some((c, _, _)) => label::Choice::Nearest(c),
+            None => self
+                .first
+                .map(label::Choice::Nearest)
+                .unwrap_or(label::Choice::Largest),
+        }
+    }
+
+    fn seen(&mut self, region: &label::Region) {
+        let v = match self.last {
+            Some((c, _, _)) if self.lost == 0 => {
+                [region.centroid[0] - c[0], region.centroid[1] - c[1]]
+            }
+            _ => [0.0, 0.0],
+        };
+        self.last = Some((region.centroid, region.bbox, v));
+        self.lost = 0;
+    }
+
+    fn missed(&mut self) {
+        self.lost = self.lost.saturating_add(1);
+    }
 }
 
 impl SilhouetteScratch {
@@ -261,6 +357,15 @@ impl SilhouetteScratch {
     /// The last filled silhouette, bit-packed (clear when none was found).
     pub fn filled(&self) -> &BitMask {
         &self.filled
+    }
+
+    /// Forgets whom it followed; `first`: whom to take next (nearest to this point).
+    pub fn restart_follow(&mut self, first: Option<[f64; 2]>) {
+        self.follow = Follow {
+            first,
+            size: self.follow.size,
+            ..Follow::default()
+        };
     }
 
     /// The working mask, bit-packed: input of [`SilhouetteScratch::extract`].
@@ -280,11 +385,22 @@ impl SilhouetteScratch {
             &mut self.morph,
         );
         let min_area = cfg.min_area_px(w, h);
-        let Some(region) =
-            label::largest_filled(&self.bits, min_area, &mut self.filled, &mut self.fill)
-        else {
+        if self.follow.size != (w, h) {
+            self.restart_follow(self.follow.first);
+            self.follow.size = (w, h);
+        }
+        let choice = self.follow.choice(cfg);
+        let Some(region) = label::chosen_filled(
+            &self.bits,
+            min_area,
+            choice,
+            &mut self.filled,
+            &mut self.fill,
+        ) else {
+            self.follow.missed();
             return false;
         };
+        self.follow.seen(&region);
         if out.mask.width() != w || out.mask.height() != h {
             out.mask = GrayImage::new(w, h);
         } else {
@@ -444,7 +560,11 @@ impl Segmenter {
         Self {
             sil: sil.clone(),
             model: BackgroundModel::new(bg, width, height),
-            scratch: SilhouetteScratch::new(),
+            scratch: {
+                let mut s = SilhouetteScratch::new();
+                s.restart_follow(sil.performer_at());
+                s
+            },
             spare: None,
         }
     }
@@ -515,6 +635,7 @@ impl Segmenter {
     pub fn relearn(&mut self) {
         self.model.relearn();
         self.scratch.filled.clear();
+        self.scratch.restart_follow(self.sil.performer_at());
     }
 }
 

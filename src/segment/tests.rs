@@ -24,6 +24,7 @@ fn raw() -> SilhouetteConfig {
         open_radius_px: 0,
         close_radius_px: 0,
         min_area_fraction: 0.0,
+        ..SilhouetteConfig::default()
     }
 }
 
@@ -281,7 +282,7 @@ proptest! {
         ro in 0u32..3, rc in 0u32..3,
     ) {
         let m = random_mask(w, h, seed, blobs);
-        let cfg = SilhouetteConfig { open_radius_px: ro, close_radius_px: rc, min_area_fraction: 0.0 };
+        let cfg = SilhouetteConfig { open_radius_px: ro, close_radius_px: rc, min_area_fraction: 0.0, ..SilhouetteConfig::default() };
         if let Some(s) = Silhouette::from_mask(&m, &cfg) {
             check_contour(&s);
             let count = s.mask.pixels().filter(|p| p[0] == 255).count() as u32;
@@ -297,11 +298,110 @@ proptest! {
     #[test]
     fn optimised_extraction_matches_reference(w in 1u32..70, h in 1u32..40, seed in any::<u64>(), blobs in 0usize..10) {
         let m = random_mask(w, h, seed, blobs);
-        let cfg = SilhouetteConfig { open_radius_px: 1, close_radius_px: 1, min_area_fraction: 0.0 };
+        let cfg = SilhouetteConfig { open_radius_px: 1, close_radius_px: 1, min_area_fraction: 0.0, ..SilhouetteConfig::default() };
         let v: Vec<bool> = m.pixels().map(|p| p[0] != 0).collect();
         let cleaned = cleanup::reference::open_close(&v, w as usize, h as usize, 1, 1);
         let want = label::reference::largest_filled(&cleaned, w as usize, h as usize);
         let got = Silhouette::from_mask(&m, &cfg).map(|s| s.mask.pixels().map(|p| p[0] == 255).collect::<Vec<_>>());
         prop_assert_eq!(got, want);
+    }
+}
+
+/// A 60×40 mask with filled boxes `[x0, y0, x1, y1]` (inclusive).
+fn boxes(b: &[[u32; 4]]) -> GrayImage {
+    let mut m = GrayImage::new(60, 40);
+    for r in b {
+        for y in r[1]..=r[3] {
+            for x in r[0]..=r[2] {
+                m.put_pixel(x, y, Luma([255]));
+            }
+        }
+    }
+    m
+}
+
+/// The silhouettes' centroids x of a sequence of masks through one scratch (None: none).
+fn follow_xs(
+    cfg: &SilhouetteConfig,
+    frames: &[GrayImage],
+    first: Option<[f64; 2]>,
+) -> Vec<Option<f64>> {
+    let mut scratch = SilhouetteScratch::new();
+    scratch.restart_follow(first);
+    let mut out = Silhouette::default();
+    frames
+        .iter()
+        .map(|m| {
+            Silhouette::from_mask_into(m, cfg, &mut scratch, &mut out).then(|| {
+                let (x0, x1) = (out.bbox[0], out.bbox[2]);
+                f64::from(x0 + x1) / 2.0
+            })
+        })
+        .collect()
+}
+
+#[test]
+fn a_larger_second_person_does_not_take_over() {
+    let a = [5, 10, 12, 30]; // the performer (8×21)
+    let b = [35, 5, 50, 35]; // a larger person entering (16×31)
+    let mut frames = vec![boxes(&[a]), boxes(&[a])];
+    frames.extend((0..3).map(|_| boxes(&[a, b])));
+    let xs = follow_xs(&raw(), &frames, None);
+    assert!(xs.iter().all(|x| *x == Some(8.5)), "{xs:?}");
+    // Without following, the larger one is taken.
+    let cfg = SilhouetteConfig {
+        follow: false,
+        ..raw()
+    };
+    assert_eq!(follow_xs(&cfg, &frames, None)[4], Some(42.5));
+}
+
+#[test]
+fn when_the_followed_person_leaves_nobody_is_taken_then_the_nearest() {
+    let a = [5, 10, 12, 30];
+    let b = [35, 5, 50, 35];
+    let c = [24, 10, 30, 30]; // nearer to where the performer was than b
+    let cfg = SilhouetteConfig {
+        reacquire_after_frames: 3,
+        ..raw()
+    };
+    let mut frames = vec![boxes(&[a, b]), boxes(&[a, b])];
+    frames.extend((0..3).map(|_| boxes(&[b]))); // the performer left
+    frames.push(boxes(&[b, c]));
+    let xs = follow_xs(&cfg, &frames, Some([8.0, 20.0]));
+    assert_eq!(xs[..2], [Some(8.5), Some(8.5)]);
+    assert_eq!(
+        xs[2..5],
+        [None, None, None],
+        "lost while another person remains"
+    );
+    assert_eq!(
+        xs[5],
+        Some(27.0),
+        "re-acquired: the person nearest to where it left"
+    );
+}
+
+#[test]
+fn performer_at_chooses_whom_to_follow() {
+    let a = [5, 10, 12, 30];
+    let b = [35, 5, 50, 35];
+    let frames = vec![boxes(&[a, b]), boxes(&[a, b])];
+    let xs = follow_xs(&raw(), &frames, Some([40.0, 20.0]));
+    assert_eq!(xs, [Some(42.5), Some(42.5)]);
+    let xs = follow_xs(&raw(), &frames, Some([2.0, 20.0]));
+    assert_eq!(xs, [Some(8.5), Some(8.5)]);
+}
+
+#[test]
+fn a_walking_performer_is_followed_past_a_standing_one() {
+    // The performer walks right by 2 px a frame towards a person standing still.
+    let stand = [40, 2, 55, 38];
+    let frames: Vec<GrayImage> = (0..10u32)
+        .map(|k| boxes(&[[4 + 2 * k, 10, 11 + 2 * k, 30], stand]))
+        .collect();
+    let xs = follow_xs(&raw(), &frames, Some([7.0, 20.0]));
+    for (k, x) in xs.iter().enumerate() {
+        assert_eq!(*x, Some(7.5 + 2.0 * k as f64), "{xs:?}");
     }
 }
