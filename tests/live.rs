@@ -582,7 +582,14 @@ impl Sink<Frame> for Track {
 fn controls_relearn_the_background_and_recapture_the_reference() {
     let d = tmpdir("live-controls");
     let (_, still) = inputs(&d, 2);
-    let sc = scene(150);
+    // The room is empty for longer than the background model learns (30 frames), so
+    // the performer is seen whole, not as fragments left by learning it in.
+    let sc = Scene::new(SceneConfig {
+        frames: 150,
+        motion: Motion::Wave,
+        empty_frames: 35,
+        ..SceneConfig::small_test()
+    });
     let cfg = CameraConfig {
         width_px: 320,
         height_px: 240,

@@ -273,3 +273,68 @@ fn a_small_performer_walking_keeps_a_tall_subject_in_the_picture() {
         "subject areas {free:?} of {still_area}"
     );
 }
+
+/// An RGBA still 60×40 whose alpha is set where `inside(x, y)`.
+fn still_with(path: &Path, inside: impl Fn(u32, u32) -> bool) {
+    RgbaImage::from_fn(60, 40, |x, y| {
+        Rgba([200, 100, 50, if inside(x, y) { 255 } else { 0 }])
+    })
+    .save(path)
+    .unwrap();
+}
+
+#[test]
+fn subject_masks_with_extra_parts_inverted_masks_and_other_sized_backgrounds() {
+    let d = tmpdir("tc-subject-parts");
+    let clip = d.join("c.mkv");
+    write_clip(&clip, 3, 64, 48, 30, true);
+    // Two large parts: refused, both sizes and positions named.
+    let two = d.join("two.png");
+    still_with(&two, |x, y| {
+        (5..20).contains(&x) && (5..35).contains(&y)
+            || (35..50).contains(&x) && (5..30).contains(&y)
+    });
+    expect_subject_error(
+        &d,
+        &clip,
+        &["--subject", s(&two)],
+        "450 px at x 5–19, y 5–34",
+    );
+    expect_subject_error(
+        &d,
+        &clip,
+        &["--subject", s(&two)],
+        "375 px at x 35–49, y 5–29",
+    );
+    // A large part and a small one: the largest is kept, with a warning naming both.
+    let extra = d.join("extra.png");
+    still_with(&extra, |x, y| {
+        (5..20).contains(&x) && (5..35).contains(&y)
+            || (40..46).contains(&x) && (5..11).contains(&y)
+    });
+    let o = transcode(&clip, &extra, &d.join("extra.mp4"), &[]);
+    let e = stderr(&o);
+    assert!(o.status.success(), "{e}");
+    assert!(
+        e.contains("keeping the largest (450 px")
+            && e.contains("dropping 36 px at x 40–45, y 5–10"),
+        "{e}"
+    );
+    // An inverted mask (white = background): refused with a hint.
+    let inv = d.join("inverted.png");
+    still_with(&inv, |x, y| {
+        !((20..40).contains(&x) && (8..38).contains(&y))
+    });
+    expect_subject_error(&d, &clip, &["--subject", s(&inv)], "looks inverted");
+    // A background of another size is scaled to cover the still, with a warning.
+    let good = d.join("good.png");
+    still_with(&good, |x, y| (20..40).contains(&x) && (8..38).contains(&y));
+    let bg = d.join("bg.png");
+    image::RgbImage::from_pixel(30, 10, image::Rgb([0, 90, 0]))
+        .save(&bg)
+        .unwrap();
+    let o = transcode(&clip, &good, &d.join("bg.mp4"), &["--background", s(&bg)]);
+    let e = stderr(&o);
+    assert!(o.status.success(), "{e}");
+    assert!(e.contains("scaled to cover the still"), "{e}");
+}

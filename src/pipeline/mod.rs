@@ -601,19 +601,33 @@ pub fn build_with(
                 &cfg.silhouette,
             )
             .map_err(BuildError::Subject)?;
+            for w in &s.warnings {
+                eprintln!("warning: {w}");
+            }
             Some(Arc::new(s))
         }
         _ => None,
     };
     let plate = match spec.subject.as_ref().and_then(|s| s.background.as_ref()) {
-        Some(path) => Some(
-            image::open(path)
+        Some(path) => {
+            let img = image::open(path)
                 .map_err(|source| BuildError::Background {
                     path: path.clone(),
                     source,
                 })?
-                .into_rgb8(),
-        ),
+                .into_rgb8();
+            Some(match subject.as_ref().map(|s| s.image.dimensions()) {
+                Some((w, h)) if img.dimensions() != (w, h) => {
+                    eprintln!(
+                        "warning: {path}: the background is {}×{} but the still is {w}×{h}; it is scaled to cover the still (aspect kept, centred)",
+                        img.width(),
+                        img.height()
+                    );
+                    crate::warp::cover(&img, w, h)
+                }
+                _ => img,
+            })
+        }
         None => None,
     };
     let output_size = spec

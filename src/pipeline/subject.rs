@@ -11,6 +11,9 @@ use crate::segment::{Silhouette, SilhouetteConfig};
 /// The subject still, its matte and its silhouette.
 #[derive(Clone, Debug)]
 pub struct Subject {
+    /// What was found odd but accepted (extra parts of the mask dropped), for the
+    /// caller to show.
+    pub warnings: Vec<String>,
     /// The still; its alpha is the subject's matte (255 inside).
     pub image: RgbaImage,
     /// The silhouette (one simple region, holes filled).
@@ -45,13 +48,26 @@ pub enum SubjectError {
         /// Image size.
         image: (u32, u32),
     },
-    /// The mask has several separate parts.
-    #[error("{path}: the subject's silhouette has {count} separate parts; it must be one person in one piece")]
+    /// The mask has two or more large separate parts (the second at least half the
+    /// largest): which one is the subject cannot be told.
+    #[error("{path}: the subject's silhouette has {count} large separate parts ({first}; {second}); the mask must show one person: erase the other part(s)")]
     Disjoint {
         /// The file holding the silhouette.
         path: PathBuf,
-        /// Number of significant parts.
+        /// Number of parts at least half the largest's size.
         count: usize,
+        /// The largest part: size and position.
+        first: String,
+        /// The second largest part: size and position.
+        second: String,
+    },
+    /// The mask covers the background rather than the subject.
+    #[error("{path}: the mask looks inverted ({why}); white must be the subject: invert the mask")]
+    Inverted {
+        /// The file holding the silhouette.
+        path: PathBuf,
+        /// What gives it away.
+        why: String,
     },
     /// Too small to triangulate.
     #[error("{0}: the subject's silhouette is too small")]
@@ -166,15 +182,36 @@ pub fn load_subject(
             (g, image)
         }
     };
-    let count = significant_parts(&matte);
-    if count == 0 {
+    let (w, h) = matte.dimensions();
+    let parts = parts(&matte);
+    let Some(largest) = parts.first() else {
         return Err(SubjectError::Empty(from.to_path_buf()));
+    };
+    if let Some(why) = inverted(largest, w, h) {
+        return Err(SubjectError::Inverted {
+            path: from.to_path_buf(),
+            why,
+        });
     }
-    if count > 1 {
+    if let Some(second) = parts.get(1).filter(|p| 2 * p.area >= largest.area) {
         return Err(SubjectError::Disjoint {
             path: from.to_path_buf(),
-            count,
+            count: parts.iter().filter(|p| 2 * p.area >= largest.area).count(),
+            first: largest.to_string(),
+            second: second.to_string(),
         });
+    }
+    let mut warnings = Vec::new();
+    if parts.len() > 1 {
+        let listed: Vec<String> = parts[1..].iter().take(5).map(Part::to_string).collect();
+        let more = parts.len().saturating_sub(6);
+        warnings.push(format!(
+            "{}: the subject's mask has {} parts; keeping the largest ({largest}) and dropping {}{}",
+            from.display(),
+            parts.len(),
+            listed.join(", "),
+            if more > 0 { format!(" and {more} more") } else { String::new() }
+        ));
     }
     let silhouette = Silhouette::from_mask(&matte, cfg)
         .ok_or_else(|| SubjectError::TooSmall(from.to_path_buf()))?;
@@ -183,23 +220,65 @@ pub fn load_subject(
         p.0[3] = m.0[0];
     }
     Ok(Subject {
+        warnings,
         image: rgba,
         silhouette,
     })
 }
 
-/// Parts of the mask larger than 2% of the largest (specks are ignored).
-fn significant_parts(mask: &GrayImage) -> usize {
+/// A connected part of the subject's mask.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Part {
+    area: u32,
+    /// Inclusive bounding box `[x0, y0, x1, y1]`.
+    bbox: [u32; 4],
+}
+
+impl std::fmt::Display for Part {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let [x0, y0, x1, y1] = self.bbox;
+        write!(f, "{} px at x {x0}–{x1}, y {y0}–{y1}", self.area)
+    }
+}
+
+/// The mask's 8-connected parts of at least 16 pixels, largest first.
+fn parts(mask: &GrayImage) -> Vec<Part> {
     let (w, h) = mask.dimensions();
     let mut bits = BitMask::new(w, h);
     bits.from_gray_into(mask.as_raw(), w, h);
     let mut l = Labeler::default();
     l.label(&bits, 0, w, 0, h, false, true);
-    let Some((_, largest)) = l.largest() else {
-        return 0;
-    };
-    l.area
+    let mut boxes = vec![[u32::MAX, u32::MAX, 0, 0]; l.runs.len()];
+    for (r, &p) in l.runs.iter().zip(&l.parent) {
+        let b = &mut boxes[p as usize];
+        *b = [
+            b[0].min(r.x0),
+            b[1].min(r.y),
+            b[2].max(r.x1 - 1),
+            b[3].max(r.y),
+        ];
+    }
+    let mut out: Vec<Part> = l
+        .area
         .iter()
-        .filter(|&&a| a > 0 && u64::from(a) * 50 >= u64::from(largest))
-        .count()
+        .zip(&boxes)
+        .filter(|(&a, _)| a >= 16)
+        .map(|(&area, &bbox)| Part { area, bbox })
+        .collect();
+    out.sort_by(|a, b| b.area.cmp(&a.area));
+    out
+}
+
+/// Why the largest part looks like the background rather than a person, if it does:
+/// it covers most of the picture, or it touches all four borders.
+fn inverted(largest: &Part, w: u32, h: u32) -> Option<String> {
+    let share = f64::from(largest.area) / (f64::from(w) * f64::from(h)).max(1.0);
+    let [x0, y0, x1, y1] = largest.bbox;
+    if share > 0.75 {
+        Some(format!("it covers {:.0} % of the picture", 100.0 * share))
+    } else if x0 == 0 && y0 == 0 && x1 + 1 == w && y1 + 1 == h && w > 2 && h > 2 {
+        Some("it touches all four borders".into())
+    } else {
+        None
+    }
 }

@@ -66,23 +66,10 @@ fn load_cover(path: &str, width: u32, height: u32) -> Option<RgbImage> {
         .decode()
         .ok()?
         .to_rgb8();
-    let (iw, ih) = img.dimensions();
-    if iw == 0 || ih == 0 {
+    if img.width() == 0 || img.height() == 0 {
         return None;
     }
-    if width == 0 || height == 0 {
-        return Some(RgbImage::new(width, height));
-    }
-    let k = (width as f64 / iw as f64).max(height as f64 / ih as f64);
-    let nw = ((iw as f64 * k).round() as u32).max(width);
-    let nh = ((ih as f64 * k).round() as u32).max(height);
-    let big = if (nw, nh) == (iw, ih) {
-        img
-    } else {
-        image::imageops::resize(&img, nw, nh, image::imageops::FilterType::Triangle)
-    };
-    let (x0, y0) = ((nw - width) / 2, (nh - height) / 2);
-    Some(image::imageops::crop_imm(&big, x0, y0, width, height).to_image())
+    Some(crate::warp::cover(&img, width, height))
 }
 
 type C = [f64; 3];

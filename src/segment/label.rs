@@ -243,6 +243,10 @@ pub struct FillScratch {
     stats: Vec<CompStats>,
 }
 
+/// A component this many times the followed silhouette's area, covering its last
+/// box, continues it wherever its centroid is (the followed one was a fragment).
+pub const GROWN_FACTOR: u32 = 3;
+
 /// Which component [`chosen_filled`] takes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Choice {
@@ -251,16 +255,20 @@ pub enum Choice {
     /// The one whose centroid is nearest to this point (pixels), at any distance.
     Nearest([f64; 2]),
     /// The one that continues a track: among the components of at least the minimum
-    /// area whose centroid is within `max_jump` pixels of `centre`, the one whose
-    /// bounding box overlaps `bbox` most, else the nearest; none otherwise.
+    /// area whose centroid is within `max_jump` pixels of `centre`, or whose bounding
+    /// box covers at least half of `bbox` with [`GROWN_FACTOR`] times `area` or more,
+    /// the one whose bounding box overlaps `bbox` most, else the nearest; none
+    /// otherwise.
     Continue {
         /// Where the tracked silhouette's centroid is expected, pixels.
         centre: [f64; 2],
         /// The tracked silhouette's last inclusive bounding box `[x0, y0, x1, y1]`
         /// (`None`: match by the centroid only).
         bbox: Option<[u32; 4]>,
-        /// How far a centroid may be from `centre` without an overlap, pixels.
+        /// How far a centroid may be from `centre`, pixels.
         max_jump: f64,
+        /// The tracked silhouette's last area, pixels.
+        area: u32,
     },
 }
 
@@ -322,8 +330,18 @@ fn choose(l: &Labeler, stats: &[CompStats], min_area: u32, choice: Choice) -> Op
             centre,
             bbox,
             max_jump,
+            area,
         } => {
-            let near = || candidates().filter(move |(_, c)| dist(c, centre) <= max_jump);
+            // Near the prediction, or covering most of the last box while several
+            // times its area: the followed silhouette was a fragment of a person and
+            // is now whole. (Two people of like size merging move the centroid by
+            // half their distance and must pass the prediction test.)
+            let covers = move |c: &CompStats| {
+                bbox.is_some_and(|b| 2 * overlap(&c.bbox, &b) >= overlap(&b, &b))
+                    && u64::from(c.area) >= u64::from(GROWN_FACTOR) * u64::from(area)
+            };
+            let near =
+                || candidates().filter(move |(_, c)| dist(c, centre) <= max_jump || covers(c));
             let best = near()
                 .map(|(i, c)| (i, bbox.map_or(0, |b| overlap(&c.bbox, &b))))
                 .filter(|&(_, o)| o > 0)

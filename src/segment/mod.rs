@@ -300,9 +300,9 @@ const MAX_JUMP_FRACTION: f64 = 0.2;
 /// Whom [`SilhouetteScratch::extract`] follows from frame to frame.
 #[derive(Clone, Debug, Default)]
 struct Follow {
-    /// The followed silhouette's last centroid, bounding box and centroid velocity
-    /// (pixels per frame).
-    last: Option<([f64; 2], [u32; 4], [f64; 2])>,
+    /// The followed silhouette's last centroid, bounding box, centroid velocity
+    /// (pixels per frame) and area.
+    last: Option<([f64; 2], [u32; 4], [f64; 2], u32)>,
     /// Frames since it was last seen.
     lost: u32,
     /// Whom to take first (`silhouette.performer_at`).
@@ -315,16 +315,17 @@ impl Follow {
     fn choice(&self, cfg: &SilhouetteConfig) -> label::Choice {
         match self.last {
             _ if !cfg.follow => label::Choice::Largest,
-            Some((c, bbox, v)) if self.lost < cfg.reacquire_after_frames => {
+            Some((c, bbox, v, area)) if self.lost < cfg.reacquire_after_frames => {
                 let k = f64::from(self.lost + 1);
                 let size = f64::from((bbox[2] - bbox[0]).max(bbox[3] - bbox[1]) + 1);
                 label::Choice::Continue {
                     centre: [c[0] + v[0] * k, c[1] + v[1] * k],
                     bbox: (self.lost == 0).then_some(bbox),
                     max_jump: MAX_JUMP_FRACTION * size + f64::from(self.lost) * 0.02 * size,
+                    area,
                 }
             }
-            Some((c, _, _)) => label::Choice::Nearest(c),
+            Some((c, ..)) => label::Choice::Nearest(c),
             None => self
                 .first
                 .map(label::Choice::Nearest)
@@ -334,12 +335,12 @@ impl Follow {
 
     fn seen(&mut self, region: &label::Region) {
         let v = match self.last {
-            Some((c, _, _)) if self.lost == 0 => {
+            Some((c, ..)) if self.lost == 0 => {
                 [region.centroid[0] - c[0], region.centroid[1] - c[1]]
             }
             _ => [0.0, 0.0],
         };
-        self.last = Some((region.centroid, region.bbox, v));
+        self.last = Some((region.centroid, region.bbox, v, region.area));
         self.lost = 0;
     }
 

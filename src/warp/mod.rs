@@ -53,7 +53,7 @@ use crate::config::{Checker, Validate};
 use crate::geom::{finite, pt, Point};
 
 pub use matte::{is_binary_matte, sharpen_matte, soften_matte};
-pub use plate::clean_plate;
+pub use plate::{clean_plate, cover};
 pub use sample::Outside;
 pub use tps::Tps;
 

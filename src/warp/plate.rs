@@ -140,3 +140,22 @@ pub fn clean_plate(still: &RgbaImage) -> RgbImage {
     }
     out
 }
+
+/// `img` scaled by the smallest factor that makes it cover `width × height` (aspect
+/// kept, triangle filter) and centre-cropped to that size. An empty `img` gives a
+/// black picture.
+pub fn cover(img: &RgbImage, width: u32, height: u32) -> RgbImage {
+    let (iw, ih) = img.dimensions();
+    if iw == 0 || ih == 0 || width == 0 || height == 0 {
+        return RgbImage::new(width, height);
+    }
+    let k = (width as f64 / iw as f64).max(height as f64 / ih as f64);
+    let nw = ((iw as f64 * k).round() as u32).max(width);
+    let nh = ((ih as f64 * k).round() as u32).max(height);
+    let (x0, y0) = ((nw - width) / 2, (nh - height) / 2);
+    if (nw, nh) == (iw, ih) {
+        return image::imageops::crop_imm(img, x0, y0, width, height).to_image();
+    }
+    let big = image::imageops::resize(img, nw, nh, image::imageops::FilterType::Triangle);
+    image::imageops::crop_imm(&big, x0, y0, width, height).to_image()
+}
