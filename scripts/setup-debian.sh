@@ -8,9 +8,9 @@ set -euo pipefail
 # xvfb, libx11-6, libxcursor1: the preview window (minifb loads Xlib at run time) and its
 # test under a virtual X server; linux-libc-dev: the V4L2 headers for the v4l crate;
 # build-essential: the C/C++ compilers for the linker and the fuzzer's libFuzzer.
-# curl, ca-certificates: rustup's installer.
+# curl, ca-certificates: rustup's installer. parallel: scripts/batch.sh.
 pkgs=(pkg-config clang libclang-dev libavcodec-dev libavformat-dev libavutil-dev libswscale-dev ffmpeg
-  linux-libc-dev xvfb libx11-6 libxcursor1 build-essential curl ca-certificates)
+  linux-libc-dev xvfb libx11-6 libxcursor1 build-essential curl ca-certificates parallel)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
