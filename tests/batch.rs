@@ -50,7 +50,10 @@ fn a_three_row_manifest_runs_every_row_and_lists_the_failure() {
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{e}");
     assert!(e.contains("batch: 2 of 3 rows done"), "{e}");
-    assert!(e.contains("failed: row 2:") && e.contains("missing.mkv"), "{e}");
+    assert!(
+        e.contains("failed: row 2:") && e.contains("missing.mkv"),
+        "{e}"
+    );
     assert_eq!(ffprobe(&out(1)).0, 12);
     assert_eq!(ffprobe(&out(3)).0, 12);
     assert!(!out(2).exists());

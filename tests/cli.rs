@@ -369,20 +369,24 @@ fn a_failed_run_keeps_the_earlier_output_and_a_good_run_replaces_it() {
             .filter(|p| p.to_string_lossy().contains(".partial"))
             .collect()
     };
-    // The dtm stage fails at frame 10: the run fails, the earlier file stays, and what
-    // was encoded is kept, playable, beside it.
-    let o = bin()
-        .args([
-            "analyze",
-            "--performer",
-            s(&clip),
-            "--overlay",
-            s(&out),
-            "--quiet",
-        ])
-        .env("DTM_TEST_FAIL_STAGE", "dtm:10")
-        .output()
-        .unwrap();
+    // `analyze` writing an overlay to `to`, its dtm stage failing at frame 10.
+    let failing = |to: &Path| {
+        bin()
+            .args([
+                "analyze",
+                "--performer",
+                s(&clip),
+                "--overlay",
+                s(to),
+                "--quiet",
+            ])
+            .env("DTM_TEST_FAIL_STAGE", "dtm:10")
+            .output()
+            .unwrap()
+    };
+    // The run fails, the earlier file stays, and what was encoded is kept, playable,
+    // beside it.
+    let o = failing(&out);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert_eq!(std::fs::read(&out).unwrap(), b"an earlier result");
     let kept = partials();
@@ -392,18 +396,7 @@ fn a_failed_run_keeps_the_earlier_output_and_a_good_run_replaces_it() {
     std::fs::remove_file(&kept[0]).unwrap();
     // A failed run with no earlier file leaves its playable part at the target.
     let fresh = d.join("fresh.mp4");
-    let o = bin()
-        .args([
-            "analyze",
-            "--performer",
-            s(&clip),
-            "--overlay",
-            s(&fresh),
-            "--quiet",
-        ])
-        .env("DTM_TEST_FAIL_STAGE", "dtm:10")
-        .output()
-        .unwrap();
+    let o = failing(&fresh);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let n = ffprobe(&fresh).0;
     assert!((1..=10).contains(&n), "{n} frames kept");

@@ -23,12 +23,10 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
-use dtm_retarget::config::Config;
-use dtm_retarget::media::{open_writer, MkvCodec, Picture, Rational, Timing};
-use dtm_retarget::scene::{FrameTruth, Motion, Scene, SceneConfig};
+use dtm_retarget::scene::{Motion, Scene, SceneConfig};
 use dtm_retarget::segment::{BackgroundConfig, Segmentation, Segmenter, SilhouetteConfig};
 use dtm_retarget::warp::{WarpConfig, Warper};
-use image::{GrayImage, RgbImage, Rgba, RgbaImage};
+use image::{GrayImage, Rgba, RgbaImage};
 
 #[derive(Parser)]
 #[command(
@@ -67,36 +65,7 @@ enum Cmd {
     },
     /// Run the transcode pipeline on the scene zoo and score it against the truth:
     /// matte IoU and low-pass PSNR over the motion frames, jitter while holding still.
-    Eval {
-        /// Which half: dev (tune on it), test (report on it) or all.
-        #[arg(long, default_value = "all")]
-        split: String,
-        /// Write every score and the summary as JSON.
-        #[arg(long)]
-        json: Option<PathBuf>,
-        /// Write a contact sheet per scene (performer | result | truth at five frames, PNG).
-        #[arg(long)]
-        sheets: Option<PathBuf>,
-        /// Frame and still size.
-        #[arg(long, default_value = "480x360")]
-        size: String,
-        /// Only these scenes (comma-separated names).
-        #[arg(long)]
-        scenes: Option<String>,
-        /// The folder with the zoo's photographs (default: target/test-data/photos).
-        #[arg(long)]
-        photos: Option<PathBuf>,
-        /// Keep each scene's files (performer.mkv, still.png) in this folder
-        /// (default: a temporary folder, removed at the end).
-        #[arg(long)]
-        work: Option<PathBuf>,
-        /// Config files, as for dtm-retarget (later wins).
-        #[arg(long)]
-        config: Vec<PathBuf>,
-        /// Config overrides `section.key=value`.
-        #[arg(long)]
-        set: Vec<String>,
-    },
+    Eval(EvalOpts),
     /// Time the warp (fit + grid + sampling) of a 640×480 still with 60 control
     /// points; write the points to `--points` for a peer to use the same ones.
     TimeWarp {
@@ -184,42 +153,39 @@ fn run() -> Result<()> {
         } => render(&name, &output, truth.as_deref(), frames),
         Cmd::TimeBackground { clip: name, frames } => time_background(&name, frames),
         Cmd::TimeWarp { reps, points } => time_warp(reps, points),
-        Cmd::Eval {
-            split,
-            json,
-            sheets,
-            size,
-            scenes,
-            photos,
-            work,
-            config,
-            set,
-        } => {
-            let opts = EvalOpts {
-                split,
-                json,
-                sheets,
-                size,
-                scenes,
-                photos,
-                work,
-                config,
-                set,
-            };
-            eval(&opts)
-        }
+        Cmd::Eval(opts) => eval(&opts),
     }
 }
 
+#[derive(clap::Args)]
 struct EvalOpts {
+    /// Which half: dev (tune on it), test (report on it) or all.
+    #[arg(long, default_value = "all")]
     split: String,
+    /// Write every score and the summary as JSON.
+    #[arg(long)]
     json: Option<PathBuf>,
+    /// Write a contact sheet per scene (performer | result | truth at five frames, PNG).
+    #[arg(long)]
     sheets: Option<PathBuf>,
+    /// Frame and still size.
+    #[arg(long, default_value = "480x360")]
     size: String,
+    /// Only these scenes (comma-separated names).
+    #[arg(long)]
     scenes: Option<String>,
+    /// The folder with the zoo's photographs (default: target/test-data/photos).
+    #[arg(long)]
     photos: Option<PathBuf>,
+    /// Keep each scene's files (performer.mkv, still.png) in this folder
+    /// (default: a temporary folder, removed at the end).
+    #[arg(long)]
     work: Option<PathBuf>,
+    /// Config files, as for dtm-retarget (later wins).
+    #[arg(long)]
     config: Vec<PathBuf>,
+    /// Config overrides `section.key=value`.
+    #[arg(long)]
     set: Vec<String>,
 }
 
@@ -386,35 +352,8 @@ fn scene(name: &str, frames: Option<u32>) -> Result<Scene> {
 
 fn render(name: &str, output: &str, truth: Option<&str>, frames: Option<u32>) -> Result<()> {
     let scene = scene(name, frames)?;
-    let sc = scene.config().clone();
-    let mut enc = Config::default().encoder;
-    enc.mkv_codec = MkvCodec::Ffv1;
-    let fps = Rational::new((sc.fps * 1000.0).round() as i32, 1000);
-    let tb = Rational::new(fps.den, fps.num);
-    let mut w = open_writer(output, &enc, fps, tb)?;
-    let mut masks = match truth {
-        Some(p) => Some(open_writer(p, &enc, fps, tb)?),
-        None => None,
-    };
-    let mut rgb = RgbImage::new(sc.width, sc.height);
-    let mut t = FrameTruth::new(sc.width, sc.height);
-    for i in 0..scene.frame_count() {
-        scene.render_into(i, &mut rgb, &mut t);
-        let timing = Timing {
-            index: u64::from(i),
-            pts: i64::from(i),
-            duration: 1,
-            time_base: tb,
-        };
-        w.write(&timing, Picture::Rgb(&rgb))?;
-        if let Some(m) = &mut masks {
-            m.write(&timing, Picture::Gray(&t.mask))?;
-        }
-    }
-    w.finish()?;
-    if let Some(m) = &mut masks {
-        m.finish()?;
-    }
+    dtm_retarget::pipeline::evaluate::render_clip(&scene, output, truth)
+        .map_err(|e| anyhow::anyhow!(e))?;
     Ok(())
 }
 

@@ -107,7 +107,7 @@ pub fn evaluate(
     let clip = dir.join("performer.mkv");
     let still_path = dir.join("still.png");
     let performer = Scene::new(scene.performer.clone());
-    render_clip(&performer, &clip).map_err(files)?;
+    render_clip(&performer, &clip.to_string_lossy(), None).map_err(files)?;
     scene
         .still()
         .save(&still_path)
@@ -148,13 +148,20 @@ pub fn evaluate(
     Ok((score, std::mem::take(&mut c.sheet)))
 }
 
-fn render_clip(scene: &Scene, path: &Path) -> Result<(), BoxError> {
+/// Renders `scene` to `output` (a video file — `.mkv` is lossless FFV1 — or a PNG
+/// pattern) at the scene's frame rate, and its true masks to `truth` when given
+/// (8-bit, 255 = performer).
+pub fn render_clip(scene: &Scene, output: &str, truth: Option<&str>) -> Result<(), BoxError> {
     let sc = scene.config();
     let mut enc = Config::default().encoder;
     enc.mkv_codec = MkvCodec::Ffv1;
-    let fps = Rational::new(30, 1);
-    let tb = Rational::new(1, 30);
-    let mut w = open_writer(&path.to_string_lossy(), &enc, fps, tb)?;
+    let fps = Rational::new((sc.fps * 1000.0).round() as i32, 1000);
+    let tb = Rational::new(fps.den, fps.num);
+    let mut w = open_writer(output, &enc, fps, tb)?;
+    let mut masks = match truth {
+        Some(p) => Some(open_writer(p, &enc, fps, tb)?),
+        None => None,
+    };
     let mut rgb = RgbImage::new(sc.width, sc.height);
     let mut t = FrameTruth::new(sc.width, sc.height);
     for i in 0..scene.frame_count() {
@@ -166,8 +173,14 @@ fn render_clip(scene: &Scene, path: &Path) -> Result<(), BoxError> {
             time_base: tb,
         };
         w.write(&timing, Picture::Rgb(&rgb))?;
+        if let Some(m) = &mut masks {
+            m.write(&timing, Picture::Gray(&t.mask))?;
+        }
     }
     w.finish()?;
+    if let Some(m) = &mut masks {
+        m.finish()?;
+    }
     Ok(())
 }
 

@@ -831,21 +831,7 @@ mod tests {
 
     #[test]
     fn default_motions_stay_in_frame() {
-        for motion in [
-            Motion::Still,
-            Motion::Wave,
-            Motion::Dance,
-            Motion::ElbowBend,
-            Motion::JumpingJacks,
-            Motion::Squat,
-            Motion::Sway,
-            Motion::SideStep,
-            Motion::FastArms,
-            Motion::ArmsRest,
-            Motion::OneArm,
-            Motion::Bend,
-            Motion::Kick,
-        ] {
+        for motion in Motion::SCRIPTED {
             // ArmsRest brings the arms down to 6° on purpose.
             let min_abduction = if motion == Motion::ArmsRest { 0.1 } else { 0.5 };
             for base in [SceneConfig::demo(), SceneConfig::small_test()] {

@@ -81,6 +81,25 @@ pub enum Motion {
     },
 }
 
+impl Motion {
+    /// Every motion but [`Motion::Translate`] (which takes speeds), in declaration order.
+    pub const SCRIPTED: [Motion; 13] = [
+        Motion::Still,
+        Motion::Wave,
+        Motion::Dance,
+        Motion::ElbowBend,
+        Motion::JumpingJacks,
+        Motion::Squat,
+        Motion::Sway,
+        Motion::SideStep,
+        Motion::FastArms,
+        Motion::ArmsRest,
+        Motion::OneArm,
+        Motion::Bend,
+        Motion::Kick,
+    ];
+}
+
 /// `(1 − cos(2π t / period)) / 2`: 0 at t = 0, 1 at half a period.
 fn rise(t: f64, period: f64) -> f64 {
     0.5 * (1.0 - (TAU * t / period).cos())
@@ -234,25 +253,11 @@ mod tests {
 
     #[test]
     fn motions_start_at_reference_and_are_smooth() {
-        let all = [
-            Motion::Still,
-            Motion::Wave,
-            Motion::Dance,
-            Motion::ElbowBend,
-            Motion::Translate {
-                dx_px_per_s: 10.0,
-                dy_px_per_s: -3.0,
-            },
-            Motion::JumpingJacks,
-            Motion::Squat,
-            Motion::Sway,
-            Motion::SideStep,
-            Motion::FastArms,
-            Motion::ArmsRest,
-            Motion::OneArm,
-            Motion::Bend,
-            Motion::Kick,
-        ];
+        let mut all = Motion::SCRIPTED.to_vec();
+        all.push(Motion::Translate {
+            dx_px_per_s: 10.0,
+            dy_px_per_s: -3.0,
+        });
         for m in all {
             let (a, r) = m.offset(0.0, 300.0);
             assert!(a.to_array().iter().all(|v| v.abs() < 1e-12), "{m:?}");
@@ -274,19 +279,9 @@ mod tests {
 
     #[test]
     fn new_motions_are_continuous_and_bounded() {
-        let new = [
-            Motion::JumpingJacks,
-            Motion::Squat,
-            Motion::Sway,
-            Motion::SideStep,
-            Motion::FastArms,
-            Motion::ArmsRest,
-            Motion::OneArm,
-            Motion::Bend,
-            Motion::Kick,
-        ];
+        let new = &Motion::SCRIPTED[4..];
         let h = 300.0;
-        for m in new {
+        for &m in new {
             let (a, r) = m.offset(0.0, h);
             assert!(a.to_array().iter().all(|v| *v == 0.0), "{m:?} at t = 0");
             assert!(r.norm() == 0.0, "{m:?} root at t = 0");
