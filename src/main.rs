@@ -729,6 +729,9 @@ fn execute_with(
             info.stream.height
         );
     }
+    if err.is_none() && !opts.quiet {
+        eprintln!("{}", summary(spec, &info, &report));
+    }
     if stop.is_stopped() && !opts.quiet {
         eprintln!(
             "interrupted: stopped after {} frames; outputs finalised",
@@ -738,6 +741,54 @@ fn execute_with(
     match err {
         Some(e) => Err(Failure::Runtime(e.into())),
         None => Ok(()),
+    }
+}
+
+/// The end-of-run line: how much of the clip had a performer, and what was written.
+fn summary(spec: &PipelineSpec, info: &pipeline::BuildInfo, report: &RunReport) -> String {
+    use std::sync::atomic::Ordering::Relaxed;
+    let mut parts = Vec::new();
+    if spec
+        .stages
+        .iter()
+        .any(|s| s.kind == pipeline::StageKind::Dtm)
+    {
+        let t = &info.track;
+        let (tracking, searching, lost) = (
+            t.tracking.load(Relaxed),
+            t.searching.load(Relaxed),
+            t.lost.load(Relaxed),
+        );
+        parts.push(format!(
+            "tracked {tracking} of {} frames (searching {searching}, lost {lost})",
+            tracking + searching + lost
+        ));
+    }
+    let rate = info.stream.frame_rate;
+    let fps = if rate.num > 0 && rate.den > 0 {
+        f64::from(rate.num) / f64::from(rate.den)
+    } else {
+        0.0
+    };
+    for s in spec
+        .sinks
+        .iter()
+        .filter(|s| s.target == pipeline::SinkTarget::File)
+    {
+        let seconds = if fps > 0.0 {
+            format!(", {:.1} s", report.frames as f64 / fps)
+        } else {
+            String::new()
+        };
+        parts.push(format!(
+            "wrote {} ({} frames{seconds})",
+            s.path, report.frames
+        ));
+    }
+    if parts.is_empty() {
+        format!("done: {} frames", report.frames)
+    } else {
+        parts.join("; ")
     }
 }
 

@@ -406,3 +406,26 @@ fn a_failed_run_keeps_the_earlier_output_and_a_good_run_replaces_it() {
     assert_eq!(ffprobe(&out).0, 30);
     assert!(partials().is_empty(), "{:?}", partials());
 }
+
+#[test]
+fn a_run_ends_with_a_summary_line() {
+    let d = tmpdir("cli-summary");
+    let clip = d.join("in.mkv");
+    write_clip(&clip, 30, 64, 48, 30, true);
+    let out = d.join("overlay.mp4");
+    let o = bin()
+        .args(["analyze", "--performer", s(&clip), "--overlay", s(&out)])
+        .output()
+        .unwrap();
+    let e = stderr(&o);
+    assert!(o.status.success(), "{e}");
+    let last = e.lines().last().unwrap_or_default();
+    assert!(
+        last.starts_with("tracked ") && last.contains(" of 30 frames (searching "),
+        "{e}"
+    );
+    assert!(
+        last.contains(&format!("wrote {} (30 frames, 1.0 s)", out.display())),
+        "{e}"
+    );
+}

@@ -35,7 +35,8 @@ pub use live::{
 };
 pub use overlay::draw_overlay;
 pub use stages::{
-    BackgroundStage, DtmLogSink, DtmStage, FileSource, RetargetStage, WarpStage, WriterSink,
+    BackgroundStage, DtmLogSink, DtmStage, FileSource, RetargetStage, TrackCounts, WarpStage,
+    WriterSink,
 };
 pub use subject::{load_subject, Subject, SubjectError};
 
@@ -528,6 +529,8 @@ impl PipelineSpec {
 pub struct BuildInfo {
     /// The input stream.
     pub stream: media::StreamInfo,
+    /// Frames by the DTM's state (when the pipeline has the dtm stage).
+    pub track: Arc<TrackCounts>,
     /// Undecodable packets skipped by the source so far.
     pub skipped: Arc<AtomicU64>,
     /// Frames scaled to the first size after a resolution change, and the first change.
@@ -677,6 +680,7 @@ pub fn build_with(
     let controls = Controls::new(cfg);
     let mut built = BuildInfo {
         stream: info.clone(),
+        track: Arc::default(),
         skipped: source.skipped_counter(),
         resized: source.resized_counter(),
         controls: controls.clone(),
@@ -702,7 +706,11 @@ pub fn build_with(
                 BackgroundStage::new(&cfg.background, &cfg.silhouette)
                     .with_controls(controls.watch()),
             ),
-            StageKind::Dtm => Box::new(DtmStage::new(&cfg.dtm).with_controls(controls.watch())),
+            StageKind::Dtm => Box::new(
+                DtmStage::new(&cfg.dtm)
+                    .with_controls(controls.watch())
+                    .with_counts(built.track.clone()),
+            ),
             StageKind::Retarget => {
                 let sub = subject.clone().expect("checked: a subject");
                 Box::new(RetargetStage::new(&cfg.retarget, sub).with_controls(controls.watch()))

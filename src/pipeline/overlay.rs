@@ -58,7 +58,14 @@ pub fn draw_overlay_into(f: &Frame, img: &mut RgbImage) {
             put(img, p[0], p[1], c);
         }
     }
-    let Some(d) = &f.dtm else { return };
+    // While lost, the held DTM is not drawn: it would stand where nobody is.
+    let Some(d) = f
+        .dtm
+        .as_ref()
+        .filter(|d| d.state != crate::dtm::TrackState::Lost)
+    else {
+        return;
+    };
     for t in &d.triangles {
         if let Some([a, b, c]) = d.triangle_points(t) {
             let col = Rgb([255, 255, 0]);

@@ -164,6 +164,18 @@ impl Stage<Frame> for BackgroundStage {
 pub struct DtmStage {
     tracker: DtmTracker,
     controls: Option<ControlWatch>,
+    counts: Arc<TrackCounts>,
+}
+
+/// Frames by the DTM's state, counted by the dtm stage for the end-of-run summary.
+#[derive(Debug, Default)]
+pub struct TrackCounts {
+    /// Frames with the performer tracked.
+    pub tracking: AtomicU64,
+    /// Frames before a performer was found (or before it was stable).
+    pub searching: AtomicU64,
+    /// Frames with the performer lost.
+    pub lost: AtomicU64,
 }
 
 impl DtmStage {
@@ -172,7 +184,14 @@ impl DtmStage {
         Self {
             tracker: DtmTracker::new(cfg),
             controls: None,
+            counts: Arc::default(),
         }
+    }
+
+    /// Counts the frames by state into `counts`.
+    pub fn with_counts(mut self, counts: Arc<TrackCounts>) -> Self {
+        self.counts = counts;
+        self
     }
 
     /// Follows live controls: re-capture requests and new config values.
@@ -193,6 +212,12 @@ impl Stage<Frame> for DtmStage {
             }
         }
         let dtm = self.tracker.update(f.silhouette.as_deref());
+        let counter = match dtm.state {
+            TrackState::Tracking => &self.counts.tracking,
+            TrackState::Searching => &self.counts.searching,
+            TrackState::Lost => &self.counts.lost,
+        };
+        counter.fetch_add(1, Ordering::Relaxed);
         f.dtm = Some(Arc::new(dtm.clone()));
         out.push(f);
         Ok(())
