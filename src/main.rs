@@ -234,7 +234,37 @@ fn print_error(e: &anyhow::Error) {
     eprintln!("error: {msg}");
 }
 
+/// Shows the library's warnings as `warning: …` lines on stderr, above the progress
+/// bar while there is one.
+struct Warnings;
+
+/// The progress bar while a run shows one.
+static BAR: std::sync::Mutex<Option<indicatif::ProgressBar>> = std::sync::Mutex::new(None);
+
+impl log::Log for Warnings {
+    fn enabled(&self, m: &log::Metadata) -> bool {
+        m.level() <= log::Level::Warn && m.target().starts_with("dtm_retarget")
+    }
+    fn log(&self, r: &log::Record) {
+        if !self.enabled(r.metadata()) {
+            return;
+        }
+        let line = format!("warning: {}", r.args());
+        let bar = BAR.lock().ok().and_then(|b| b.clone());
+        match bar {
+            Some(b) => b.println(line),
+            None => eprintln!("{line}"),
+        }
+    }
+    fn flush(&self) {}
+}
+
+static WARNINGS: Warnings = Warnings;
+
 fn main() -> ExitCode {
+    if log::set_logger(&WARNINGS).is_ok() {
+        log::set_max_level(log::LevelFilter::Warn);
+    }
     // Panics inside pipeline threads are caught and reported as errors naming the
     // stage; anything else is a bug, reported in one line.
     std::panic::set_hook(Box::new(|info| {
@@ -610,7 +640,7 @@ fn report_reload(r: Reload, controls: &Controls, current: &Config) {
                 eprintln!("config: applied {}", changed.join(", "));
             }
             for k in restart {
-                eprintln!("warning: config: {k} is read when a run starts; restart to apply it");
+                log::warn!("config: {k} is read when a run starts; restart to apply it");
             }
         }
         Reload::Rejected(e) => {
@@ -621,7 +651,7 @@ fn report_reload(r: Reload, controls: &Controls, current: &Config) {
                 msg.push_str(&c.to_string());
                 src = c.source();
             }
-            eprintln!("warning: config edit rejected, the previous values stay in force: {msg}");
+            log::warn!("config edit rejected, the previous values stay in force: {msg}");
         }
     }
 }
@@ -675,11 +705,22 @@ fn execute_with(
         let b = indicatif::ProgressBar::new(0);
         b.set_style(
             indicatif::ProgressStyle::with_template(
-                "{spinner} {pos}/{len} frames {per_sec} [{elapsed_precise}] {wide_bar}",
+                "{spinner} {pos}/{len} frames, {fps} fps, {elapsed} elapsed, ETA {eta} {wide_bar}",
             )
+            .map(|s| {
+                s.with_key(
+                    "fps",
+                    |st: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+                        let _ = write!(w, "{:.0}", st.per_sec());
+                    },
+                )
+            })
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
         b.enable_steady_tick(Duration::from_millis(200));
+        if let Ok(mut g) = BAR.lock() {
+            *g = Some(b.clone());
+        }
         b
     });
     let controls = info.controls.clone();
@@ -709,6 +750,9 @@ fn execute_with(
     }
     drop(preview);
     if let Some(b) = &bar {
+        if let Ok(mut g) = BAR.lock() {
+            *g = None;
+        }
         b.finish_and_clear();
     }
     write_stats(&report, opts).map_err(Failure::Runtime)?;

@@ -605,7 +605,7 @@ pub fn build_with(
             )
             .map_err(BuildError::Subject)?;
             for w in &s.warnings {
-                eprintln!("warning: {w}");
+                ::log::warn!("{w}");
             }
             Some(Arc::new(s))
         }
@@ -621,8 +621,8 @@ pub fn build_with(
                 .into_rgb8();
             Some(match subject.as_ref().map(|s| s.image.dimensions()) {
                 Some((w, h)) if img.dimensions() != (w, h) => {
-                    eprintln!(
-                        "warning: {path}: the background is {}×{} but the still is {w}×{h}; it is scaled to cover the still (aspect kept, centred)",
+                    ::log::warn!(
+                    "{path}: the background is {}×{} but the still is {w}×{h}; it is scaled to cover the still (aspect kept, centred)",
                         img.width(),
                         img.height()
                     );

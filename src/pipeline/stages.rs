@@ -147,8 +147,8 @@ impl Stage<Frame> for BackgroundStage {
             let t = f.timing.seconds();
             if self.warned_global.is_none_or(|w| t - w >= 10.0 || t < w) {
                 self.warned_global = Some(t);
-                eprintln!(
-                    "warning: frame {}: most of the picture changed at once (a shaking or moved camera?): the silhouette is not reliable; keep the camera still, then re-learn the background (key B, SIGUSR1)",
+                ::log::warn!(
+                    "frame {}: most of the picture changed at once (a shaking or moved camera?): the silhouette is not reliable; keep the camera still, then re-learn the background (key B, SIGUSR1)",
                     f.timing.index
                 );
             }
@@ -268,7 +268,7 @@ impl Stage<Frame> for RetargetStage {
             if d.is_reference {
                 let r = Retargeter::new(&self.cfg, d, sil, &self.subject.silhouette)?;
                 for w in &r.subject().warnings {
-                    eprintln!("warning: frame {}: {w}", f.timing.index);
+                    ::log::warn!("frame {}: {w}", f.timing.index);
                 }
                 self.retargeter = Some(r);
                 self.last = None;
@@ -279,8 +279,8 @@ impl Stage<Frame> for RetargetStage {
                 let pose = r.update(d);
                 if pose.flipped > 0 && !self.warned_flips {
                     self.warned_flips = true;
-                    eprintln!(
-                        "warning: frame {}: the motion folds {} subject triangle(s); the performer's and the subject's shapes may be too different (see --overlay)",
+                    ::log::warn!(
+                    "frame {}: the motion folds {} subject triangle(s); the performer's and the subject's shapes may be too different (see --overlay)",
                         f.timing.index, pose.flipped
                     );
                 }
@@ -291,8 +291,8 @@ impl Stage<Frame> for RetargetStage {
                         let d = keep_in_frame(&mut pose.now, &pose.still, w, h);
                         if d != nalgebra::Vector2::zeros() && !self.warned_frame {
                             self.warned_frame = true;
-                            eprintln!(
-                                "warning: frame {}: the subject would leave the still by {:.0} px; it is held inside it (retarget.keep_in_frame)",
+                            ::log::warn!(
+                    "frame {}: the subject would leave the still by {:.0} px; it is held inside it (retarget.keep_in_frame)",
                                 f.timing.index,
                                 d.norm()
                             );
@@ -310,7 +310,8 @@ impl Stage<Frame> for RetargetStage {
 
     fn flush(&mut self, _out: &mut Output<'_, Frame>) -> Result<(), BoxError> {
         if self.retargeter.is_none() {
-            eprintln!("warning: no performer was found in the input: every output frame shows the subject still unchanged");
+            ::log::warn!(
+                    "no performer was found in the input: every output frame shows the subject still unchanged");
         }
         Ok(())
     }
