@@ -145,8 +145,12 @@ fn an_unwritable_output_is_a_usage_error() {
     let d = tmpdir("cli-unwritable");
     let clip = d.join("in.mkv");
     write_clip(&clip, 3, 32, 32, 30, true);
-    let o = analyze(&clip, &["--overlay", "/nonexistent-dir/x/overlay.mp4"]);
+    let o = analyze(&clip, &["--overlay", "/proc/dtm-no/x/overlay.mp4"]);
     assert_usage_error(&o, "overlay.mp4");
+    // A missing folder is created for every kind of output.
+    let o = analyze(&clip, &["--overlay", s(&d.join("new/dir/overlay.mp4"))]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(ffprobe(&d.join("new/dir/overlay.mp4")).0, 3);
     let o = analyze(&clip, &["--performer-masks", "/proc/dtm-no/%05d.png"]);
     assert_usage_error(&o, "/proc/dtm-no");
 }

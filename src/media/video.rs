@@ -407,16 +407,12 @@ impl VideoFileWriter {
             ),
             _ => return Err(MediaError::UnsupportedOutput(path.to_path_buf())),
         };
+        // A missing folder is created, as for PNG patterns and the DTM log.
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            if !dir.is_dir() {
-                return Err(MediaError::Create {
-                    path: path.to_path_buf(),
-                    source: std::io::Error::new(
-                        std::io::ErrorKind::NotFound,
-                        "the directory does not exist",
-                    ),
-                });
-            }
+            std::fs::create_dir_all(dir).map_err(|source| MediaError::Create {
+                path: path.to_path_buf(),
+                source,
+            })?;
         }
         // Written beside the target and renamed when finished: an input or a good
         // earlier output at `path` is never truncated by a run that does not finish.
