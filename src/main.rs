@@ -138,6 +138,9 @@ struct TranscodeArgs {
     /// Write performer | DTM | result side by side.
     #[arg(long, value_name = "VIDEO|PATTERN")]
     side_by_side: Option<String>,
+    /// Leave the performer's audio out of a video output (by default it is copied).
+    #[arg(long)]
+    no_audio: bool,
     #[command(flatten)]
     config: ConfigArgs,
     #[command(flatten)]
@@ -448,7 +451,44 @@ fn transcode(a: TranscodeArgs) -> Result<(), Failure> {
         side_by_side: a.side_by_side,
     };
     let spec = pipeline::transcode_spec(&a.performer, subject, &outs);
-    execute(&spec, &cfg, &a.run)
+    execute(&spec, &cfg, &a.run)?;
+    let video_out = !outs.output.to_ascii_lowercase().ends_with(".png");
+    if !a.no_audio && video_out && !dtm_retarget::media::Pattern::looks_like(&a.performer) {
+        copy_audio(Path::new(&a.performer), Path::new(&outs.output));
+    }
+    Ok(())
+}
+
+/// An error and its causes in one line.
+fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut msg = e.to_string();
+    let mut src = e.source();
+    while let Some(c) = src {
+        msg.push_str(": ");
+        msg.push_str(&c.to_string());
+        src = c.source();
+    }
+    msg
+}
+
+/// The performer's audio into the finished output (README: Audio); a failure leaves
+/// the video-only output and a warning.
+fn copy_audio(performer: &Path, output: &Path) {
+    use dtm_retarget::media::{add_audio, AudioOutcome};
+    match add_audio(performer, output) {
+        Ok(AudioOutcome::NoAudio | AudioOutcome::Copied(_)) => {}
+        Err(e) => log::warn!(
+            "{}: its audio could not be copied ({}); {} has the video only",
+            performer.display(),
+            error_chain(&e),
+            output.display()
+        ),
+        Ok(AudioOutcome::Unsupported(codec)) => log::warn!(
+            "{}: its audio ({codec}) cannot be stored in {}; the output has no audio (use .mkv, or --no-audio to silence this)",
+            performer.display(),
+            output.display()
+        ),
+    }
 }
 
 fn demo(a: DemoArgs) -> Result<(), Failure> {
@@ -644,13 +684,7 @@ fn report_reload(r: Reload, controls: &Controls, current: &Config) {
             }
         }
         Reload::Rejected(e) => {
-            let mut msg = e.to_string();
-            let mut src = std::error::Error::source(&e);
-            while let Some(c) = src {
-                msg.push_str(": ");
-                msg.push_str(&c.to_string());
-                src = c.source();
-            }
+            let msg = error_chain(&e);
             log::warn!("config edit rejected, the previous values stay in force: {msg}");
         }
     }

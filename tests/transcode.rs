@@ -338,3 +338,94 @@ fn subject_masks_with_extra_parts_inverted_masks_and_other_sized_backgrounds() {
     assert!(o.status.success(), "{e}");
     assert!(e.contains("scaled to cover the still"), "{e}");
 }
+
+/// `(codec_type, duration)` of each stream of `path`, by ffprobe.
+fn streams(path: &Path) -> Vec<(String, f64)> {
+    let o = std::process::Command::new("ffprobe")
+        .args([
+            "-v",
+            "error",
+            "-show_entries",
+            "stream=codec_type,duration",
+            "-of",
+            "csv=p=0",
+        ])
+        .arg(path)
+        .output()
+        .unwrap();
+    String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .filter_map(|l| {
+            let (t, d) = l.split_once(',')?;
+            Some((t.to_string(), d.parse().unwrap_or(f64::NAN)))
+        })
+        .collect()
+}
+
+#[test]
+fn the_performers_audio_is_carried_into_the_output_in_sync() {
+    let d = tmpdir("tc-audio");
+    let clip = d.join("with-sound.mp4");
+    let made = std::process::Command::new("ffmpeg")
+        .args([
+            "-v",
+            "error",
+            "-f",
+            "lavfi",
+            "-i",
+            "testsrc=size=160x120:rate=30",
+        ])
+        .args([
+            "-f",
+            "lavfi",
+            "-i",
+            "sine=frequency=440:sample_rate=44100",
+            "-t",
+            "2",
+        ])
+        .args([
+            "-c:v",
+            "libx264",
+            "-pix_fmt",
+            "yuv420p",
+            "-c:a",
+            "aac",
+            "-shortest",
+        ])
+        .arg(&clip)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    let still = d.join("still.png");
+    write_subject(&still);
+    let input = streams(&clip);
+    let audio_in = input
+        .iter()
+        .find(|s| s.0 == "audio")
+        .expect("an audio stream")
+        .1;
+    for out in ["out.mp4", "out.mkv"] {
+        let o = transcode(&clip, &still, &d.join(out), &[]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let s = streams(&d.join(out));
+        assert_eq!(
+            s.iter().filter(|s| s.0 == "audio").count(),
+            1,
+            "{out}: {s:?}"
+        );
+        assert_eq!(ffprobe(&d.join(out)).0, 60, "{out}: every frame");
+        if out.ends_with(".mp4") {
+            let a = s.iter().find(|s| s.0 == "audio").unwrap().1;
+            let v = s.iter().find(|s| s.0 == "video").unwrap().1;
+            assert!(
+                (a - audio_in).abs() < 0.03,
+                "audio {a} s, input {audio_in} s"
+            );
+            assert!((v - 2.0).abs() < 0.02, "video {v} s");
+        }
+    }
+    let o = transcode(&clip, &still, &d.join("silent.mp4"), &["--no-audio"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = streams(&d.join("silent.mp4"));
+    assert!(s.iter().all(|s| s.0 == "video"), "{s:?}");
+}

@@ -19,7 +19,7 @@ pub use clash::{clashes, Endpoint};
 pub use pattern::Pattern;
 pub use sequence::{ImageSequenceSource, PngSequenceWriter};
 pub use staged::StagedPath;
-pub use video::{VideoFileSource, VideoFileWriter};
+pub use video::{add_audio, AudioOutcome, VideoFileSource, VideoFileWriter};
 
 /// A rational number (time bases, frame rates).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]

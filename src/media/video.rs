@@ -723,3 +723,142 @@ impl Drop for VideoFileWriter {
         let _ = self.finish();
     }
 }
+
+/// What [`add_audio`] did.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum AudioOutcome {
+    /// The input has no audio stream.
+    NoAudio,
+    /// The input's audio stream was copied into the output (its codec's name).
+    Copied(String),
+    /// The output's container cannot hold the input's audio codec; the output is
+    /// left without audio.
+    Unsupported(String),
+}
+
+/// Copies `input`'s best audio stream, packet for packet and with its own timestamps,
+/// into the finished video file `video` (whose video timestamps are the input's, so
+/// the two stay in sync), up to the video's end. The result replaces `video` only when
+/// complete.
+pub fn add_audio(input: &Path, video: &Path) -> Result<AudioOutcome, MediaError> {
+    init();
+    let open = |p: &Path| {
+        ff::format::input(&p).map_err(|source| MediaError::Ffmpeg {
+            path: p.to_path_buf(),
+            what: "cannot open".into(),
+            source,
+        })
+    };
+    let mut actx = open(input)?;
+    let Some(ast) = actx.streams().best(ff::media::Type::Audio) else {
+        return Ok(AudioOutcome::NoAudio);
+    };
+    let (a_index, a_tb, a_par) = (ast.index(), ast.time_base(), ast.parameters());
+    let name = a_par.id().name().to_string();
+    let mut vctx = open(video)?;
+    let Some(vst) = vctx.streams().best(ff::media::Type::Video) else {
+        return Ok(AudioOutcome::NoAudio);
+    };
+    let (v_index, v_tb, v_par) = (vst.index(), vst.time_base(), vst.parameters());
+    let staged = super::staged::StagedPath::new(video);
+    let err = |what: &str| {
+        let path = video.to_path_buf();
+        let what = what.to_string();
+        move |source| MediaError::Ffmpeg { path, what, source }
+    };
+    let mut octx = ff::format::output(&staged.temp()).map_err(err("cannot create output"))?;
+    // SAFETY: the output format and the codec id are valid for the call.
+    let fits = unsafe {
+        ff::ffi::avformat_query_codec(
+            octx.format().as_ptr(),
+            a_par.id().into(),
+            ff::ffi::FF_COMPLIANCE_NORMAL,
+        )
+    } == 1;
+    if !fits {
+        return Ok(AudioOutcome::Unsupported(name));
+    }
+    for par in [v_par, a_par] {
+        let mut ost = octx
+            .add_stream(ff::encoder::find(ff::codec::Id::None))
+            .map_err(err("cannot add a stream"))?;
+        ost.set_parameters(par);
+        // SAFETY: the stream's parameters were just set and are owned by `octx`.
+        unsafe {
+            (*ost.parameters().as_mut_ptr()).codec_tag = 0;
+        }
+    }
+    octx.write_header()
+        .map_err(err("cannot write the header"))?;
+    let (o_vtb, o_atb) = (
+        octx.stream(0).map(|s| s.time_base()).unwrap_or(v_tb),
+        octx.stream(1).map(|s| s.time_base()).unwrap_or(a_tb),
+    );
+    let mut vp = vctx
+        .packets()
+        .filter(|(s, _)| s.index() == v_index)
+        .map(|(_, p)| p);
+    let mut ap = actx
+        .packets()
+        .filter(|(s, _)| s.index() == a_index)
+        .map(|(_, p)| p);
+    let secs = |p: &ff::Packet, tb: ff::Rational| {
+        p.dts().or(p.pts()).unwrap_or(0) as f64 * f64::from(tb.numerator())
+            / f64::from(tb.denominator().max(1))
+    };
+    let (mut nv, mut na) = (vp.next(), ap.next());
+    // Packets without a duration (the MP4 muxer leaves it out) get the gap to the next
+    // one of their stream, the last one its predecessor's: so the last frame keeps its
+    // length.
+    let mut last_dur = [0i64; 2];
+    // Audio past the video's end (a run stopped early) is left out.
+    let mut video_end = f64::NEG_INFINITY;
+    loop {
+        let video_first = match (&nv, &na) {
+            (None, None) => break,
+            (Some(_), None) => true,
+            (None, Some(a)) if secs(a, a_tb) >= video_end => break,
+            (None, Some(_)) => false,
+            (Some(v), Some(a)) => secs(v, v_tb) <= secs(a, a_tb),
+        };
+        let (mut p, stream, from, to) = if video_first {
+            (nv.take().expect("a packet"), 0usize, v_tb, o_vtb)
+        } else {
+            (na.take().expect("a packet"), 1usize, a_tb, o_atb)
+        };
+        let next = if video_first { vp.next() } else { ap.next() };
+        if p.duration() <= 0 {
+            let gap = match (&next, p.pts()) {
+                (Some(n), Some(t)) => n.pts().map(|u| u - t).filter(|d| *d > 0),
+                _ => None,
+            };
+            p.set_duration(gap.unwrap_or(last_dur[stream]));
+        }
+        last_dur[stream] = p.duration();
+        if video_first {
+            let end = p.pts().unwrap_or(0) + p.duration();
+            video_end = video_end.max(
+                end as f64 * f64::from(from.numerator()) / f64::from(from.denominator().max(1)),
+            );
+        }
+        p.rescale_ts(from, to);
+        p.set_position(-1);
+        p.set_stream(stream);
+        p.write_interleaved(&mut octx)
+            .map_err(err("cannot write a packet"))?;
+        if video_first {
+            nv = next;
+        } else {
+            na = next;
+        }
+    }
+    octx.write_trailer()
+        .map_err(err("cannot write the trailer"))?;
+    drop(octx);
+    let mut staged = staged;
+    staged.commit().map_err(|source| MediaError::Create {
+        path: video.to_path_buf(),
+        source,
+    })?;
+    Ok(AudioOutcome::Copied(name))
+}
