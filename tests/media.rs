@@ -127,3 +127,78 @@ fn png_sequences_in_and_out() {
     }
     assert_eq!(n, 7);
 }
+
+/// A PNG of frame 0 of `clip` as the ffmpeg CLI decodes it (autorotate on).
+fn ffmpeg_frame0(clip: &std::path::Path, png: &std::path::Path) -> image::RgbImage {
+    let ok = std::process::Command::new("ffmpeg")
+        .args(["-v", "error", "-y", "-i"])
+        .arg(clip)
+        .args(["-frames:v", "1"])
+        .arg(png)
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    image::open(png).unwrap().to_rgb8()
+}
+
+#[test]
+fn a_rotation_tag_is_applied_and_outputs_are_upright() {
+    let d = tmpdir("media-rotation");
+    let plain = d.join("plain.mp4");
+    let made = std::process::Command::new("ffmpeg")
+        .args([
+            "-v",
+            "error",
+            "-f",
+            "lavfi",
+            "-i",
+            "testsrc=size=160x96:rate=30",
+            "-t",
+            "1",
+        ])
+        .args(["-c:v", "libx264", "-pix_fmt", "yuv420p", "-crf", "12"])
+        .arg(&plain)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    for tag in ["90", "180", "270"] {
+        let rotated = d.join(format!("rot{tag}.mp4"));
+        let ok = std::process::Command::new("ffmpeg")
+            .args(["-v", "error", "-y", "-i"])
+            .arg(&plain)
+            .args(["-c", "copy", "-metadata:s:v:0", &format!("rotate={tag}")])
+            .arg(&rotated)
+            .status()
+            .unwrap();
+        assert!(ok.success());
+        // What a player shows.
+        let want = ffmpeg_frame0(&rotated, &d.join(format!("want{tag}.png")));
+        let out = d.join(format!("overlay{tag}.mkv"));
+        let o = analyze(
+            &rotated,
+            &["--overlay", s(&out), "--set", "encoder.mkv_codec=\"ffv1\""],
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+        let got = ffmpeg_frame0(&out, &d.join(format!("got{tag}.png")));
+        assert_eq!(got.dimensions(), want.dimensions(), "rotate={tag}");
+        let p = psnr(&got, &want);
+        assert!(
+            p > 35.0,
+            "rotate={tag}: {p:.1} dB against the upright frame"
+        );
+        // The output is upright itself: no rotation tag left in it.
+        let side = std::process::Command::new("ffprobe")
+            .args([
+                "-v",
+                "error",
+                "-show_entries",
+                "stream_side_data",
+                "-of",
+                "compact",
+            ])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(!String::from_utf8_lossy(&side.stdout).contains("Display Matrix"));
+    }
+}

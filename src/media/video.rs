@@ -93,6 +93,10 @@ pub struct VideoFileSource {
     last_pts: Option<i64>,
     nominal_duration: i64,
     peeked: Option<(Timing, RgbImage)>,
+    /// The stream's coded size, before `turn`.
+    coded: (u32, u32),
+    /// Clockwise quarter turns that make the frames upright (the display matrix).
+    turn: u32,
 }
 
 // SAFETY: all FFmpeg objects inside are owned exclusively by this value and used from
@@ -148,9 +152,16 @@ impl VideoFileSource {
         if decoder.width() == 0 || decoder.height() == 0 {
             return Err(MediaError::NoVideoStream(path.to_path_buf()));
         }
+        let coded = (decoder.width(), decoder.height());
+        let turn = quarter_turns(&stream);
+        let (width, height) = if turn % 2 == 1 {
+            (coded.1, coded.0)
+        } else {
+            coded
+        };
         let info = StreamInfo {
-            width: decoder.width(),
-            height: decoder.height(),
+            width,
+            height,
             time_base: Rational::new(tb.numerator(), tb.denominator()),
             frame_rate: Rational::new(rate.numerator(), rate.denominator()),
             frames,
@@ -181,6 +192,8 @@ impl VideoFileSource {
             last_pts: None,
             nominal_duration: nominal,
             peeked: None,
+            coded,
+            turn,
         };
         s.peeked = s.decode_next()?;
         if s.peeked.is_none() {
@@ -190,7 +203,7 @@ impl VideoFileSource {
     }
 
     fn convert(&mut self) -> Result<(Timing, RgbImage), MediaError> {
-        let (w, h) = (self.info.width, self.info.height);
+        let (w, h) = self.coded;
         let src = (
             self.decoded.format(),
             self.decoded.width(),
@@ -214,12 +227,7 @@ impl VideoFileSource {
             .run(&self.decoded, &mut self.rgb)
             .map_err(ffe("cannot convert to RGB"))?;
         let stride = self.rgb.stride(0);
-        let data = self.rgb.data(0);
-        let row = w as usize * 3;
-        let mut img = RgbImage::new(w, h);
-        for (y, out) in img.chunks_exact_mut(row).enumerate() {
-            out.copy_from_slice(&data[y * stride..y * stride + row]);
-        }
+        let img = upright(self.rgb.data(0), stride, (w, h), self.turn);
         let pts = match self.decoded.timestamp().or(self.decoded.pts()) {
             Some(p) if self.last_pts.is_none_or(|l| p > l) => p,
             _ => self.last_pts.map_or(0, |l| l + self.nominal_duration),
@@ -235,6 +243,59 @@ impl VideoFileSource {
         };
         self.index += 1;
         Ok((timing, img))
+    }
+}
+
+/// Clockwise quarter turns (0–3) that show `stream`'s frames upright, from its display
+/// matrix, as FFmpeg's own players turn them; 0 without one.
+fn quarter_turns(stream: &ff::format::stream::Stream) -> u32 {
+    for sd in stream.side_data() {
+        if sd.kind() != ff::codec::packet::side_data::Type::DisplayMatrix || sd.data().len() < 36 {
+            continue;
+        }
+        let m: Vec<i32> = sd
+            .data()
+            .chunks_exact(4)
+            .take(9)
+            .map(|c| i32::from_ne_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
+        // SAFETY: `m` holds the nine 32-bit values av_display_rotation_get reads.
+        let ccw = unsafe { ff::ffi::av_display_rotation_get(m.as_ptr()) };
+        if !ccw.is_finite() {
+            return 0;
+        }
+        // Turned clockwise by −ccw degrees, as FFmpeg's autorotate does.
+        let cw = (-ccw).rem_euclid(360.0);
+        return ((cw / 90.0).round() as u32) % 4;
+    }
+    0
+}
+
+/// The packed RGB rows `data` (`stride` bytes apart, `size` pixels) turned `turn`
+/// quarter turns clockwise, as an image.
+fn upright(data: &[u8], stride: usize, size: (u32, u32), turn: u32) -> RgbImage {
+    let (w, h) = (size.0 as usize, size.1 as usize);
+    let px = |x: usize, y: usize| {
+        let i = y * stride + 3 * x;
+        [data[i], data[i + 1], data[i + 2]]
+    };
+    match turn % 4 {
+        0 => {
+            let mut img = RgbImage::new(size.0, size.1);
+            for (y, out) in img.chunks_exact_mut(w * 3).enumerate() {
+                out.copy_from_slice(&data[y * stride..y * stride + w * 3]);
+            }
+            img
+        }
+        1 => RgbImage::from_fn(size.1, size.0, |x, y| {
+            image::Rgb(px(y as usize, h - 1 - x as usize))
+        }),
+        2 => RgbImage::from_fn(size.0, size.1, |x, y| {
+            image::Rgb(px(w - 1 - x as usize, h - 1 - y as usize))
+        }),
+        _ => RgbImage::from_fn(size.1, size.0, |x, y| {
+            image::Rgb(px(w - 1 - y as usize, x as usize))
+        }),
     }
 }
 
