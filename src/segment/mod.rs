@@ -170,7 +170,9 @@ pub struct SilhouetteConfig {
     pub open_radius_px: u32,
     /// Radius of the square closing (fills gaps), in pixels; 0 = none.
     pub close_radius_px: u32,
-    /// Smallest silhouette, as a fraction of the frame's area.
+    /// Smallest silhouette, as a fraction of the frame's area. The default takes a
+    /// person about a seventh of the frame high (≈ 0.005 of its area) with half of
+    /// them missing; specks of noise are removed before (`open_radius_px`).
     pub min_area_fraction: f64,
     /// Follow one performer: each frame takes the component that continues the
     /// previous frame's silhouette (the most overlap of the bounding boxes, else the
@@ -190,7 +192,7 @@ impl Default for SilhouetteConfig {
         Self {
             open_radius_px: 1,
             close_radius_px: 2,
-            min_area_fraction: 0.005,
+            min_area_fraction: 0.003,
             follow: true,
             reacquire_after_frames: 15,
             performer_at: Vec::new(),
