@@ -138,6 +138,9 @@ fn an_output_pattern_without_a_frame_number_is_a_usage_error() {
     write_clip(&clip, 3, 32, 32, 30, true);
     let o = analyze(&clip, &["--performer-masks", s(&d.join("mask.png"))]);
     assert_usage_error(&o, "frame number");
+    // Named by the flag the user gave, not the pipeline's internal key.
+    assert_usage_error(&o, "command line: --performer-masks = ");
+    assert!(!stderr(&o).contains("sinks["), "{}", stderr(&o));
 }
 
 #[test]

@@ -273,7 +273,7 @@ pub struct PipelineSpec {
 #[derive(Debug, thiserror::Error)]
 pub enum BuildError {
     /// The description is inconsistent; every problem is listed.
-    #[error("{} pipeline problem(s):\n  {}", .0.len(), .0.iter().map(|i| i.to_string()).collect::<Vec<_>>().join("\n  "))]
+    #[error("{} problem(s):\n  {}", .0.len(), .0.iter().map(|i| i.to_string()).collect::<Vec<_>>().join("\n  "))]
     Invalid(Vec<ConfigIssue>),
     /// The source could not be opened.
     #[error("cannot open the input")]
@@ -327,7 +327,7 @@ impl PipelineSpec {
     /// the command's flags for `analyze`, `transcode` and `live`, the description's
     /// keys for a pipeline file.
     pub fn endpoints(&self) -> (Vec<media::Endpoint>, Vec<media::Endpoint>) {
-        let flags = matches!(self.name.as_str(), "analyze" | "transcode" | "live");
+        let flags = self.from_flags();
         let role = |flag: &str, key: String| if flags { flag.to_string() } else { key };
         let mut inputs = Vec::new();
         match &self.source.device {
@@ -367,8 +367,37 @@ impl PipelineSpec {
         (inputs, outputs)
     }
 
-    /// Every inconsistency at once (stage order, sink needs, output patterns).
+    /// Whether the description was built from a command's flags (`analyze`,
+    /// `transcode`, `live`) rather than read from a pipeline file.
+    fn from_flags(&self) -> bool {
+        matches!(self.name.as_str(), "analyze" | "transcode" | "live")
+    }
+
+    /// Every inconsistency at once (stage order, sink needs, output patterns), named
+    /// by the command's flags when the description came from them.
     pub fn check(&self) -> Vec<ConfigIssue> {
+        let mut v = self.check_keys();
+        if self.from_flags() {
+            for i in &mut v {
+                i.origin = "command line".into();
+                if let Some(k) = i
+                    .key
+                    .strip_prefix("sinks[")
+                    .and_then(|r| r.split_once("].path"))
+                    .and_then(|(n, _)| n.parse::<usize>().ok())
+                    .and_then(|n| self.sinks.get(n))
+                {
+                    i.key = match k.target {
+                        SinkTarget::VirtualCamera => "--virtual-camera".into(),
+                        _ => format!("--{}", k.content.name().replace('_', "-")),
+                    };
+                }
+            }
+        }
+        v
+    }
+
+    fn check_keys(&self) -> Vec<ConfigIssue> {
         let mut v = Vec::new();
         match (&self.source.device, self.source.path.trim().is_empty()) {
             (None, true) => v.push(issue(
