@@ -130,14 +130,7 @@ fn png_sequences_in_and_out() {
 
 /// A PNG of frame 0 of `clip` as the ffmpeg CLI decodes it (autorotate on).
 fn ffmpeg_frame0(clip: &std::path::Path, png: &std::path::Path) -> image::RgbImage {
-    let ok = std::process::Command::new("ffmpeg")
-        .args(["-v", "error", "-y", "-i"])
-        .arg(clip)
-        .args(["-frames:v", "1"])
-        .arg(png)
-        .status()
-        .unwrap();
-    assert!(ok.success());
+    ffmpeg(&["-i", s(clip), "-frames:v", "1"], png);
     image::open(png).unwrap().to_rgb8()
 }
 
@@ -145,32 +138,23 @@ fn ffmpeg_frame0(clip: &std::path::Path, png: &std::path::Path) -> image::RgbIma
 fn a_rotation_tag_is_applied_and_outputs_are_upright() {
     let d = tmpdir("media-rotation");
     let plain = d.join("plain.mp4");
-    let made = std::process::Command::new("ffmpeg")
-        .args([
-            "-v",
-            "error",
-            "-f",
-            "lavfi",
-            "-i",
-            "testsrc=size=160x96:rate=30",
-            "-t",
-            "1",
-        ])
-        .args(["-c:v", "libx264", "-pix_fmt", "yuv420p", "-crf", "12"])
-        .arg(&plain)
-        .status()
-        .unwrap();
-    assert!(made.success());
+    let testsrc = [
+        "-f",
+        "lavfi",
+        "-i",
+        "testsrc=size=160x96:rate=30",
+        "-t",
+        "1",
+    ];
+    let h264 = ["-c:v", "libx264", "-pix_fmt", "yuv420p", "-crf", "12"];
+    ffmpeg(&[&testsrc[..], &h264[..]].concat(), &plain);
     for tag in ["90", "180", "270"] {
         let rotated = d.join(format!("rot{tag}.mp4"));
-        let ok = std::process::Command::new("ffmpeg")
-            .args(["-v", "error", "-y", "-i"])
-            .arg(&plain)
-            .args(["-c", "copy", "-metadata:s:v:0", &format!("rotate={tag}")])
-            .arg(&rotated)
-            .status()
-            .unwrap();
-        assert!(ok.success());
+        let rotate = format!("rotate={tag}");
+        ffmpeg(
+            &["-i", s(&plain), "-c", "copy", "-metadata:s:v:0", &rotate],
+            &rotated,
+        );
         // What a player shows.
         let want = ffmpeg_frame0(&rotated, &d.join(format!("want{tag}.png")));
         let out = d.join(format!("overlay{tag}.mkv"));

@@ -366,24 +366,18 @@ fn streams(path: &Path) -> Vec<(String, f64)> {
 fn the_performers_audio_is_carried_into_the_output_in_sync() {
     let d = tmpdir("tc-audio");
     let clip = d.join("with-sound.mp4");
-    let made = std::process::Command::new("ffmpeg")
-        .args([
-            "-v",
-            "error",
+    ffmpeg(
+        &[
             "-f",
             "lavfi",
             "-i",
             "testsrc=size=160x120:rate=30",
-        ])
-        .args([
             "-f",
             "lavfi",
             "-i",
             "sine=frequency=440:sample_rate=44100",
             "-t",
             "2",
-        ])
-        .args([
             "-c:v",
             "libx264",
             "-pix_fmt",
@@ -391,11 +385,9 @@ fn the_performers_audio_is_carried_into_the_output_in_sync() {
             "-c:a",
             "aac",
             "-shortest",
-        ])
-        .arg(&clip)
-        .status()
-        .unwrap();
-    assert!(made.success());
+        ],
+        &clip,
+    );
     let still = d.join("still.png");
     write_subject(&still);
     let input = streams(&clip);

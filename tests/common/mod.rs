@@ -175,3 +175,14 @@ pub fn s(p: &Path) -> &str {
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).to_string()
 }
+
+/// Runs the ffmpeg CLI quietly, overwriting: `ffmpeg -v error -y ARGS… OUT`.
+pub fn ffmpeg(args: &[&str], out: &Path) {
+    let ok = Command::new("ffmpeg")
+        .args(["-v", "error", "-y"])
+        .args(args)
+        .arg(out)
+        .status()
+        .expect("ffmpeg runs");
+    assert!(ok.success(), "ffmpeg {args:?} {}", out.display());
+}
