@@ -505,7 +505,7 @@ fn demo(a: DemoArgs) -> Result<(), Failure> {
             still.display()
         );
     }
-    render_demo_inputs(&clip, &still, &cfg).map_err(Failure::Runtime)?;
+    render_demo_inputs(&clip, &still).map_err(Failure::Runtime)?;
     let path = |name: &str| dir.join(name).to_string_lossy().into_owned();
     let outs = pipeline::TranscodeOutputs {
         output: path("result.mp4"),
@@ -531,8 +531,7 @@ fn demo(a: DemoArgs) -> Result<(), Failure> {
     Ok(())
 }
 
-fn render_demo_inputs(path: &Path, still_path: &Path, cfg: &Config) -> Result<()> {
-    use dtm_retarget::media::{open_writer, Picture, Rational, Timing};
+fn render_demo_inputs(path: &Path, still_path: &Path) -> Result<()> {
     use dtm_retarget::scene::{place_standing, subject_still, FigureSpec, Scene, SceneConfig};
     let spec = FigureSpec::subject();
     let pose = place_standing(&spec, 480, 540, 0.8);
@@ -540,23 +539,8 @@ fn render_demo_inputs(path: &Path, still_path: &Path, cfg: &Config) -> Result<()
         .save(still_path)
         .with_context(|| format!("cannot write {}", still_path.display()))?;
     let scene = Scene::new(SceneConfig::demo());
-    let sc = scene.config().clone();
-    let fps = Rational::new((sc.fps * 1000.0).round() as i32, 1000);
-    let tb = Rational::new(fps.den, fps.num);
-    let mut enc = cfg.encoder.clone();
-    enc.mkv_codec = dtm_retarget::media::MkvCodec::Ffv1;
-    let mut w = open_writer(&path.to_string_lossy(), &enc, fps, tb)?;
-    for i in 0..scene.frame_count() {
-        let (img, _) = scene.render(i);
-        let t = Timing {
-            index: u64::from(i),
-            pts: i64::from(i),
-            duration: 1,
-            time_base: tb,
-        };
-        w.write(&t, Picture::Rgb(&img))?;
-    }
-    w.finish()?;
+    pipeline::evaluate::render_clip(&scene, &path.to_string_lossy(), None)
+        .map_err(|e| anyhow!(e))?;
     Ok(())
 }
 
