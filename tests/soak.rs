@@ -98,6 +98,9 @@ fn ten_minutes_through_transcode_with_flat_memory() {
         .spawn()
         .expect("dtm-retarget runs");
     let pid = child.id();
+    // Outputs are staged beside their target and renamed when the run ends
+    // (src/media/staged.rs), so while it runs the log grows under its staged name.
+    let staged_log = d.join(format!(".dtm.jsonl.{pid}.partial.jsonl"));
     // (content seconds, RSS kB) samples; content from the DTM log's line count.
     let mut samples: Vec<(f64, u64)> = Vec::new();
     let mut hwm = 0;
@@ -108,7 +111,7 @@ fn ten_minutes_through_transcode_with_flat_memory() {
     while child.try_wait().unwrap().is_none() {
         if let Some((rss, h)) = rss_kb(pid) {
             hwm = hwm.max(h);
-            samples.push((lines.poll(&log) as f64 / 30.0, rss));
+            samples.push((lines.poll(&staged_log) as f64 / 30.0, rss));
         }
         std::thread::sleep(Duration::from_millis(500));
     }
