@@ -97,6 +97,7 @@ mod limbs;
 mod motion;
 mod parts;
 mod ring;
+mod unfold;
 
 #[cfg(test)]
 mod tests;
@@ -200,6 +201,14 @@ pub struct RetargetConfig {
     /// each vertex moves towards the mean of its parts' least-squares similarities by
     /// this weight (0 = off, 1 = rigid parts; exact for whole-body similarities).
     pub part_rigidity: f64,
+    /// Last of all, folded subject triangles (flipped or degenerate now, proper in the
+    /// still) are unfolded: their vertices move towards the still positions carried by
+    /// the similarity of their surroundings, by the smallest blend that unfolds them,
+    /// the region growing by one ring of triangles at a time up to this many times
+    /// (0 = off; unfolded meshes are left exactly as they are). Off by default: it
+    /// removes most folds of the zoo's motions, but the dev half scores it a little
+    /// worse (more jitter where a fold comes and goes).
+    pub unfold_rounds: u32,
     /// The subject is held inside its still: when the still's bounding box of the
     /// subject, moved by the pose's whole-body translation, would leave the picture,
     /// the pose is shifted back (the smallest shift), and a warning says so once.
@@ -230,6 +239,7 @@ impl Default for RetargetConfig {
             born_vertex_blend: 0.75,
             ring_blend: 0.25,
             part_rigidity: 0.0,
+            unfold_rounds: 0,
             keep_in_frame: true,
         }
     }
@@ -285,6 +295,7 @@ impl Validate for RetargetConfig {
         c.range(&k("born_vertex_blend"), self.born_vertex_blend, 0.0, 1.0);
         c.range(&k("ring_blend"), self.ring_blend, 0.0, 1.0);
         c.range(&k("part_rigidity"), self.part_rigidity, 0.0, 1.0);
+        c.range(&k("unfold_rounds"), self.unfold_rounds, 0, 1000);
         // `size_measure` and `smoothing` are enums: serde already rejects anything else.
     }
 }

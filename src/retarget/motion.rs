@@ -12,6 +12,7 @@ use super::filter::{OneEuro, OneEuroParams};
 use super::limbs::{place_about_hip, BodyMotion};
 use super::parts::{rigid_parts, PartScratch};
 use super::ring::{follow_ring, RingFrame, RingScratch};
+use super::unfold::{unfold, UnfoldScratch};
 use super::{RetargetConfig, RetargetError, Smoothing, SubjectDtm};
 use crate::dtm::{branches_into, Branch, BranchScratch, DtmFrame};
 use crate::geom::{cross, finite, pt, segment_distance, Affine, Point};
@@ -344,6 +345,7 @@ pub struct Retargeter {
     is_ref: Vec<bool>,
     ring_scratch: RingScratch,
     part_scratch: PartScratch,
+    unfold_scratch: UnfoldScratch,
 }
 
 impl std::fmt::Debug for Retargeter {
@@ -409,6 +411,7 @@ impl Retargeter {
             is_ref: Vec::new(),
             ring_scratch: RingScratch::default(),
             part_scratch: PartScratch::default(),
+            unfold_scratch: UnfoldScratch::default(),
         })
     }
 
@@ -760,6 +763,20 @@ impl Retargeter {
                 self.cfg.part_rigidity,
                 &mut self.part_scratch,
             );
+        }
+        // 9. Folded triangles are unfolded (unfold.rs): towards the still's shape, and
+        //    those improper in the still (a triangulation that the subject's positions
+        //    do not embed) towards the performer's shape now.
+        if self.cfg.unfold_rounds > 0 {
+            for shape in [&s0, &pnow] {
+                unfold(
+                    &tris,
+                    shape,
+                    &mut self.pose.now,
+                    self.cfg.unfold_rounds,
+                    &mut self.unfold_scratch,
+                );
+            }
         }
         self.pose.ids = ids;
         self.pose.still = s0;

@@ -1,0 +1,121 @@
+//! Retarget + warp per 640×480 frame on one core (the quality issue's speed target:
+//! together ≤ 3 ms): the motion transfer (`Retargeter::update`) and the texture mapping
+//! (`Warper::warp_into` with the default config, plus the matte's sharpening), on DTM
+//! frames tracked beforehand from the zoo's scenes (the renderer's true silhouettes).
+//!
+//! `cargo bench --bench retarget`
+
+use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use dtm_retarget::dtm::{DtmConfig, DtmFrame, DtmTracker, TrackState};
+use dtm_retarget::retarget::{RetargetConfig, Retargeter};
+use dtm_retarget::scene::{figure_mask_into, zoo, Scene};
+use dtm_retarget::segment::{Silhouette, SilhouetteConfig};
+use dtm_retarget::warp::{sharpen_matte, soften_matte, WarpConfig, Warper};
+use image::{GrayImage, RgbaImage};
+
+/// One scene's reference (DTM frame and silhouette), subject silhouette and still, and
+/// its tracked frames.
+struct Tracked {
+    reference: (DtmFrame, Silhouette),
+    subject: Silhouette,
+    still: RgbaImage,
+    frames: Vec<DtmFrame>,
+}
+
+fn tracked(z: &zoo::ZooScene) -> Option<Tracked> {
+    let scfg = SilhouetteConfig::default();
+    let still = z.still();
+    let alpha = GrayImage::from_fn(still.width(), still.height(), |x, y| {
+        image::Luma([still.get_pixel(x, y)[3]])
+    });
+    let subject = Silhouette::from_mask(&alpha, &scfg)?;
+    let scene = Scene::new(z.performer.clone());
+    let mut mask = GrayImage::new(z.performer.width, z.performer.height);
+    let mut tracker = DtmTracker::new(&DtmConfig::default());
+    let (mut reference, mut frames) = (None, Vec::new());
+    for i in 0..zoo::FRAMES {
+        let sil = scene.pose_at(i).and_then(|pose| {
+            mask.fill(0);
+            figure_mask_into(&z.performer.figure, &pose, &mut mask);
+            Silhouette::from_mask(&mask, &scfg)
+        });
+        let f = tracker.update(sil.as_ref());
+        if f.is_reference && reference.is_none() {
+            reference = Some((f.clone(), sil.clone()?));
+        } else if reference.is_some() && f.state == TrackState::Tracking {
+            frames.push(f.clone());
+        }
+    }
+    Some(Tracked {
+        reference: reference?,
+        subject,
+        still,
+        frames,
+    })
+}
+
+fn bench(c: &mut Criterion) {
+    // The dev half's scenes (photographs are not needed: the backdrops fall back).
+    let photos = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/test-data/photos");
+    let scenes: Vec<Tracked> = zoo::split(zoo::zoo(640, 480, &photos), Some(zoo::Split::Dev))
+        .iter()
+        .filter(|z| z.photos_missing().is_empty())
+        .filter_map(tracked)
+        .collect();
+    assert!(!scenes.is_empty(), "no scene tracked");
+    let rcfg = RetargetConfig::default();
+    let wcfg = WarpConfig::default();
+    let mut group = c.benchmark_group("640x480");
+    group.sample_size(20);
+    let mut out = RgbaImage::new(640, 480);
+    let soft: Vec<Option<RgbaImage>> = scenes
+        .iter()
+        .map(|t| soften_matte(&t.still, wcfg.matte_soften_px))
+        .collect();
+    let mut rts: Vec<Retargeter> = scenes
+        .iter()
+        .map(|t| Retargeter::new(&rcfg, &t.reference.0, &t.reference.1, &t.subject).unwrap())
+        .collect();
+    let mut warper = Warper::new(&wcfg, 640, 480);
+    eprintln!(
+        "{} dev scenes, {} tracked frames",
+        scenes.len(),
+        scenes.iter().map(|t| t.frames.len()).sum::<usize>()
+    );
+    let mut cursor = (0usize, 0usize);
+    let mut next = move |scenes: &[Tracked]| {
+        let (s, f) = cursor;
+        cursor = if f + 1 < scenes[s].frames.len() {
+            (s, f + 1)
+        } else {
+            ((s + 1) % scenes.len(), 0)
+        };
+        (s, f)
+    };
+    group.bench_function("retarget+warp", |b| {
+        b.iter(|| {
+            let (s, f) = next(&scenes);
+            let t = &scenes[s];
+            let pose = rts[s].update(&t.frames[f]);
+            let img = soft[s].as_ref().unwrap_or(&t.still);
+            if warper
+                .warp_into(img, &pose.now, &pose.still, &pose.triangles, &mut out)
+                .is_ok()
+                && soft[s].is_some()
+            {
+                sharpen_matte(&mut out);
+            }
+            black_box(out.get_pixel(320, 240)[3])
+        })
+    });
+    group.bench_function("retarget", |b| {
+        b.iter(|| {
+            let (s, f) = next(&scenes);
+            black_box(rts[s].update(&scenes[s].frames[f]).now.len())
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
