@@ -773,7 +773,12 @@ fn execute_with(
         }
         b.finish_and_clear();
     }
-    write_stats(&report, opts).map_err(Failure::Runtime)?;
+    let dtm = spec
+        .stages
+        .iter()
+        .any(|s| s.kind == pipeline::StageKind::Dtm)
+        .then(|| info.track.snapshot());
+    write_stats(&report, dtm, opts).map_err(Failure::Runtime)?;
     let skipped = info.skipped.load(std::sync::atomic::Ordering::Relaxed);
     if skipped > 0 {
         eprintln!(
@@ -854,12 +859,28 @@ fn summary(spec: &PipelineSpec, info: &pipeline::BuildInfo, report: &RunReport) 
     }
 }
 
-fn write_stats(report: &RunReport, opts: &RunOpts) -> Result<()> {
+/// `--stats-json`: the runtime's report, with the DTM stage's totals as `"dtm"`.
+#[derive(serde::Serialize)]
+struct StatsJson<'a> {
+    #[serde(flatten)]
+    report: &'a RunReport,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    dtm: Option<pipeline::TrackSummary>,
+}
+
+fn write_stats(
+    report: &RunReport,
+    dtm: Option<pipeline::TrackSummary>,
+    opts: &RunOpts,
+) -> Result<()> {
     if opts.stats {
         eprint!("{}", report.table());
+        if let Some(d) = &dtm {
+            eprint!("{}", d.line());
+        }
     }
     if let Some(p) = &opts.stats_json {
-        let text = serde_json::to_string_pretty(report)?;
+        let text = serde_json::to_string_pretty(&StatsJson { report, dtm })?;
         std::fs::write(p, text).with_context(|| format!("cannot write {}", p.display()))?;
     }
     Ok(())

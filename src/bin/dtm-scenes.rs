@@ -237,8 +237,17 @@ fn eval(o: &EvalOpts) -> Result<()> {
         std::fs::create_dir_all(d).with_context(|| format!("--sheets {}", d.display()))?;
     }
     println!(
-        "{:<18} {:<5} {:>7} {:>7} {:>8} {:>9} {:>8} {:>8} {:>7}",
-        "scene", "split", "IoU", "IoU min", "PSNR dB", "still IoU", "still dB", "jitter", "ms r+w"
+        "{:<18} {:<5} {:>7} {:>7} {:>8} {:>9} {:>8} {:>8} {:>7} {:>7}",
+        "scene",
+        "split",
+        "IoU",
+        "IoU min",
+        "PSNR dB",
+        "still IoU",
+        "still dB",
+        "jitter",
+        "ms r+w",
+        "ms dtm"
     );
     let sheet_at: Vec<u32> = (0..5)
         .map(|k| zoo::EMPTY_FRAMES + zoo::SETTLE_FRAMES + 8 + k * 27)
@@ -247,7 +256,7 @@ fn eval(o: &EvalOpts) -> Result<()> {
     for s in &scenes {
         let (score, frames) = evaluate(s, &cfg, &work.join(s.name), &sheet_at)?;
         println!(
-            "{:<18} {:<5} {:>7.3} {:>7.3} {:>8.2} {:>9.3} {:>8.2} {:>8.3} {:>7.2}",
+            "{:<18} {:<5} {:>7.3} {:>7.3} {:>8.2} {:>9.3} {:>8.2} {:>8.3} {:>7.2} {:>7.2}",
             score.name,
             score.split,
             score.iou,
@@ -256,7 +265,8 @@ fn eval(o: &EvalOpts) -> Result<()> {
             score.still_iou,
             score.still_psnr_db,
             score.jitter_px,
-            score.retarget_warp_ms
+            score.retarget_warp_ms,
+            score.dtm_ms
         );
         if let Some(d) = &o.sheets {
             let p = d.join(format!("{}.png", s.name));
@@ -279,8 +289,8 @@ fn eval(o: &EvalOpts) -> Result<()> {
         let summary = summarise(scores);
         for (label, v) in [("mean", &summary.mean), ("worst", &summary.worst)] {
             println!(
-                "{:<18} {:<5} {:>7.3} {:>7.3} {:>8.2} {:>9.3} {:>8.2} {:>8.3} {:>7.2}",
-                label, half, v[0], v[1], v[2], v[3], v[4], v[5], v[6]
+                "{:<18} {:<5} {:>7.3} {:>7.3} {:>8.2} {:>9.3} {:>8.2} {:>8.3} {:>7.2} {:>7.2}",
+                label, half, v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7]
             );
         }
         summaries.insert(
@@ -294,7 +304,7 @@ fn eval(o: &EvalOpts) -> Result<()> {
             "split": o.split,
             "scenes": all,
             "summary": summaries,
-            "columns": ["iou", "iou_min", "psnr_db", "still_iou", "still_psnr_db", "jitter_px", "retarget_warp_ms"],
+            "columns": ["iou", "iou_min", "psnr_db", "still_iou", "still_psnr_db", "jitter_px", "retarget_warp_ms", "dtm_ms"],
         });
         std::fs::write(p, serde_json::to_string_pretty(&doc)?)
             .with_context(|| format!("cannot write {}", p.display()))?;
@@ -303,20 +313,21 @@ fn eval(o: &EvalOpts) -> Result<()> {
 }
 
 struct Summary {
-    mean: [f64; 7],
-    worst: [f64; 7],
+    mean: [f64; 8],
+    worst: [f64; 8],
 }
 
 /// Mean and worst of each column (worst: lowest IoU and PSNR, highest jitter and time).
 fn summarise(all: &[dtm_retarget::pipeline::evaluate::SceneScore]) -> Summary {
     let n = all.len().max(1) as f64;
-    let mut mean = [0.0; 7];
+    let mut mean = [0.0; 8];
     let mut worst = [
         f64::INFINITY,
         f64::INFINITY,
         f64::INFINITY,
         f64::INFINITY,
         f64::INFINITY,
+        0.0,
         0.0,
         0.0,
     ];
@@ -329,8 +340,9 @@ fn summarise(all: &[dtm_retarget::pipeline::evaluate::SceneScore]) -> Summary {
             s.still_psnr_db,
             s.jitter_px,
             s.retarget_warp_ms,
+            s.dtm_ms,
         ];
-        for k in 0..7 {
+        for k in 0..8 {
             mean[k] += c[k] / n;
             worst[k] = if k < 5 {
                 worst[k].min(c[k])

@@ -6,9 +6,13 @@
 //!   then Visvalingam–Whyatt decimation by critical value).
 //! - [`triangulate`]: the constrained Delaunay triangulation of a polygon (spade), only
 //!   the triangles inside.
-//! - [`DtmTracker`]: the DTM frame after frame — reference pose, piecewise-affine
-//!   tracking with Eq. 2, update by critical value (3.2), states
-//!   `searching`/`tracking`/`lost`, and the stick-figure graph (4.1).
+//! - [`DtmTracker`]: the DTM frame after frame — reference pose, the prediction by
+//!   each triangle's affine motion (3.1), the measurement (by default contour-patch
+//!   ICP with limb-end anchoring, slide correction and a rigid snap, Eq. 2 only for
+//!   what the patches cannot place and to re-acquire; `measurement = "eq2"` is the
+//!   paper's Eq. 2 alone), update by critical value (3.2), states
+//!   `searching`/`tracking`/`lost`, and the stick-figure graph (4.1). Each frame
+//!   counts which path placed its vertices ([`MeasurementCounts`]).
 //!
 //! Conventions: image coordinates (x right, y down). Polygons and vertex rings run in
 //! the contour's order (clockwise on screen); every triangle is stored clockwise on
@@ -29,6 +33,39 @@ pub use graph::stick_figure;
 pub(crate) use graph::{branches_into, Branch, BranchScratch};
 pub use track::DtmTracker;
 pub use triangulate::{is_simple, triangulate};
+
+/// How each vertex is measured in the new frame (`dtm.measurement`).
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Measurement {
+    /// Beyond the paper (`"contour_patch"`): the vertex's contour neighbourhood is laid
+    /// onto the new contour (ICP), limb ends are re-anchored to the reference, straight
+    /// stretches take the body's motion (slide correction) and a silhouette that is the
+    /// reference one moved as a whole snaps every vertex (rigid snap); Eq. 2 places
+    /// what the patches cannot, and re-acquires a lost performer.
+    #[default]
+    ContourPatch,
+    /// The paper's 3.1 as written (`"eq2"`): each predicted vertex is matched among
+    /// the new frame's pseudo critical points by Eq. 2 alone.
+    Eq2,
+}
+
+/// Which measurement path placed the vertices of one frame (the DTM log's
+/// `measurement`; summed over a run in `--stats`).
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq, Eq)]
+pub struct MeasurementCounts {
+    /// Vertices placed by the contour patch (ICP), including the re-anchored limb ends.
+    pub patch: u32,
+    /// Vertices placed by Eq. 2 (the fallback of `contour_patch`; every measured
+    /// vertex with `eq2`).
+    pub eq2: u32,
+    /// Vertices without a measurement: the prediction moved onto the contour.
+    pub predicted: u32,
+    /// Whether the rigid snap placed every vertex this frame.
+    pub rigid_snap: bool,
+    /// Whether this frame re-acquired a lost performer (Eq. 2 in the wider window).
+    pub reacquired: bool,
+}
 
 /// Parameters of the DTM stage (`[dtm]` in `config/default.toml`).
 ///
@@ -82,6 +119,10 @@ pub struct DtmConfig {
     /// concave; beyond it the contour's farthest point becomes a critical point
     /// (0 disables the rule). Pixels.
     pub max_concave_px: f64,
+    /// How vertices are measured: `contour_patch` (the default: patch ICP with Eq. 2
+    /// as fallback, limb-end anchoring, slide correction, rigid snap) or `eq2` (the
+    /// paper's Eq. 2 alone).
+    pub measurement: Measurement,
 }
 
 impl Default for DtmConfig {
@@ -101,6 +142,7 @@ impl Default for DtmConfig {
             max_vertices: 256,
             boundary_offset_px: 0.5,
             max_concave_px: 0.0,
+            measurement: Measurement::ContourPatch,
         }
     }
 }
@@ -185,8 +227,9 @@ pub struct Vertex {
     /// Its critical value (area of the triangle with its two neighbours on the DTM's
     /// boundary), pixels².
     pub critical_value: f64,
-    /// True when this frame's position is a measurement (a pseudo critical point
-    /// chosen by Eq. 2); false when it is the prediction moved onto the contour.
+    /// True when this frame's position is a measurement (by the contour patch, or a
+    /// pseudo critical point chosen by Eq. 2); false when it is the prediction moved
+    /// onto the contour.
     pub measured: bool,
 }
 
@@ -238,6 +281,8 @@ pub struct DtmFrame {
     /// True on the reference frame (the first frame of the reference DTM, or the
     /// frame after [`DtmTracker::recapture_reference`]).
     pub is_reference: bool,
+    /// How this frame's vertices were measured (zero unless tracking).
+    pub measurement: MeasurementCounts,
 }
 
 impl DtmFrame {
@@ -264,6 +309,7 @@ impl DtmFrame {
         self.born.clear();
         self.died.clear();
         self.is_reference = false;
+        self.measurement = MeasurementCounts::default();
     }
 }
 

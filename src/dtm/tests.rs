@@ -362,3 +362,42 @@ fn config_defaults_validate() {
     bad.validate("dtm", &mut c);
     assert_eq!(c.issues().len(), 3);
 }
+
+/// `dtm.measurement = "eq2"`: every measured vertex sits on one of the new frame's
+/// pseudo critical points (Eq. 2 picks among them and nothing else), and the frame's
+/// counters say so; the default measures most vertices by the contour patch.
+#[test]
+fn eq2_measures_only_among_pseudo_critical_points() {
+    let (w, h) = (320, 260);
+    let cfg = DtmConfig {
+        measurement: Measurement::Eq2,
+        ..DtmConfig::default()
+    };
+    let mut tr = DtmTracker::new(&cfg);
+    let mut default = DtmTracker::new(&DtmConfig::default());
+    let (mut measured, mut by_patch) = (0, 0);
+    for i in 0..30 {
+        let a = -0.6 + 0.05 * f64::from(i);
+        let s = sil(&figure(w, h, f64::from(i) * 0.7, a, 0.4)).expect("a silhouette");
+        let f = tr.update(Some(&s)).clone();
+        by_patch += default.update(Some(&s)).measurement.patch;
+        if f.state != TrackState::Tracking || i < 4 {
+            continue;
+        }
+        assert_eq!(f.measurement.patch, 0, "frame {i}: no contour patch");
+        assert!(!f.measurement.rigid_snap, "frame {i}: no rigid snap");
+        let pseudo: Vec<Point> = tr.critical().pseudo.iter().map(|c| c.pos).collect();
+        for v in f.vertices.iter().filter(|v| v.measured) {
+            measured += 1;
+            assert!(
+                pseudo.iter().any(|p| (p - v.pos).norm() < 1e-9),
+                "frame {i}: vertex {} at {:?} is not a pseudo critical point",
+                v.id,
+                v.pos
+            );
+        }
+        assert!(f.measurement.eq2 > 0, "frame {i}: Eq. 2 ran");
+    }
+    assert!(measured > 100, "{measured} measured vertices");
+    assert!(by_patch > 100, "the default's patch placed {by_patch}");
+}

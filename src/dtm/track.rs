@@ -35,8 +35,8 @@ use super::critical::{boundary_point, centroid, contour_area, refine_spans, Deci
 use super::graph::{branches_into, stick_figure_with, Branch, BranchScratch};
 use super::triangulate::{find_intersection, simplify_ring, triangulate_into};
 use super::{
-    critical_points_into, CriticalPoints, CriticalScratch, DtmConfig, DtmFrame, TrackState,
-    Triangle, Vertex,
+    critical_points_into, CriticalPoints, CriticalScratch, DtmConfig, DtmFrame, Measurement,
+    MeasurementCounts, TrackState, Triangle, Vertex,
 };
 use crate::geom::{cross, finite, pt, segment_distance, triangle_area, Affine, Point};
 use crate::segment::Silhouette;
@@ -543,6 +543,7 @@ impl DtmTracker {
         self.frame.born.clear();
         self.frame.died.clear();
         self.frame.is_reference = false;
+        self.frame.measurement = MeasurementCounts::default();
         let sil = silhouette.filter(|s| self.usable(s));
         match (self.state, sil) {
             (TrackState::Searching, None) => {
@@ -916,7 +917,8 @@ impl DtmTracker {
         self.shape.clear();
         self.shape.resize(m, NONE);
         let np = self.prev_contour.len();
-        if !reacquire && np > 2 * PATCH_HALF && n > 2 * PATCH_HALF {
+        let patches = self.cfg.measurement == Measurement::ContourPatch;
+        if patches && !reacquire && np > 2 * PATCH_HALF && n > 2 * PATCH_HALF {
             let max_ms = PATCH_MAX_RMS_PX * PATCH_MAX_RMS_PX;
             // Pass 1 from the prediction; pass 2 from the median of the pass-1
             // translations of the vertex's nearest neighbours (itself included), so
@@ -1100,7 +1102,18 @@ impl DtmTracker {
                 }
             });
         }
+        let mut counts = MeasurementCounts {
+            reacquired: reacquire,
+            ..MeasurementCounts::default()
+        };
         for (i, v) in self.ring.iter_mut().enumerate() {
+            if self.shape[i] != NONE {
+                counts.patch += 1;
+            } else if v.claim != NONE {
+                counts.eq2 += 1;
+            } else if !reacquire {
+                counts.predicted += 1;
+            }
             if self.shape[i] != NONE {
                 v.cidx = self.shape[i];
                 v.pos = boundary_point(contour, v.cidx, self.cfg.boundary_offset_px) + self.sub[i];
@@ -1124,11 +1137,13 @@ impl DtmTracker {
         // 3b. The silhouette is the reference one moved as a whole: every vertex takes
         //     its moved reference position, and no vertex is born or dies (the shape
         //     has not changed).
-        let rigid = if reacquire {
+        let rigid = if reacquire || !patches {
             0.0
         } else {
             self.snap_rigid(contour)
         };
+        counts.rigid_snap = rigid >= 1.0;
+        self.frame.measurement = counts;
         if rigid >= 1.0 {
             self.new_ring.clear();
             self.new_ring.extend_from_slice(&self.ring);

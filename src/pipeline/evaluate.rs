@@ -49,6 +49,8 @@ pub struct SceneScore {
     pub frames: u32,
     /// The retarget and warp stages' mean time per frame, ms.
     pub retarget_warp_ms: f64,
+    /// The dtm stage's mean time per frame in that run, ms.
+    pub dtm_ms: f64,
 }
 
 /// Errors of an evaluation.
@@ -143,8 +145,9 @@ pub fn evaluate(
         .filter(|s| s.stage == "retarget" || s.stage == "warp")
         .map(|s| s.mean_ms)
         .sum();
+    let dtm_ms = report.stage("dtm").map_or(0.0, |s| s.mean_ms);
     let mut c = state.lock().unwrap_or_else(|p| p.into_inner());
-    let score = c.score(ms);
+    let score = c.score(ms, dtm_ms);
     Ok((score, std::mem::take(&mut c.sheet)))
 }
 
@@ -299,7 +302,7 @@ impl Collector {
         self.last = Some((sp.ids.clone(), sp.now.clone()));
     }
 
-    fn score(&self, retarget_warp_ms: f64) -> SceneScore {
+    fn score(&self, retarget_warp_ms: f64, dtm_ms: f64) -> SceneScore {
         let mean = |v: &[f64]| {
             if v.is_empty() {
                 0.0
@@ -322,6 +325,7 @@ impl Collector {
             jitter_px: mean(&self.jitter),
             frames: self.ious.len() as u32,
             retarget_warp_ms,
+            dtm_ms,
         }
     }
 }

@@ -2,13 +2,14 @@
 //!
 //! `{"frame", "pts" (seconds), "state", "vertices": [{"id", "x", "y", "critical_value",
 //! "measured"}], "triangles": [[id, id, id], …], "root": index into triangles or null,
-//! "born": [ids], "died": [ids]}` — image pixel coordinates, x right, y down, origin at
-//! the top-left pixel's centre.
+//! "born": [ids], "died": [ids], "measurement": {"patch", "eq2", "predicted" (vertex
+//! counts by the path that placed them), "rigid_snap", "reacquired"}}` — image pixel
+//! coordinates, x right, y down, origin at the top-left pixel's centre.
 
 use serde::Serialize;
 
 use super::Frame;
-use crate::dtm::TrackState;
+use crate::dtm::{MeasurementCounts, TrackState};
 
 #[derive(Serialize)]
 struct V {
@@ -29,6 +30,7 @@ struct Line<'a> {
     root: Option<usize>,
     born: &'a [u32],
     died: &'a [u32],
+    measurement: MeasurementCounts,
     #[serde(skip_serializing_if = "Option::is_none")]
     subject_vertices: Option<Vec<SV>>,
 }
@@ -63,6 +65,7 @@ pub fn dtm_line(f: &Frame, out: &mut String) {
         root: d.graph.root,
         born: &d.born,
         died: &d.died,
+        measurement: d.measurement,
         // Present in transcode runs: the subject's vertices now (empty before the reference frame).
         subject_vertices: f.output.as_ref().map(|_| {
             f.subject_pose

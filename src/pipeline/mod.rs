@@ -35,8 +35,8 @@ pub use live::{
 };
 pub use overlay::draw_overlay;
 pub use stages::{
-    BackgroundStage, DtmLogSink, DtmStage, FileSource, RetargetStage, TrackCounts, WarpStage,
-    WriterSink,
+    BackgroundStage, DtmLogSink, DtmStage, FileSource, RetargetStage, TrackCounts, TrackSummary,
+    WarpStage, WriterSink,
 };
 pub use subject::{load_subject, Subject, SubjectError};
 

@@ -176,6 +176,81 @@ pub struct TrackCounts {
     pub searching: AtomicU64,
     /// Frames with the performer lost.
     pub lost: AtomicU64,
+    /// Vertex measurements by path over the run (`dtm::MeasurementCounts`): by the
+    /// contour patch, by Eq. 2, none (the prediction kept).
+    pub patch: AtomicU64,
+    /// See `patch`.
+    pub eq2: AtomicU64,
+    /// See `patch`.
+    pub predicted: AtomicU64,
+    /// Frames placed by the rigid snap.
+    pub rigid_snap: AtomicU64,
+    /// Frames that re-acquired a lost performer.
+    pub reacquired: AtomicU64,
+}
+
+impl TrackCounts {
+    /// Adds one frame's measurement paths.
+    fn add(&self, m: &crate::dtm::MeasurementCounts) {
+        self.patch.fetch_add(u64::from(m.patch), Ordering::Relaxed);
+        self.eq2.fetch_add(u64::from(m.eq2), Ordering::Relaxed);
+        self.predicted
+            .fetch_add(u64::from(m.predicted), Ordering::Relaxed);
+        self.rigid_snap
+            .fetch_add(u64::from(m.rigid_snap), Ordering::Relaxed);
+        self.reacquired
+            .fetch_add(u64::from(m.reacquired), Ordering::Relaxed);
+    }
+
+    /// The run's totals, for `--stats-json` (`"dtm"`).
+    pub fn snapshot(&self) -> TrackSummary {
+        let g = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        TrackSummary {
+            frames_tracking: g(&self.tracking),
+            frames_searching: g(&self.searching),
+            frames_lost: g(&self.lost),
+            vertices_by_patch: g(&self.patch),
+            vertices_by_eq2: g(&self.eq2),
+            vertices_predicted: g(&self.predicted),
+            frames_rigid_snap: g(&self.rigid_snap),
+            frames_reacquired: g(&self.reacquired),
+        }
+    }
+}
+
+/// The DTM stage's totals over a run (`--stats`, `--stats-json`'s `"dtm"`).
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, PartialEq, Eq)]
+pub struct TrackSummary {
+    /// Frames by tracking state.
+    pub frames_tracking: u64,
+    /// See `frames_tracking`.
+    pub frames_searching: u64,
+    /// See `frames_tracking`.
+    pub frames_lost: u64,
+    /// Vertex placements by the contour patch (`dtm.measurement = "contour_patch"`).
+    pub vertices_by_patch: u64,
+    /// Vertex placements by Eq. 2 (the fallback, or every one with `"eq2"`).
+    pub vertices_by_eq2: u64,
+    /// Vertices left at their prediction moved onto the contour.
+    pub vertices_predicted: u64,
+    /// Frames placed by the rigid snap.
+    pub frames_rigid_snap: u64,
+    /// Frames that re-acquired a lost performer.
+    pub frames_reacquired: u64,
+}
+
+impl TrackSummary {
+    /// One line for `--stats`.
+    pub fn line(&self) -> String {
+        format!(
+            "dtm: vertex measurements by contour patch {}, by Eq. 2 {}, none (prediction) {}; rigid snap {} frame(s), re-acquired {} frame(s)\n",
+            self.vertices_by_patch,
+            self.vertices_by_eq2,
+            self.vertices_predicted,
+            self.frames_rigid_snap,
+            self.frames_reacquired
+        )
+    }
 }
 
 impl DtmStage {
@@ -218,6 +293,7 @@ impl Stage<Frame> for DtmStage {
             TrackState::Lost => &self.counts.lost,
         };
         counter.fetch_add(1, Ordering::Relaxed);
+        self.counts.add(&dtm.measurement);
         f.dtm = Some(Arc::new(dtm.clone()));
         out.push(f);
         Ok(())

@@ -18,24 +18,23 @@
 //!    [`SubjectDtm::warnings`] (the result is still usable; the caller should tell the
 //!    user and draw an overlay).
 //!
-//! 2. **Motion** ([`Retargeter::update`], once per frame). The performer's DTM motion
-//!    from the reference frame is split as in 4.1 on the stick-figure graph: the whole
-//!    body's translation `T` from the root node, each node's rotation `θᵢ` and scale
-//!    `sᵢ` from the change of its vector to the root, and the remainder
-//!    `Lᵢ = (sᵢR(θᵢ))⁻¹Aᵢ` as each triangle's local affine motion (`Aᵢ` = the linear part
-//!    of triangle *i*'s reference → now map). On the subject the translation is scaled
-//!    by the size ratio `k` (subject height / performer height), rotations are kept,
-//!    scales are kept as ratios, and the local affine acts in the triangle's own frame
-//!    (about its own centroid, with the axes of the corresponding performer triangle
-//!    carried over by the rotation-free performer → subject similarity, so `Lᵢ` is
-//!    unchanged). The subject's vertices are the least-squares combination of all the
-//!    triangles' estimates: the positions whose every triangle edge best matches
-//!    `sᵢR(θᵢ)Lᵢ` applied to the same edge in the still, with the root node held at its
-//!    still position + `k·T` (a sparse SPD system, factorised once per triangulation).
-//!    An affine motion of the whole performer is therefore reproduced exactly: the
-//!    subject moves by the conjugated map `p ↦ c′ + kT + A(p − c′)` (`c′` = the
-//!    subject's root node). Optional causal smoothing (one-euro filter) acts on the
-//!    decomposed parameters. Beyond the paper, the legs (the DTM's branches attached
+//! 2. **Motion** ([`Retargeter::update`], once per frame). By default
+//!    (`transfer = "least_squares"`, beyond the paper) the subject's vertices are the
+//!    least-squares combination of all the triangles' motions: the positions whose
+//!    every triangle edge best matches the performer triangle's linear motion `Aᵢ`
+//!    (from its 1-ring fit) applied to the same edge in the still, with the root node
+//!    held at its still position + `k·T` (`T` the root node's translation, `k` the size
+//!    ratio subject height / performer height; a sparse SPD system, factorised once per
+//!    triangulation). The paper's split of 4.1 — `T` from the root node, each node's
+//!    rotation `θᵢ` and scale `sᵢ` from the change of its vector to the root, the
+//!    remainder `Lᵢ = (sᵢR(θᵢ))⁻¹Aᵢ` as each triangle's local affine motion — is what
+//!    the optional smoothing filters (one-euro on the decomposed parameters, off by
+//!    default) before it is recomposed into `Aᵢ`; `transfer = "decomposition"`
+//!    (`decompose.rs`) applies the split itself to the subject's triangles, as the
+//!    paper does, and skips everything below but the unfolding. Both reproduce a
+//!    whole-body affine motion exactly: the subject moves by the conjugated map
+//!    `p ↦ c′ + kT + A(p − c′)` (`c′` = the subject's root node). Beyond the paper,
+//!    the legs (the DTM's branches attached
 //!    below the root) are then turned about their hips: each leg vertex follows the
 //!    rotation and scale of its vector to the hip (`lower_limb_pivot`; exact for
 //!    whole-body affine motions too). Last, the outline follows the performer's along
@@ -45,7 +44,8 @@
 //!    positions now (`born_vertex_blend`), and a reference vertex a little towards its
 //!    ring neighbours' motion (`ring_blend`; exact for whole-body affine motions).
 //!    Then the body parts (the DTM's branches, each split in two, and the torso) are
-//!    pulled towards moving as similarities (`part_rigidity`, `parts.rs`).
+//!    pulled towards moving as similarities (`part_rigidity`, `parts.rs`, off), and
+//!    last folded triangles are unfolded (`unfold_rounds`, `unfold.rs`, off).
 //!
 //! Vertices born during tracking get a reference position by pulling them back through
 //! the nearest triangle's motion, then a still position by the same barycentric
@@ -91,6 +91,7 @@
 
 mod contour;
 mod correspond;
+mod decompose;
 mod filter;
 mod keep;
 mod limbs;
@@ -123,6 +124,22 @@ pub enum SizeMeasure {
     Height,
     /// Square root of the area (`"sqrt_area"`).
     SqrtArea,
+}
+
+/// How the performer's motion is carried onto the subject (`retarget.transfer`).
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Transfer {
+    /// Beyond the paper (`"least_squares"`): every subject triangle edge follows its
+    /// performer triangle's linear motion in one sparse least-squares solve, the root
+    /// held at `k·T`, with the whole-body prior, the legs turned about their hips and
+    /// the ring pass.
+    #[default]
+    LeastSquares,
+    /// The paper's 4.1 as written (`"decomposition"`, `decompose.rs`): translation from
+    /// the root, each node's rotation and scale about the root, each triangle's local
+    /// affine, applied to the subject's triangles; shared vertices take the mean.
+    Decomposition,
 }
 
 /// Causal temporal smoothing of the decomposed motion parameters.
@@ -162,6 +179,9 @@ pub struct RetargetConfig {
     pub repair_rounds: u32,
     /// How the size ratio is measured.
     pub size_measure: SizeMeasure,
+    /// How the motion is carried onto the subject: `least_squares` (the default) or
+    /// `decomposition` (the paper's 4.1 alone).
+    pub transfer: Transfer,
     /// Temporal smoothing of the decomposed parameters.
     pub smoothing: Smoothing,
     /// One-euro minimum cut-off frequency, in cycles per frame (Nyquist = 0.5).
@@ -229,6 +249,7 @@ impl Default for RetargetConfig {
             min_area_ratio: 0.1,
             repair_rounds: 8,
             size_measure: SizeMeasure::Height,
+            transfer: Transfer::LeastSquares,
             smoothing: Smoothing::None,
             smoothing_min_cutoff_per_frame: 0.1,
             smoothing_beta: 20.0,
@@ -296,7 +317,7 @@ impl Validate for RetargetConfig {
         c.range(&k("ring_blend"), self.ring_blend, 0.0, 1.0);
         c.range(&k("part_rigidity"), self.part_rigidity, 0.0, 1.0);
         c.range(&k("unfold_rounds"), self.unfold_rounds, 0, 1000);
-        // `size_measure` and `smoothing` are enums: serde already rejects anything else.
+        // `size_measure`, `transfer` and `smoothing` are enums: serde rejects anything else.
     }
 }
 

@@ -8,12 +8,13 @@ use nalgebra::{Cholesky, DMatrix, Dyn, Matrix2, Vector2};
 
 use super::contour::Curve;
 use super::correspond::{correspond_full, Repair};
+use super::decompose::{DecomposeScratch, Decomposition};
 use super::filter::{OneEuro, OneEuroParams};
 use super::limbs::{place_about_hip, BodyMotion};
 use super::parts::{rigid_parts, PartScratch};
 use super::ring::{follow_ring, RingFrame, RingScratch};
 use super::unfold::{unfold, UnfoldScratch};
-use super::{RetargetConfig, RetargetError, Smoothing, SubjectDtm};
+use super::{RetargetConfig, RetargetError, Smoothing, SubjectDtm, Transfer};
 use crate::dtm::{branches_into, Branch, BranchScratch, DtmFrame};
 use crate::geom::{cross, finite, pt, segment_distance, Affine, Point};
 use crate::segment::Silhouette;
@@ -346,6 +347,7 @@ pub struct Retargeter {
     ring_scratch: RingScratch,
     part_scratch: PartScratch,
     unfold_scratch: UnfoldScratch,
+    decompose_scratch: DecomposeScratch,
 }
 
 impl std::fmt::Debug for Retargeter {
@@ -412,6 +414,7 @@ impl Retargeter {
             ring_scratch: RingScratch::default(),
             part_scratch: PartScratch::default(),
             unfold_scratch: UnfoldScratch::default(),
+            decompose_scratch: DecomposeScratch::default(),
         })
     }
 
@@ -541,228 +544,246 @@ impl Retargeter {
         if self.cfg.smoothing == Smoothing::OneEuro {
             self.smooth(frame, &tri_src, &tris, &p0, &pnow, root, &mut lin, &mut tr);
         }
+        // 4b. The paper's transfer (decompose.rs) replaces steps 5–8.
+        'transfer: {
+            if let (Transfer::Decomposition, Some(r)) = (self.cfg.transfer, root) {
+                Decomposition {
+                    tris: &tris,
+                    p0: &p0,
+                    pnow: &pnow,
+                    s0: &s0,
+                    fallback: &lin,
+                    root: r,
+                    k: self.k,
+                }
+                .apply(&mut self.pose.now, &mut self.decompose_scratch);
+                break 'transfer;
+            }
 
-        // 5. Least squares: every edge of every triangle follows its triangle's linear
-        //    motion; the root node (one anchor per connected component) follows k·T.
-        let mut parent: Vec<usize> = (0..n).collect();
-        let mut used = vec![false; n];
-        for t in &tris {
-            for &v in t {
-                used[v] = true;
-            }
-            let (a, b, c) = (
-                find(&mut parent, t[0]),
-                find(&mut parent, t[1]),
-                find(&mut parent, t[2]),
-            );
-            parent[b] = a;
-            let c = find(&mut parent, c);
-            parent[c] = a;
-        }
-        let mut comp_anchor: HashMap<usize, usize> = HashMap::new();
-        for (k, t) in tris.iter().enumerate() {
-            let c = find(&mut parent, t[0]);
-            let cur = comp_anchor.get(&c).copied();
-            let better = match cur {
-                None => true,
-                Some(o) => Some(o) != root && (Some(k) == root || area_now(t) > area_now(&tris[o])),
-            };
-            if better {
-                comp_anchor.insert(c, k);
-            }
-        }
-        let mut anchor_tris: Vec<usize> = comp_anchor.values().copied().collect();
-        anchor_tris.sort_unstable();
-        let anchors: Vec<[usize; 3]> = anchor_tris.iter().map(|&k| tris[k]).collect();
-        let isolated: Vec<usize> = (0..n).filter(|&v| !used[v]).collect();
-        // Slivers have unreliable motions: each triangle's edges are weighted by its
-        // shape quality in the reference frame (any weights keep whole-body affine
-        // motions exact: the residual is then zero). Not by its quality now: a triangle
-        // squeezed by a vertex sliding along the outline is the one whose motion
-        // cancels its neighbour's stretch.
-        let weights: Vec<f64> = tris
-            .iter()
-            .map(|t| quality(&tri_pts(&p0, t)).max(MIN_TRIANGLE_WEIGHT))
-            .collect();
-        // The whole-body prior: each vertex also follows the body's robust affine
-        // motion plus its own deviation from it (× k), with a weight that falls with
-        // that deviation (docs/RETARGET.md). An identity motion skips it (its fit is the
-        // identity only up to rounding).
-        let mut closeness = Vec::new();
-        let whole = if self.cfg.whole_body_prior > 0.0 && p0 != pnow {
-            Affine::fit_robust(
-                &p0,
-                &pnow,
-                &[],
-                self.cfg.whole_body_prior_scale_frac_size * self.performer_size,
-                WHOLE_BODY_ROUNDS,
-                &mut closeness,
-            )
-        } else {
-            None
-        };
-        if whole.is_none() {
-            closeness.clear();
-        }
-        let solver = Solver::new(
-            n,
-            &tris,
-            &weights,
-            &anchors,
-            &isolated,
-            self.cfg.whole_body_prior,
-            &closeness,
-        );
-        let kt = tr * self.k;
-        let mut rhs = DMatrix::<f64>::zeros(n, 2);
-        for ((t, a), &wt) in tris.iter().zip(&lin).zip(&weights) {
-            let g = (a - Matrix2::identity()) * wt;
-            if g == Matrix2::zeros() {
-                continue;
-            }
-            for e in 0..3 {
-                let (i, j) = (t[e], t[(e + 1) % 3]);
-                let d = g * (s0[j] - s0[i]);
-                rhs[(j, 0)] += d.x;
-                rhs[(j, 1)] += d.y;
-                rhs[(i, 0)] -= d.x;
-                rhs[(i, 1)] -= d.y;
-            }
-        }
-        for &k in &anchor_tris {
-            let shift = if Some(k) == root {
-                kt
-            } else {
-                translation(&tris[k]) * self.k
-            };
-            if shift == Vector2::zeros() || !(shift.x.is_finite() && shift.y.is_finite()) {
-                continue;
-            }
-            for &v in &tris[k] {
-                rhs[(v, 0)] += solver.weight / 3.0 * shift.x;
-                rhs[(v, 1)] += solver.weight / 3.0 * shift.y;
-            }
-        }
-        if let Some(whole) = whole {
-            let (cp, cs) = match root {
-                Some(r) => (
-                    centroid3(&tri_pts(&p0, &tris[r])),
-                    centroid3(&tri_pts(&s0, &tris[r])),
-                ),
-                None => (pt(0.0, 0.0), pt(0.0, 0.0)),
-            };
-            let tw = (whole.apply(&cp) - cp) * self.k;
-            for i in 0..n {
-                let d = tw
-                    + (whole.a - Matrix2::identity()) * (s0[i] - cs)
-                    + (pnow[i] - whole.apply(&p0[i])) * self.k;
-                if d.x.is_finite() && d.y.is_finite() {
-                    rhs[(i, 0)] += solver.prior[i] * d.x;
-                    rhs[(i, 1)] += solver.prior[i] * d.y;
+            // 5. Least squares: every edge of every triangle follows its triangle's linear
+            //    motion; the root node (one anchor per connected component) follows k·T.
+            let mut parent: Vec<usize> = (0..n).collect();
+            let mut used = vec![false; n];
+            for t in &tris {
+                for &v in t {
+                    used[v] = true;
                 }
+                let (a, b, c) = (
+                    find(&mut parent, t[0]),
+                    find(&mut parent, t[1]),
+                    find(&mut parent, t[2]),
+                );
+                parent[b] = a;
+                let c = find(&mut parent, c);
+                parent[c] = a;
             }
-        }
-        for &v in &isolated {
-            rhs[(v, 0)] = kt.x;
-            rhs[(v, 1)] = kt.y;
-        }
-        let disp = solver.chol.as_ref().map(|c| c.solve(&rhs));
-        let root_affine = root
-            .map(|r| (lin[r], centroid3(&tri_pts(&s0, &tris[r]))))
-            .unwrap_or((Matrix2::identity(), pt(0.0, 0.0)));
-        for i in 0..n {
-            let d = match &disp {
-                Some(d) if d[(i, 0)].is_finite() && d[(i, 1)].is_finite() => {
-                    Vector2::new(d[(i, 0)], d[(i, 1)])
-                }
-                _ => {
-                    // Fallback (singular system): the root triangle's affine motion.
-                    let (a, c) = root_affine;
-                    kt + (a - Matrix2::identity()) * (s0[i] - c)
-                }
-            };
-            let mut q = s0[i] + d;
-            if !finite(&q) {
-                q = s0[i];
-            }
-            self.pose.now.push(q);
-        }
-        // 6. The lower limbs turn about their hips (limbs.rs), relative to the motion of
-        //    the body without its branches (limbs and head).
-        let limbs = self.cfg.lower_limb_pivot > 0.0 && self.cfg.smoothing == Smoothing::None;
-        if let (true, Some(r), false) = (limbs, root, p0 == pnow) {
-            branches_into(&tris, &mut self.branch_scratch, &mut self.branches);
-            self.core_weight.clear();
-            self.core_weight.resize(n, 1.0);
-            for b in &self.branches {
-                for &v in &b.verts {
-                    self.core_weight[v] = 0.0;
-                }
-            }
-            let core = Affine::fit_robust(
-                &p0,
-                &pnow,
-                &self.core_weight,
-                self.cfg.whole_body_prior_scale_frac_size * self.performer_size,
-                WHOLE_BODY_ROUNDS,
-                &mut self.core_closeness,
-            );
-            let (cp, cs) = (
-                centroid3(&tri_pts(&p0, &tris[r])),
-                centroid3(&tri_pts(&s0, &tris[r])),
-            );
-            if let Some(core) = core {
-                let body = BodyMotion {
-                    a: core.a,
-                    t: core.t,
-                    tw: (core.apply(&cp) - cp) * self.k,
-                    cs,
+            let mut comp_anchor: HashMap<usize, usize> = HashMap::new();
+            for (k, t) in tris.iter().enumerate() {
+                let c = find(&mut parent, t[0]);
+                let cur = comp_anchor.get(&c).copied();
+                let better = match cur {
+                    None => true,
+                    Some(o) => {
+                        Some(o) != root && (Some(k) == root || area_now(t) > area_now(&tris[o]))
+                    }
                 };
-                for b in &self.branches {
-                    let [ca, cb] = b.chord;
-                    if 0.5 * (p0[ca].y + p0[cb].y) > cp.y {
-                        place_about_hip(
-                            b,
-                            &p0,
-                            &pnow,
-                            &s0,
-                            &body,
-                            self.k,
-                            self.cfg.lower_limb_pivot,
-                            &mut self.pose.now,
-                        );
+                if better {
+                    comp_anchor.insert(c, k);
+                }
+            }
+            let mut anchor_tris: Vec<usize> = comp_anchor.values().copied().collect();
+            anchor_tris.sort_unstable();
+            let anchors: Vec<[usize; 3]> = anchor_tris.iter().map(|&k| tris[k]).collect();
+            let isolated: Vec<usize> = (0..n).filter(|&v| !used[v]).collect();
+            // Slivers have unreliable motions: each triangle's edges are weighted by its
+            // shape quality in the reference frame (any weights keep whole-body affine
+            // motions exact: the residual is then zero). Not by its quality now: a triangle
+            // squeezed by a vertex sliding along the outline is the one whose motion
+            // cancels its neighbour's stretch.
+            let weights: Vec<f64> = tris
+                .iter()
+                .map(|t| quality(&tri_pts(&p0, t)).max(MIN_TRIANGLE_WEIGHT))
+                .collect();
+            // The whole-body prior: each vertex also follows the body's robust affine
+            // motion plus its own deviation from it (× k), with a weight that falls with
+            // that deviation (docs/RETARGET.md). An identity motion skips it (its fit is the
+            // identity only up to rounding).
+            let mut closeness = Vec::new();
+            let whole = if self.cfg.whole_body_prior > 0.0 && p0 != pnow {
+                Affine::fit_robust(
+                    &p0,
+                    &pnow,
+                    &[],
+                    self.cfg.whole_body_prior_scale_frac_size * self.performer_size,
+                    WHOLE_BODY_ROUNDS,
+                    &mut closeness,
+                )
+            } else {
+                None
+            };
+            if whole.is_none() {
+                closeness.clear();
+            }
+            let solver = Solver::new(
+                n,
+                &tris,
+                &weights,
+                &anchors,
+                &isolated,
+                self.cfg.whole_body_prior,
+                &closeness,
+            );
+            let kt = tr * self.k;
+            let mut rhs = DMatrix::<f64>::zeros(n, 2);
+            for ((t, a), &wt) in tris.iter().zip(&lin).zip(&weights) {
+                let g = (a - Matrix2::identity()) * wt;
+                if g == Matrix2::zeros() {
+                    continue;
+                }
+                for e in 0..3 {
+                    let (i, j) = (t[e], t[(e + 1) % 3]);
+                    let d = g * (s0[j] - s0[i]);
+                    rhs[(j, 0)] += d.x;
+                    rhs[(j, 1)] += d.y;
+                    rhs[(i, 0)] -= d.x;
+                    rhs[(i, 1)] -= d.y;
+                }
+            }
+            for &k in &anchor_tris {
+                let shift = if Some(k) == root {
+                    kt
+                } else {
+                    translation(&tris[k]) * self.k
+                };
+                if shift == Vector2::zeros() || !(shift.x.is_finite() && shift.y.is_finite()) {
+                    continue;
+                }
+                for &v in &tris[k] {
+                    rhs[(v, 0)] += solver.weight / 3.0 * shift.x;
+                    rhs[(v, 1)] += solver.weight / 3.0 * shift.y;
+                }
+            }
+            if let Some(whole) = whole {
+                let (cp, cs) = match root {
+                    Some(r) => (
+                        centroid3(&tri_pts(&p0, &tris[r])),
+                        centroid3(&tri_pts(&s0, &tris[r])),
+                    ),
+                    None => (pt(0.0, 0.0), pt(0.0, 0.0)),
+                };
+                let tw = (whole.apply(&cp) - cp) * self.k;
+                for i in 0..n {
+                    let d = tw
+                        + (whole.a - Matrix2::identity()) * (s0[i] - cs)
+                        + (pnow[i] - whole.apply(&p0[i])) * self.k;
+                    if d.x.is_finite() && d.y.is_finite() {
+                        rhs[(i, 0)] += solver.prior[i] * d.x;
+                        rhs[(i, 1)] += solver.prior[i] * d.y;
                     }
                 }
             }
-        }
-        // 7. The outline follows the performer's along the ring (ring.rs): born vertices
-        //    from the performer's outline now, reference vertices a little towards their
-        //    ring neighbours' motion.
-        let ring = (self.cfg.born_vertex_blend > 0.0 || self.cfg.ring_blend > 0.0)
-            && self.cfg.smoothing == Smoothing::None
-            && p0 != pnow;
-        if ring {
-            self.is_ref.clear();
-            self.is_ref
-                .extend(ids.iter().map(|id| self.subject.positions.contains_key(id)));
-            let frame = RingFrame::new(&self.is_ref, &p0, &pnow, &s0);
-            follow_ring(
-                &frame,
-                self.cfg.born_vertex_blend,
-                self.cfg.ring_blend,
-                &mut self.pose.now,
-                &mut self.ring_scratch,
-            );
-        }
-        // 8. The body parts move as similarities (parts.rs).
-        if self.cfg.part_rigidity > 0.0 && p0 != pnow {
-            rigid_parts(
-                &tris,
-                &s0,
-                &mut self.pose.now,
-                self.cfg.part_rigidity,
-                &mut self.part_scratch,
-            );
+            for &v in &isolated {
+                rhs[(v, 0)] = kt.x;
+                rhs[(v, 1)] = kt.y;
+            }
+            let disp = solver.chol.as_ref().map(|c| c.solve(&rhs));
+            let root_affine = root
+                .map(|r| (lin[r], centroid3(&tri_pts(&s0, &tris[r]))))
+                .unwrap_or((Matrix2::identity(), pt(0.0, 0.0)));
+            for i in 0..n {
+                let d = match &disp {
+                    Some(d) if d[(i, 0)].is_finite() && d[(i, 1)].is_finite() => {
+                        Vector2::new(d[(i, 0)], d[(i, 1)])
+                    }
+                    _ => {
+                        // Fallback (singular system): the root triangle's affine motion.
+                        let (a, c) = root_affine;
+                        kt + (a - Matrix2::identity()) * (s0[i] - c)
+                    }
+                };
+                let mut q = s0[i] + d;
+                if !finite(&q) {
+                    q = s0[i];
+                }
+                self.pose.now.push(q);
+            }
+            // 6. The lower limbs turn about their hips (limbs.rs), relative to the motion of
+            //    the body without its branches (limbs and head).
+            let limbs = self.cfg.lower_limb_pivot > 0.0 && self.cfg.smoothing == Smoothing::None;
+            if let (true, Some(r), false) = (limbs, root, p0 == pnow) {
+                branches_into(&tris, &mut self.branch_scratch, &mut self.branches);
+                self.core_weight.clear();
+                self.core_weight.resize(n, 1.0);
+                for b in &self.branches {
+                    for &v in &b.verts {
+                        self.core_weight[v] = 0.0;
+                    }
+                }
+                let core = Affine::fit_robust(
+                    &p0,
+                    &pnow,
+                    &self.core_weight,
+                    self.cfg.whole_body_prior_scale_frac_size * self.performer_size,
+                    WHOLE_BODY_ROUNDS,
+                    &mut self.core_closeness,
+                );
+                let (cp, cs) = (
+                    centroid3(&tri_pts(&p0, &tris[r])),
+                    centroid3(&tri_pts(&s0, &tris[r])),
+                );
+                if let Some(core) = core {
+                    let body = BodyMotion {
+                        a: core.a,
+                        t: core.t,
+                        tw: (core.apply(&cp) - cp) * self.k,
+                        cs,
+                    };
+                    for b in &self.branches {
+                        let [ca, cb] = b.chord;
+                        if 0.5 * (p0[ca].y + p0[cb].y) > cp.y {
+                            place_about_hip(
+                                b,
+                                &p0,
+                                &pnow,
+                                &s0,
+                                &body,
+                                self.k,
+                                self.cfg.lower_limb_pivot,
+                                &mut self.pose.now,
+                            );
+                        }
+                    }
+                }
+            }
+            // 7. The outline follows the performer's along the ring (ring.rs): born vertices
+            //    from the performer's outline now, reference vertices a little towards their
+            //    ring neighbours' motion.
+            let ring = (self.cfg.born_vertex_blend > 0.0 || self.cfg.ring_blend > 0.0)
+                && self.cfg.smoothing == Smoothing::None
+                && p0 != pnow;
+            if ring {
+                self.is_ref.clear();
+                self.is_ref
+                    .extend(ids.iter().map(|id| self.subject.positions.contains_key(id)));
+                let frame = RingFrame::new(&self.is_ref, &p0, &pnow, &s0);
+                follow_ring(
+                    &frame,
+                    self.cfg.born_vertex_blend,
+                    self.cfg.ring_blend,
+                    &mut self.pose.now,
+                    &mut self.ring_scratch,
+                );
+            }
+            // 8. The body parts move as similarities (parts.rs).
+            if self.cfg.part_rigidity > 0.0 && p0 != pnow {
+                rigid_parts(
+                    &tris,
+                    &s0,
+                    &mut self.pose.now,
+                    self.cfg.part_rigidity,
+                    &mut self.part_scratch,
+                );
+            }
         }
         // 9. Folded triangles are unfolded (unfold.rs): towards the still's shape, and
         //    those improper in the still (a triangulation that the subject's positions

@@ -8,7 +8,7 @@
 //! Map values are kept in *fixed-point units* of 1/256 pixel of the still (`f32` on the
 //! grid, `i32` per pixel) — the format the sampler consumes.
 
-use super::tps::{fast_ln, Tps};
+use super::tps::{fast_ln, Kernel, Tps};
 
 /// Fixed-point scale of the per-pixel map: 8 fractional bits.
 pub(crate) const FIX: f64 = 256.0;
@@ -196,17 +196,31 @@ fn evaluate_kernel(g: &mut Grid, tps: &Tps) {
             *au = bu + tps.au[1] * x;
             *av = bv + tps.av[1] * x;
         }
-        for k in 0..tps.cx.len() {
-            let cx = tps.cx[k];
-            let dy = yh - tps.cy[k];
-            let dy2 = dy * dy;
-            let (wu, wv) = (0.5 * tps.wu[k], 0.5 * tps.wv[k]);
-            for ((au, av), &x) in g.acc_u.iter_mut().zip(g.acc_v.iter_mut()).zip(&g.nx) {
-                let dx = x - cx;
-                let r2 = dx * dx + dy2;
-                let k = r2 * fast_ln(r2);
-                *au += wu * k;
-                *av += wv * k;
+        if tps.kernel == Kernel::ThinPlate {
+            for k in 0..tps.cx.len() {
+                let cx = tps.cx[k];
+                let dy = yh - tps.cy[k];
+                let dy2 = dy * dy;
+                let (wu, wv) = (0.5 * tps.wu[k], 0.5 * tps.wv[k]);
+                for ((au, av), &x) in g.acc_u.iter_mut().zip(g.acc_v.iter_mut()).zip(&g.nx) {
+                    let dx = x - cx;
+                    let r2 = dx * dx + dy2;
+                    let k = r2 * fast_ln(r2);
+                    *au += wu * k;
+                    *av += wv * k;
+                }
+            }
+        } else {
+            // The paper's other kernels (std exp / sqrt; not the default).
+            for k in 0..tps.cx.len() {
+                let dy = yh - tps.cy[k];
+                let (wu, wv) = (tps.wu[k], tps.wv[k]);
+                for ((au, av), &x) in g.acc_u.iter_mut().zip(g.acc_v.iter_mut()).zip(&g.nx) {
+                    let dx = x - tps.cx[k];
+                    let phi = tps.kernel.phi_r2(dx * dx + dy * dy);
+                    *au += wu * phi;
+                    *av += wv * phi;
+                }
             }
         }
         let base = row * gx;

@@ -59,7 +59,7 @@ pub use tps::Tps;
 
 use affine::{CoverTri, TriRaster};
 use grid::Grid;
-use tps::TpsScratch;
+use tps::{Kernel, TpsScratch};
 
 /// How the still is mapped onto the output.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
@@ -73,12 +73,33 @@ pub enum WarpMethod {
     PiecewiseAffine,
 }
 
+/// The radial basis function of the spline (`warp.rbf_kernel`, paper 4.2), each with
+/// the affine term; `r` in the spline's normalised coordinates (see [`Tps`]) and `ε` =
+/// `warp.rbf_shape_frac_size` for the last two.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum RbfKernel {
+    /// `φ(r) = r² log r` (`"thin_plate"`, the default).
+    #[default]
+    ThinPlate,
+    /// `φ(r) = exp(−r²/ε²)` (`"gaussian"`).
+    Gaussian,
+    /// `φ(r) = √(r² + ε²)` (`"multiquadric"`).
+    Multiquadric,
+}
+
 /// Parameters of the warp (`[warp]` in `config/default.toml`).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct WarpConfig {
     /// Texture-mapping method.
     pub method: WarpMethod,
+    /// The spline's radial basis function.
+    pub rbf_kernel: RbfKernel,
+    /// Shape parameter ε of the `gaussian` and `multiquadric` kernels, as a fraction of
+    /// the control points' extent (the larger side of their bounding box: about the
+    /// output's larger side, as anchors sit on its border). Unused by `thin_plate`.
+    pub rbf_shape_frac_size: f64,
     /// Spacing of the grid on which the spline is evaluated exactly, in output pixels
     /// (the map is interpolated bilinearly in between). 1 = exact at every pixel.
     pub grid_step_px: u32,
@@ -116,6 +137,8 @@ impl Default for WarpConfig {
     fn default() -> Self {
         Self {
             method: WarpMethod::PiecewiseAffine,
+            rbf_kernel: RbfKernel::ThinPlate,
+            rbf_shape_frac_size: 0.1,
             grid_step_px: 8,
             regularization: 1e-6,
             border_anchors_per_side: 4,
@@ -130,6 +153,12 @@ impl Default for WarpConfig {
 
 impl Validate for WarpConfig {
     fn validate(&self, section: &str, c: &mut Checker) {
+        c.range(
+            &format!("{section}.rbf_shape_frac_size"),
+            self.rbf_shape_frac_size,
+            0.001,
+            10.0,
+        );
         c.range(
             &format!("{section}.grid_step_px"),
             self.grid_step_px,
@@ -473,6 +502,7 @@ impl Warper {
             }
         }
         self.build_controls(still_size, dst_pts, src_pts);
+        self.tps.kernel = Kernel::new(self.cfg.rbf_kernel, self.cfg.rbf_shape_frac_size);
         self.tps.fit_into(
             &self.ctrl_dst,
             &self.ctrl_src,

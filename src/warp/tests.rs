@@ -185,6 +185,37 @@ proptest! {
         }
     }
 
+    /// The paper's other kernels (Gaussian, multiquadric, with the affine term)
+    /// interpolate their control points too, for any shape parameter in a usable range,
+    /// and reproduce affine maps.
+    #[test]
+    fn every_kernel_reproduces_its_control_points_and_affine_maps(
+        seed in 0u64..1000,
+        gaussian in any::<bool>(),
+        shape in 0.05f64..0.5,
+        a in (0.5f64..1.5, -0.5f64..0.5, -0.5f64..0.5, 0.5f64..1.5),
+    ) {
+        let kernel = if gaussian { RbfKernel::Gaussian } else { RbfKernel::Multiquadric };
+        let mut rng = Lcg(seed);
+        let from = spaced_points(&mut rng, 20, 0.0, 640.0, 0.0, 480.0, 30.0);
+        let to: Vec<Point> = from.iter().map(|p| pt(p.x + rng.f(-30.0, 30.0), p.y + rng.f(-30.0, 30.0))).collect();
+        let tps = Tps::fit_kernel(&from, &to, 0.0, kernel, shape).unwrap();
+        for (f, t) in from.iter().zip(&to) {
+            let e = (tps.eval(*f) - t).norm();
+            prop_assert!(e < 1e-5, "{kernel:?} ε {shape}: error {e} at {f:?}");
+        }
+        let m = Affine {
+            a: nalgebra::Matrix2::new(a.0, a.1, a.2, a.3),
+            t: nalgebra::Vector2::new(5.0, -7.0),
+        };
+        let to: Vec<Point> = from.iter().map(|p| m.apply(p)).collect();
+        let tps = Tps::fit_kernel(&from, &to, 0.0, kernel, shape).unwrap();
+        for _ in 0..20 {
+            let p = pt(rng.f(0.0, 640.0), rng.f(0.0, 480.0));
+            prop_assert!((tps.eval(p) - m.apply(&p)).norm() < 1e-5);
+        }
+    }
+
     /// An affine motion of all the control points is reproduced exactly (the kernel
     /// weights vanish).
     #[test]
@@ -234,11 +265,20 @@ fn identity_warp_is_the_identity() {
     let mut rng = Lcg(3);
     let pts = spaced_points(&mut rng, 30, 5.0, 90.0, 5.0, 55.0, 6.0);
     let tris: Vec<[usize; 3]> = (0..pts.len() - 2).map(|i| [i, i + 1, i + 2]).collect();
-    for method in [WarpMethod::Tps, WarpMethod::PiecewiseAffine] {
+    let kernels = [
+        RbfKernel::ThinPlate,
+        RbfKernel::Gaussian,
+        RbfKernel::Multiquadric,
+    ];
+    for (method, rbf_kernel) in [WarpMethod::Tps, WarpMethod::PiecewiseAffine]
+        .into_iter()
+        .flat_map(|m| kernels.map(|k| (m, k)))
+    {
         for outside in [Outside::Clamp, Outside::Transparent] {
             for matte in [-1.0, WarpConfig::default().matte_margin_frac_size] {
                 let cfg = WarpConfig {
                     method,
+                    rbf_kernel,
                     outside,
                     matte_margin_frac_size: matte,
                     ..WarpConfig::default()
@@ -250,7 +290,11 @@ fn identity_warp_is_the_identity() {
                 // limit (this still is opaque everywhere, not a subject: with the
                 // limit its alpha is kept only near the triangles).
                 for (a, b) in out.pixels().zip(still.pixels()) {
-                    assert_eq!(a.0[..3], b.0[..3], "{method:?} {outside:?} {matte}");
+                    assert_eq!(
+                        a.0[..3],
+                        b.0[..3],
+                        "{method:?} {rbf_kernel:?} {outside:?} {matte}"
+                    );
                     if matte < 0.0 {
                         assert_eq!(a.0[3], b.0[3], "{method:?} {outside:?}");
                     } else {
@@ -526,6 +570,41 @@ fn optimised_path_matches_plain_reference() {
         assert!(
             mean < mean_bound && max <= max_bound,
             "harsh={harsh}: mean {mean} max {max}"
+        );
+    }
+}
+
+/// The grid path of the paper's other kernels (std exp / sqrt) against their exact
+/// spline per pixel.
+#[test]
+fn other_kernels_grid_matches_their_exact_spline() {
+    let still = smooth_image(640, 480);
+    let (dst, src) = field(21, false);
+    for rbf_kernel in [RbfKernel::Gaussian, RbfKernel::Multiquadric] {
+        let cfg = WarpConfig {
+            method: WarpMethod::Tps,
+            rbf_kernel,
+            rbf_shape_frac_size: 0.3,
+            ..WarpConfig::default()
+        };
+        let mut w = Warper::new(&cfg, 640, 480);
+        let out = w.warp(&still, &dst, &src, &[]).unwrap();
+        let tps = w.spline().clone();
+        let (mut sum, mut max) = (0.0, 0.0f64);
+        for (x, y, p) in out.enumerate_pixels() {
+            let q = tps.eval(pt(x as f64, y as f64));
+            let r = sample_f64(&still, q.x, q.y, Outside::Clamp);
+            for c in 0..4 {
+                let e = (p.0[c] as f64 - r[c]).abs();
+                sum += e;
+                max = max.max(e);
+            }
+        }
+        let mean = sum / (640.0 * 480.0 * 4.0);
+        eprintln!("{rbf_kernel:?}: mean {mean:.3} max {max:.2} grey levels");
+        assert!(
+            mean < 1.0 && max <= 20.0,
+            "{rbf_kernel:?}: mean {mean} max {max}"
         );
     }
 }
@@ -830,6 +909,8 @@ fn config_validation_names_every_bad_key() {
     assert!(c.issues().is_empty(), "{:?}", c.issues());
     let bad = WarpConfig {
         method: WarpMethod::PiecewiseAffine,
+        rbf_kernel: RbfKernel::Gaussian,
+        rbf_shape_frac_size: 0.0,
         grid_step_px: 0,
         regularization: f64::NAN,
         border_anchors_per_side: 65,
@@ -843,6 +924,7 @@ fn config_validation_names_every_bad_key() {
     bad.validate("warp", &mut c);
     let keys: Vec<&str> = c.issues().iter().map(|i| i.key.as_str()).collect();
     for k in [
+        "rbf_shape_frac_size",
         "grid_step_px",
         "regularization",
         "border_anchors_per_side",
@@ -858,6 +940,7 @@ fn config_validation_names_every_bad_key() {
     assert_eq!(parsed.method, WarpMethod::PiecewiseAffine);
     assert_eq!(parsed.outside, Outside::Transparent);
     assert!(toml::from_str::<WarpConfig>("method = \"bogus\"").is_err());
+    assert!(toml::from_str::<WarpConfig>("rbf_kernel = \"cubic\"").is_err());
     assert!(toml::from_str::<WarpConfig>("grid_step = 3").is_err());
 }
 

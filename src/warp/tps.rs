@@ -1,7 +1,9 @@
-//! The thin-plate spline with its affine term: fit (nalgebra LU) and exact evaluation.
+//! The thin-plate spline with its affine term: fit (nalgebra LU) and exact evaluation;
+//! also the paper's other radial basis functions (`warp.rbf_kernel`).
 //!
 //! The spline maps points `x` of one plane to another:
-//! `f(x) = a₀ + a₁ x̂ + a₂ ŷ + Σᵢ wᵢ φ(‖x̂ − ĉᵢ‖)` with `φ(r) = r² log r`, where `x̂` is `x`
+//! `f(x) = a₀ + a₁ x̂ + a₂ ŷ + Σᵢ wᵢ φ(‖x̂ − ĉᵢ‖)` with `φ(r) = r² log r` (or a Gaussian
+//! `exp(−r²/ε²)`, or a multiquadric `√(r² + ε²)`, ε in normalised units), where `x̂` is `x`
 //! in *normalised* coordinates: centred on the middle of the control points' bounding box
 //! and divided by the box's larger side. The normalisation keeps the linear system well
 //! conditioned whatever the image size, and it fixes the meaning of the regularisation λ
@@ -54,6 +56,41 @@ pub(crate) fn fast_ln(x: f64) -> f64 {
     e * LN_2 + p
 }
 
+/// The kernel of a spline, with its shape parameter in normalised units.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) enum Kernel {
+    /// `r² log r`.
+    #[default]
+    ThinPlate,
+    /// `exp(−r²/ε²)`, stored as `1/ε²`.
+    Gaussian { inv_eps2: f64 },
+    /// `√(r² + ε²)`, stored as `ε²`.
+    Multiquadric { eps2: f64 },
+}
+
+impl Kernel {
+    /// The kernel of `warp.rbf_kernel` with shape `eps` (normalised units, > 0).
+    pub(crate) fn new(k: super::RbfKernel, eps: f64) -> Self {
+        match k {
+            super::RbfKernel::ThinPlate => Kernel::ThinPlate,
+            super::RbfKernel::Gaussian => Kernel::Gaussian {
+                inv_eps2: 1.0 / (eps * eps),
+            },
+            super::RbfKernel::Multiquadric => Kernel::Multiquadric { eps2: eps * eps },
+        }
+    }
+
+    /// `φ` as a function of `r²` (std `ln`, `exp`, `sqrt`).
+    #[inline]
+    pub(crate) fn phi_r2(self, r2: f64) -> f64 {
+        match self {
+            Kernel::ThinPlate => phi_r2(r2),
+            Kernel::Gaussian { inv_eps2 } => (-r2 * inv_eps2).exp(),
+            Kernel::Multiquadric { eps2 } => (r2 + eps2).sqrt(),
+        }
+    }
+}
+
 /// A fitted thin-plate spline `ℝ² → ℝ²` (see the module documentation).
 ///
 /// ```
@@ -84,6 +121,8 @@ pub struct Tps {
     pub(crate) shift: [f64; 2],
     /// Normalisation factor (1 / the larger side of the bounding box).
     pub(crate) inv_scale: f64,
+    /// The radial basis function (set before fitting; thin plate by default).
+    pub(crate) kernel: Kernel,
 }
 
 /// Reusable buffers of the fit, so that a per-frame fit does not reallocate its matrices.
@@ -114,7 +153,23 @@ impl Tps {
     /// [`WarpError::Singular`] (duplicate points with different targets and λ = 0, all
     /// points on one line, …).
     pub fn fit(from: &[Point], to: &[Point], regularization: f64) -> Result<Tps, WarpError> {
-        let mut tps = Tps::default();
+        Self::fit_kernel(from, to, regularization, super::RbfKernel::ThinPlate, 0.1)
+    }
+
+    /// [`Tps::fit`] with another radial basis function; `shape` is ε of the Gaussian
+    /// and multiquadric kernels as a fraction of the points' extent (the normalised
+    /// unit; > 0).
+    pub fn fit_kernel(
+        from: &[Point],
+        to: &[Point],
+        regularization: f64,
+        kernel: super::RbfKernel,
+        shape: f64,
+    ) -> Result<Tps, WarpError> {
+        let mut tps = Tps {
+            kernel: Kernel::new(kernel, shape),
+            ..Tps::default()
+        };
         tps.fit_into(from, to, regularization, &mut TpsScratch::default())?;
         Ok(tps)
     }
@@ -139,7 +194,7 @@ impl Tps {
         for k in 0..self.cx.len() {
             let dx = x - self.cx[k];
             let dy = y - self.cy[k];
-            let phi = phi_r2(dx * dx + dy * dy);
+            let phi = self.kernel.phi_r2(dx * dx + dy * dy);
             u += self.wu[k] * phi;
             v += self.wv[k] * phi;
         }
@@ -210,11 +265,11 @@ impl Tps {
             for i in 0..j {
                 let dx = self.cx[i] - self.cx[j];
                 let dy = self.cy[i] - self.cy[j];
-                let k = phi_r2(dx * dx + dy * dy);
+                let k = self.kernel.phi_r2(dx * dx + dy * dy);
                 mat[(i, j)] = k;
                 mat[(j, i)] = k;
             }
-            mat[(j, j)] = lambda;
+            mat[(j, j)] = self.kernel.phi_r2(0.0) + lambda;
             for (c, val) in [1.0, self.cx[j], self.cy[j]].into_iter().enumerate() {
                 mat[(j, n + c)] = val;
                 mat[(n + c, j)] = val;
