@@ -138,7 +138,7 @@ impl Default for WarpConfig {
         Self {
             method: WarpMethod::PiecewiseAffine,
             rbf_kernel: RbfKernel::ThinPlate,
-            rbf_shape_frac_size: 0.1,
+            rbf_shape_frac_size: 0.03,
             grid_step_px: 8,
             regularization: 1e-6,
             border_anchors_per_side: 4,
