@@ -28,14 +28,17 @@ if ! cargo fuzz --version >/dev/null 2>&1; then
   "${lock[@]}" cargo install cargo-fuzz --locked
 fi
 # No sanitizer: the fuzzed code is safe Rust; this doubles the executions per second.
+# The algorithm targets (fuzz/, on dtm-core alone) and the config parser's (fuzz/app/).
+fuzz_dir() { [ "$1" = config_toml ] && echo fuzz/app || echo fuzz; }
 "${lock[@]}" cargo "$tc" fuzz build -s none
+"${lock[@]}" cargo "$tc" fuzz build -s none --fuzz-dir fuzz/app
 for t in "${targets[@]}"; do
   corpus=fuzz/corpus/$t
   mkdir -p "$corpus" "fuzz/artifacts/$t"
   start=$(date +%s)
   mkdir -p fuzz/logs; log=fuzz/logs/$t.log
   mkdir -p "fuzz/regressions/$t"
-  if ! cargo "$tc" fuzz run -s none "$t" "$corpus" "fuzz/seeds/$t" "fuzz/regressions/$t" -- \
+  if ! cargo "$tc" fuzz run -s none --fuzz-dir "$(fuzz_dir "$t")" "$t" "$corpus" "fuzz/seeds/$t" "fuzz/regressions/$t" -- \
       -max_total_time="$secs" -timeout="$timeout_s" -rss_limit_mb=2048 -max_len=8192 \
       -print_final_stats=1 >"$log" 2>&1; then
     tail -n 40 "$log" >&2

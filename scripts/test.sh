@@ -9,8 +9,8 @@ scripts/setup-debian.sh
 export PATH="$HOME/.cargo/bin:$PATH"
 DTM_VTEST=$(scripts/fetch-footage.sh)
 export DTM_VTEST DTM_REQUIRE_FOOTAGE=1
-cargo test --all-targets "$@"
-cargo test --doc
+cargo test --workspace --all-targets "$@"
+cargo test --workspace --doc
 step() {
   local t0=$SECONDS
   "$@"

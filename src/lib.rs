@@ -18,12 +18,11 @@
 
 pub mod camera;
 pub mod config;
-pub mod dtm;
-pub mod geom;
 pub mod media;
 pub mod pipeline;
-pub mod retarget;
 pub mod runtime;
-pub mod scene;
-pub mod segment;
-pub mod warp;
+
+// The algorithms (`crates/dtm-core`) and the ground-truth renderer (`crates/dtm-scene`),
+// under the paths the application has always used.
+pub use dtm_core::{dtm, geom, retarget, segment, warp};
+pub use dtm_scene as scene;

@@ -4,9 +4,9 @@
 //! finite positions; errors are fine.
 #![no_main]
 
-use dtm_retarget::dtm::{DtmConfig, DtmTracker};
-use dtm_retarget::retarget::{RetargetConfig, Retargeter};
-use dtm_retarget::segment::{Silhouette, SilhouetteConfig};
+use dtm_core::dtm::{DtmConfig, DtmTracker};
+use dtm_core::retarget::{RetargetConfig, Retargeter};
+use dtm_core::segment::{Silhouette, SilhouetteConfig};
 use fuzz_common::{mask, size, Bytes};
 use libfuzzer_sys::fuzz_target;
 

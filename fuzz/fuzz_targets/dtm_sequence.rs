@@ -4,9 +4,9 @@
 //! input of at most 24 frames), and the DTM's own invariants hold.
 #![no_main]
 
-use dtm_retarget::dtm::{critical_points, triangulate, DtmConfig, DtmTracker, TrackState};
-use dtm_retarget::geom::Point;
-use dtm_retarget::segment::{Silhouette, SilhouetteConfig};
+use dtm_core::dtm::{critical_points, triangulate, DtmConfig, DtmTracker, TrackState};
+use dtm_core::geom::Point;
+use dtm_core::segment::{Silhouette, SilhouetteConfig};
 use fuzz_common::{mask, size, Bytes};
 use libfuzzer_sys::fuzz_target;
 

@@ -28,7 +28,7 @@ pub fn segment_param(a: &Point, b: &Point, q: &Point) -> f64 {
 /// Distance from `q` to the segment `ab` (to `a` when the segment has no length).
 ///
 /// ```
-/// use dtm_retarget::geom::{pt, segment_distance};
+/// use dtm_core::geom::{pt, segment_distance};
 /// assert_eq!(segment_distance(&pt(0.0, 0.0), &pt(4.0, 0.0), &pt(2.0, 3.0)), 3.0);
 /// assert_eq!(segment_distance(&pt(0.0, 0.0), &pt(4.0, 0.0), &pt(7.0, 4.0)), 5.0);
 /// ```

@@ -69,7 +69,7 @@ fn load_cover(path: &str, width: u32, height: u32) -> Option<RgbImage> {
     if img.width() == 0 || img.height() == 0 {
         return None;
     }
-    Some(crate::warp::cover(&img, width, height))
+    Some(dtm_core::warp::cover(&img, width, height))
 }
 
 type C = [f64; 3];

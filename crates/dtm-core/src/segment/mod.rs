@@ -14,7 +14,7 @@
 //! [`label`] (run-length labelling, hole filling), [`contour`] (Moore tracing).
 //!
 //! ```
-//! use dtm_retarget::segment::{Silhouette, SilhouetteConfig};
+//! use dtm_core::segment::{Silhouette, SilhouetteConfig};
 //! use image::GrayImage;
 //!
 //! let mut mask = GrayImage::new(40, 30);
@@ -526,7 +526,7 @@ impl Default for Segmentation {
 /// Background model + silhouette extraction, frame after frame.
 ///
 /// ```
-/// use dtm_retarget::segment::{BackgroundConfig, Segmentation, Segmenter, SilhouetteConfig};
+/// use dtm_core::segment::{BackgroundConfig, Segmentation, Segmenter, SilhouetteConfig};
 /// use image::{Rgb, RgbImage};
 ///
 /// let bg = BackgroundConfig { learn_frames: 3, ..Default::default() };

@@ -8,10 +8,8 @@ use super::*;
 use crate::config::Checker;
 use crate::dtm::{DtmConfig, DtmFrame, DtmTracker, TrackState, Vertex};
 use crate::geom::{cross, pt, Affine};
-use crate::scene::{
-    figure_mask_into, place_standing, FigureSpec, Motion, Pose, Scene, SceneConfig,
-};
 use crate::segment::{Silhouette, SilhouetteConfig};
+use dtm_scene::{figure_mask_into, place_standing, FigureSpec, Motion, Pose, Scene, SceneConfig};
 
 /// A simple figure: body, arms and head (rectangles and a disc), centre `(cx, cy)`,
 /// unit `s` px.

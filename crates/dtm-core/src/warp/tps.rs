@@ -94,8 +94,8 @@ impl Kernel {
 /// A fitted thin-plate spline `ℝ² → ℝ²` (see the module documentation).
 ///
 /// ```
-/// use dtm_retarget::geom::pt;
-/// use dtm_retarget::warp::Tps;
+/// use dtm_core::geom::pt;
+/// use dtm_core::warp::Tps;
 ///
 /// let from = [pt(0.0, 0.0), pt(100.0, 0.0), pt(0.0, 100.0), pt(100.0, 100.0), pt(50.0, 50.0)];
 /// let to = [pt(0.0, 0.0), pt(100.0, 0.0), pt(0.0, 100.0), pt(100.0, 100.0), pt(60.0, 45.0)];

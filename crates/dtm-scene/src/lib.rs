@@ -197,7 +197,7 @@ impl FrameTruth {
 /// 640×480 frame then takes a few milliseconds in release builds.
 ///
 /// ```
-/// use dtm_retarget::scene::{Scene, SceneConfig};
+/// use dtm_scene::{Scene, SceneConfig};
 ///
 /// let mut cfg = SceneConfig::small_test();
 /// cfg.width = 160;
@@ -539,7 +539,7 @@ fn shadow_coverage(spec: &FigureSpec, pose: &Pose, w: u32, h: u32) -> Option<Sha
             let shift = k * (ys - py);
             for qx in x0..x1 {
                 let px = qx as f64 - shift;
-                let d = p.sd(crate::geom::pt(px, py)) * s;
+                let d = p.sd(dtm_core::geom::pt(px, py)) * s;
                 if d < pen {
                     let c = if d <= -pen { 1.0 } else { 0.5 - 0.5 * d / pen };
                     let c = (c * c * (3.0 - 2.0 * c)) as f32;
@@ -611,8 +611,8 @@ pub fn warp_fixture(
     w: u32,
     h: u32,
 ) -> (
-    Vec<crate::geom::Point>,
-    Vec<crate::geom::Point>,
+    Vec<dtm_core::geom::Point>,
+    Vec<dtm_core::geom::Point>,
     Vec<[usize; 3]>,
 ) {
     let (cols, rows) = (6usize, 10usize);
@@ -622,7 +622,7 @@ pub fn warp_fixture(
     for r in 0..rows {
         for c in 0..cols {
             let jitter = ((r * 7 + c * 13) % 5) as f64 - 2.0;
-            src.push(crate::geom::pt(
+            src.push(dtm_core::geom::pt(
                 x0 + bw * c as f64 / (cols - 1) as f64 + jitter,
                 y0 + bh * r as f64 / (rows - 1) as f64 - jitter,
             ));
@@ -631,7 +631,7 @@ pub fn warp_fixture(
     let dst = src
         .iter()
         .map(|p| {
-            crate::geom::pt(
+            dtm_core::geom::pt(
                 p.x + 0.03 * w as f64 + 0.04 * w as f64 * (p.y / (0.12 * h as f64)).sin(),
                 p.y + 0.02 * h as f64,
             )

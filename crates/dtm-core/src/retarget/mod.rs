@@ -55,9 +55,9 @@
 //!
 //! # Example
 //! ```
-//! use dtm_retarget::dtm::{DtmConfig, DtmTracker};
-//! use dtm_retarget::retarget::{RetargetConfig, Retargeter};
-//! use dtm_retarget::segment::{Silhouette, SilhouetteConfig};
+//! use dtm_core::dtm::{DtmConfig, DtmTracker};
+//! use dtm_core::retarget::{RetargetConfig, Retargeter};
+//! use dtm_core::segment::{Silhouette, SilhouetteConfig};
 //! use image::{GrayImage, Luma};
 //!
 //! // A "figure": a cross (body and arms), as a mask.

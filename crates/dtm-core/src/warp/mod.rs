@@ -341,8 +341,8 @@ pub fn border_anchor_pairs(
 /// benchmarks.
 ///
 /// ```
-/// use dtm_retarget::geom::pt;
-/// use dtm_retarget::warp::{WarpConfig, WarpMethod, Warper};
+/// use dtm_core::geom::pt;
+/// use dtm_core::warp::{WarpConfig, WarpMethod, Warper};
 /// use image::{Rgba, RgbaImage};
 ///
 /// let still = RgbaImage::from_fn(64, 48, |x, y| Rgba([(x * 4) as u8, (y * 5) as u8, 0, 255]));

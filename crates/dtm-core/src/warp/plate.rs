@@ -21,7 +21,7 @@ struct Level {
 ///
 /// ```
 /// use image::{Rgba, RgbaImage};
-/// use dtm_retarget::warp::clean_plate;
+/// use dtm_core::warp::clean_plate;
 /// // Background blue, subject (alpha 255) a red square in the middle.
 /// let still = RgbaImage::from_fn(32, 32, |x, y| {
 ///     if (12..20).contains(&x) && (12..20).contains(&y) {

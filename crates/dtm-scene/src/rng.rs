@@ -62,7 +62,7 @@ pub fn fbm(seed: u64, x: f64, y: f64, octaves: u32) -> f64 {
 /// SplitMix64: a tiny, fast, seedable pseudo-random generator (not cryptographic).
 ///
 /// ```
-/// use dtm_retarget::scene::rng::SplitMix64;
+/// use dtm_scene::rng::SplitMix64;
 /// let mut a = SplitMix64::new(7);
 /// let mut b = SplitMix64::new(7);
 /// assert_eq!(a.next_u64(), b.next_u64());

@@ -26,7 +26,7 @@ pub fn is_binary_matte(img: &RgbaImage) -> bool {
 /// result instead of the still, then apply [`sharpen_matte`] to the output.
 ///
 /// ```
-/// use dtm_retarget::warp::{sharpen_matte, soften_matte};
+/// use dtm_core::warp::{sharpen_matte, soften_matte};
 /// use image::{Rgba, RgbaImage};
 /// let still = RgbaImage::from_fn(16, 16, |x, y| {
 ///     Rgba([9, 9, 9, if (4..12).contains(&x) && (4..12).contains(&y) { 255 } else { 0 }])

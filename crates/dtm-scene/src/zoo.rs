@@ -17,7 +17,7 @@ use super::figure::{
     ShirtPattern,
 };
 use super::{backdrop_image, subject_still_on, Backdrop, Motion, Placement, SceneConfig};
-use crate::scene::RoomStyle;
+use crate::RoomStyle;
 use image::{GrayImage, RgbImage, RgbaImage};
 
 /// Frames of the empty room at the start of every zoo clip (more than the background

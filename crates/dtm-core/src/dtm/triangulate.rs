@@ -27,8 +27,8 @@ use crate::geom::{cross, pt, Point};
 ///
 /// # Example
 /// ```
-/// use dtm_retarget::dtm::triangulate;
-/// use dtm_retarget::geom::{pt, triangle_area};
+/// use dtm_core::dtm::triangulate;
+/// use dtm_core::geom::{pt, triangle_area};
 /// // An L-shaped polygon: the CDT must not bridge the notch.
 /// let poly = [pt(0.0, 0.0), pt(4.0, 0.0), pt(4.0, 1.0), pt(1.0, 1.0), pt(1.0, 3.0), pt(0.0, 3.0)];
 /// let tris = triangulate(&poly).unwrap();

@@ -11,7 +11,7 @@
 //!   by [`Pose::height_px`].
 
 use super::rng::{hash_unit, value_noise};
-use crate::geom::{pt, segment_distance, Point};
+use dtm_core::geom::{pt, segment_distance, Point};
 use image::{GrayImage, RgbImage};
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
