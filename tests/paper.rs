@@ -33,7 +33,7 @@ fn run_mode(name: &str, extra: &[&str]) -> (Vec<serde_json::Value>, serde_json::
     let out = d.join("out.mp4");
     let log = d.join("dtm.jsonl");
     let stats = d.join("stats.json");
-    let mut args = vec!["--dtm-log", s(&log), "--stats-json", s(&stats)];
+    let mut args = vec!["--dtm-log", s(&log), "--stats-json", s(&stats), "--stats"];
     args.extend_from_slice(extra);
     let o = transcode(&clip, &still, &out, &args);
     assert!(o.status.success(), "{name}: {}", stderr(&o));
