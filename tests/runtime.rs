@@ -427,8 +427,83 @@ fn stats_json_has_the_documented_shape() {
         "p50_ms",
         "p95_ms",
         "max_ms",
+        "cpu_mean_ms",
+        "cpu_p95_ms",
         "queue_high_water",
     ] {
         assert!(v["stages"][0].get(k).is_some(), "missing stages[].{k}");
     }
+}
+
+/// Spins for `busy` per item (CPU time), then passes it on.
+struct Spin {
+    busy: Duration,
+}
+
+impl Stage<Tick> for Spin {
+    fn process(&mut self, t: Tick, out: &mut Output<'_, Tick>) -> Result<(), BoxError> {
+        let start = Instant::now();
+        let mut x = 0u64;
+        while start.elapsed() < self.busy {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+        }
+        std::hint::black_box(x);
+        out.push(t);
+        Ok(())
+    }
+}
+
+#[test]
+fn cpu_time_per_stage_counts_work_and_not_sleep() {
+    let mut p = Pipeline::new(
+        "source",
+        Box::new(Counter {
+            n: 0,
+            limit: 10,
+            every: Duration::ZERO,
+        }),
+    );
+    p.stage(
+        "spin",
+        Box::new(Spin {
+            busy: Duration::from_millis(8),
+        }),
+        LinkSpec::default(),
+    );
+    p.stage(
+        "sleep",
+        Box::new(Pass {
+            fail_at: None,
+            flush_extra: false,
+            delay: Duration::from_millis(8),
+        }),
+        LinkSpec::default(),
+    );
+    p.sink(
+        "out",
+        Box::new(Collect {
+            c: Collected::default(),
+            delay: Duration::ZERO,
+            fail_at: None,
+        }),
+        LinkSpec::default(),
+    );
+    let r = p.run(&StopToken::new()).unwrap();
+    let (spin, sleep) = (r.stage("spin").unwrap(), r.stage("sleep").unwrap());
+    // Both take ≥ 8 ms of wall-clock time per item; only the spinning one uses CPU.
+    assert!(
+        spin.mean_ms >= 7.5 && sleep.mean_ms >= 7.5,
+        "{spin:?} {sleep:?}"
+    );
+    assert!(
+        spin.cpu_mean_ms >= 4.0,
+        "spinning: {} ms of CPU per item",
+        spin.cpu_mean_ms
+    );
+    assert!(
+        sleep.cpu_mean_ms < 2.0,
+        "sleeping: {} ms of CPU per item",
+        sleep.cpu_mean_ms
+    );
+    assert!(r.table().contains("cpu ms"));
 }

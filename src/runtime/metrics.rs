@@ -52,6 +52,11 @@ pub struct StageStats {
     pub p95_ms: f64,
     /// Longest processing time of an item.
     pub max_ms: f64,
+    /// Mean CPU time of the stage's own thread per item (not counting threads it
+    /// starts elsewhere, such as an encoder's), ms.
+    pub cpu_mean_ms: f64,
+    /// 95th-percentile CPU time per item, ms.
+    pub cpu_p95_ms: f64,
     /// Highest occupancy of the stage's input link.
     pub queue_high_water: usize,
     /// Why items were dropped, with counts (absent when none were).
@@ -94,12 +99,22 @@ impl RunReport {
     /// A human-readable table.
     pub fn table(&self) -> String {
         let mut s = format!(
-            "{:<16} {:>8} {:>8} {:>8} {:>9} {:>9} {:>9} {:>9} {:>6}\n",
-            "stage", "in", "out", "dropped", "mean ms", "p50 ms", "p95 ms", "max ms", "queue"
+            "{:<16} {:>8} {:>8} {:>8} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>6}\n",
+            "stage",
+            "in",
+            "out",
+            "dropped",
+            "mean ms",
+            "p50 ms",
+            "p95 ms",
+            "max ms",
+            "cpu ms",
+            "cpu p95",
+            "queue"
         );
         for st in &self.stages {
             s += &format!(
-                "{:<16} {:>8} {:>8} {:>8} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>6}\n",
+                "{:<16} {:>8} {:>8} {:>8} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>8.2} {:>8.2} {:>6}\n",
                 st.stage,
                 st.frames_in,
                 st.frames_out,
@@ -108,6 +123,8 @@ impl RunReport {
                 st.p50_ms,
                 st.p95_ms,
                 st.max_ms,
+                st.cpu_mean_ms,
+                st.cpu_p95_ms,
                 st.queue_high_water
             );
         }

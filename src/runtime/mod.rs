@@ -34,6 +34,7 @@
 //! assert_eq!(report.frames, 5);
 //! ```
 
+mod cpu;
 mod link;
 mod metrics;
 
@@ -51,6 +52,7 @@ pub use link::{link, Disconnected, LinkReceiver, LinkSender, LinkStats};
 pub use metrics::{Latency, RunReport, StageStats, Summary};
 
 use crate::config::{Checker, Validate};
+use cpu::thread_cpu_ms;
 
 /// The error type stages return; the runtime wraps it with the stage's name.
 pub type BoxError = Box<dyn std::error::Error + Send + Sync + 'static>;
@@ -358,6 +360,8 @@ fn panic_message(p: Box<dyn Any + Send>) -> String {
 #[derive(Default)]
 struct Timings {
     ms: Vec<f64>,
+    /// The thread's CPU time per item, ms.
+    cpu: Vec<f64>,
     frames_in: u64,
     frames_out: u64,
 }
@@ -489,11 +493,13 @@ impl<T: Item + Clone> Pipeline<T> {
                     while !(stop.is_stopped() || shared2.failed.load(Ordering::SeqCst) || out.gone)
                     {
                         let t0 = Instant::now();
+                        let c0 = thread_cpu_ms();
                         let Some(Some(item)) = shared2.guard(&name, || source.next()) else {
                             break;
                         };
                         let busy = t0.elapsed().saturating_sub(source.waited());
                         t.ms.push(busy.as_secs_f64() * 1e3);
+                        t.cpu.push(thread_cpu_ms() - c0);
                         out.push(item);
                     }
                     t.frames_out = out.emitted;
@@ -526,6 +532,7 @@ impl<T: Item + Clone> Pipeline<T> {
                     while let Some(item) = rx.recv() {
                         t.frames_in += 1;
                         let t0 = Instant::now();
+                        let c0 = thread_cpu_ms();
                         let blocked0 = out.blocked;
                         ok = shared2
                             .guard(&name2, || stage.process(item, &mut out))
@@ -535,6 +542,7 @@ impl<T: Item + Clone> Pipeline<T> {
                         }
                         let busy = t0.elapsed().saturating_sub(out.blocked - blocked0);
                         t.ms.push(busy.as_secs_f64() * 1e3);
+                        t.cpu.push(thread_cpu_ms() - c0);
                     }
                     drop(rx);
                     if ok {
@@ -567,10 +575,12 @@ impl<T: Item + Clone> Pipeline<T> {
                     while let Some(item) = rx.recv() {
                         t.frames_in += 1;
                         let t0 = Instant::now();
+                        let c0 = thread_cpu_ms();
                         if shared2.guard(&name2, || sink.consume(&item)).is_none() {
                             break;
                         }
                         t.ms.push(t0.elapsed().as_secs_f64() * 1e3);
+                        t.cpu.push(thread_cpu_ms() - c0);
                         t.frames_out += 1;
                         lat.push((item.seq(), item.entered().elapsed().as_secs_f64() * 1e3));
                         if k == 0 {
@@ -618,6 +628,7 @@ impl<T: Item + Clone> Pipeline<T> {
                 }
             };
             let s = Summary::of(&t.ms);
+            let cpu = Summary::of(&t.cpu);
             let link = in_stats.get(i).cloned().flatten();
             stats.push(StageStats {
                 stage: names[i].clone(),
@@ -628,6 +639,8 @@ impl<T: Item + Clone> Pipeline<T> {
                 p50_ms: s.p50,
                 p95_ms: s.p95,
                 max_ms: s.max,
+                cpu_mean_ms: cpu.mean,
+                cpu_p95_ms: cpu.p95,
                 queue_high_water: link.as_ref().map_or(0, |l| l.high_water()),
                 drop_reasons: link.as_ref().map(|l| l.drop_reasons()).unwrap_or_default(),
             });
