@@ -16,13 +16,12 @@
 //! - [`pipeline`]: assembles concrete stages from a pipeline description.
 //! - [`config`]: layered, validated configuration.
 
-pub mod camera;
 pub mod config;
-pub mod media;
 pub mod pipeline;
-pub mod runtime;
 
-// The algorithms (`crates/dtm-core`) and the ground-truth renderer (`crates/dtm-scene`),
-// under the paths the application has always used.
+// The libraries under `crates/`, under the paths the application has always used: the
+// algorithms, the ground-truth renderer, the streaming runtime, media and camera I/O.
 pub use dtm_core::{dtm, geom, retarget, segment, warp};
+pub use dtm_io::{camera, media};
+pub use dtm_runtime as runtime;
 pub use dtm_scene as scene;

@@ -6,7 +6,7 @@
 //! plain floating-point reference in the tests.
 //!
 //! ```
-//! use dtm_retarget::camera::convert::{rgb_to_yuyv_into, yuyv_to_rgb_into};
+//! use dtm_io::camera::convert::{rgb_to_yuyv_into, yuyv_to_rgb_into};
 //! let rgb = image::RgbImage::from_pixel(4, 2, image::Rgb([200, 100, 50]));
 //! let mut yuyv = Vec::new();
 //! rgb_to_yuyv_into(&rgb, &mut yuyv);

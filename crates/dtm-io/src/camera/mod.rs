@@ -18,8 +18,8 @@ use std::time::{Duration, Instant};
 use image::RgbImage;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{Checker, Validate};
 use crate::media::{FrameSource, MediaError, Rational, StreamInfo, Timing};
+use dtm_core::config::{Checker, Validate};
 
 pub use paced::PacedSource;
 pub use vcam::{VirtualCamera, VirtualFormat};

@@ -22,7 +22,7 @@ impl Pattern {
     /// Parses a pattern; exactly one directive is required.
     ///
     /// ```
-    /// use dtm_retarget::media::Pattern;
+    /// use dtm_io::media::Pattern;
     /// let p = Pattern::parse("out/%05d.png").unwrap();
     /// assert_eq!(p.path(42).to_str(), Some("out/00042.png"));
     /// assert!(Pattern::parse("out/frame.png").is_err());

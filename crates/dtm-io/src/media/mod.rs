@@ -265,7 +265,7 @@ pub fn open_writer(
     }
 }
 
-use crate::config::{Checker, Validate};
+use dtm_core::config::{Checker, Validate};
 
 /// Input parameters (`[input]`).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -373,7 +373,7 @@ impl Validate for EncoderConfig {
 pub enum BackgroundMode {
     /// The still's own background, in place: the warped subject is composited over a
     /// clean plate of the still (its subject filled from the surrounding background,
-    /// [`crate::warp::clean_plate`]), so a moved limb leaves no ghost.
+    /// [`dtm_core::warp::clean_plate`]), so a moved limb leaves no ghost.
     #[default]
     Still,
     /// A solid colour (`output.background_rgb`).

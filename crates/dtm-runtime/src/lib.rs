@@ -8,7 +8,7 @@
 //! has (so files stay playable), and is returned naming its stage.
 //!
 //! ```
-//! use dtm_retarget::runtime::*;
+//! use dtm_runtime::*;
 //! #[derive(Clone)]
 //! struct N(u64, std::time::Instant);
 //! impl Item for N {
@@ -51,8 +51,8 @@ use serde::{Deserialize, Serialize};
 pub use link::{link, Disconnected, LinkReceiver, LinkSender, LinkStats};
 pub use metrics::{Latency, RunReport, StageStats, Summary};
 
-use crate::config::{Checker, Validate};
 use cpu::thread_cpu_ms;
+use dtm_core::config::{Checker, Validate};
 
 /// The error type stages return; the runtime wraps it with the stage's name.
 pub type BoxError = Box<dyn std::error::Error + Send + Sync + 'static>;
