@@ -11,6 +11,8 @@ DTM_VTEST=$(scripts/fetch-footage.sh)
 export DTM_VTEST DTM_REQUIRE_FOOTAGE=1
 cargo test --workspace --all-targets "$@"
 cargo test --workspace --doc
+# Without the preview window (the `window` feature, on by default), it still builds.
+cargo check --workspace --no-default-features --all-targets
 step() {
   local t0=$SECONDS
   "$@"

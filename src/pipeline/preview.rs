@@ -6,6 +6,7 @@
 //! quits (closing the window too).
 
 use std::sync::Arc;
+#[cfg(feature = "window")]
 use std::time::Instant;
 
 use super::live::{Controls, PreviewSlot, View};
@@ -17,6 +18,9 @@ pub enum PreviewError {
     /// No window could be opened.
     #[error("cannot open the preview window (is DISPLAY set to a running X server?): {0}")]
     Open(String),
+    /// This build has no window.
+    #[error("this build has no preview window (it was built without the `window` feature)")]
+    NotBuilt,
 }
 
 /// What the heads-up line shows.
@@ -207,20 +211,6 @@ pub fn draw_text(
     }
 }
 
-/// The window, on the main thread.
-pub struct Preview {
-    window: minifb::Window,
-    slot: Arc<PreviewSlot>,
-    controls: Arc<Controls>,
-    buf: Vec<u32>,
-    size: (usize, usize),
-    last: Option<Frame>,
-    hud: Hud,
-    last_tick: Instant,
-    last_received: u64,
-    shown: u64,
-}
-
 /// What the user asked for in the window.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PreviewEvent {
@@ -230,104 +220,154 @@ pub enum PreviewEvent {
     Quit,
 }
 
-impl Preview {
-    /// Opens a window of `width × height` (it can be resized; the picture keeps its
-    /// aspect ratio).
-    pub fn open(
-        title: &str,
-        width: u32,
-        height: u32,
+#[cfg(feature = "window")]
+pub use window::Preview;
+
+#[cfg(feature = "window")]
+mod window {
+    use super::*;
+
+    /// The window, on the main thread.
+    pub struct Preview {
+        window: minifb::Window,
         slot: Arc<PreviewSlot>,
         controls: Arc<Controls>,
-    ) -> Result<Self, PreviewError> {
-        let opts = minifb::WindowOptions {
-            resize: true,
-            scale_mode: minifb::ScaleMode::AspectRatioStretch,
-            ..minifb::WindowOptions::default()
-        };
-        let mut window = minifb::Window::new(title, width as usize, height as usize, opts)
-            .map_err(|e| PreviewError::Open(e.to_string()))?;
-        // The pipeline paces the window, not minifb.
-        window.set_target_fps(0);
-        let (w, h) = (width as usize, height as usize);
-        let mut buf = vec![0x202020u32; w * h];
-        draw_text(
-            &mut buf,
-            w,
-            h,
-            4,
-            4,
-            "WAITING FOR FRAMES",
-            (h / 240).clamp(1, 4),
-        );
-        let _ = window.update_with_buffer(&buf, w, h);
-        Ok(Self {
-            window,
-            slot,
-            controls,
-            buf,
-            size: (w, h),
-            last: None,
-            hud: Hud::default(),
-            last_tick: Instant::now(),
-            last_received: 0,
-            shown: 0,
-        })
+        buf: Vec<u32>,
+        size: (usize, usize),
+        last: Option<Frame>,
+        hud: Hud,
+        last_tick: Instant,
+        last_received: u64,
+        shown: u64,
     }
 
-    /// Frames drawn so far.
-    pub fn shown(&self) -> u64 {
-        self.shown
-    }
-
-    /// Handles keys and shows the newest frame; call it often from the main thread.
-    pub fn tick(&mut self) -> PreviewEvent {
-        if !self.window.is_open() {
-            return PreviewEvent::Quit;
-        }
-        use minifb::{Key, KeyRepeat};
-        let mut redraw = false;
-        for k in self.window.get_keys_pressed(KeyRepeat::No) {
-            match k {
-                Key::Q | Key::Escape => return PreviewEvent::Quit,
-                Key::V | Key::Tab => {
-                    self.slot.toggle_view();
-                    redraw = true;
-                }
-                Key::B => self.controls.relearn_background(),
-                Key::R => self.controls.recapture_reference(),
-                _ => {}
-            }
-        }
-        let now = Instant::now();
-        let dt = now.duration_since(self.last_tick).as_secs_f64();
-        if dt >= 0.5 {
-            let received = self.slot.received();
-            let fps = (received - self.last_received) as f64 / dt;
-            self.hud.fps = if self.hud.fps == 0.0 {
-                fps
-            } else {
-                0.5 * self.hud.fps + 0.5 * fps
+    impl Preview {
+        /// Opens a window of `width × height` (it can be resized; the picture keeps its
+        /// aspect ratio).
+        pub fn open(
+            title: &str,
+            width: u32,
+            height: u32,
+            slot: Arc<PreviewSlot>,
+            controls: Arc<Controls>,
+        ) -> Result<Self, PreviewError> {
+            let opts = minifb::WindowOptions {
+                resize: true,
+                scale_mode: minifb::ScaleMode::AspectRatioStretch,
+                ..minifb::WindowOptions::default()
             };
-            self.last_received = received;
-            self.last_tick = now;
+            let mut window = minifb::Window::new(title, width as usize, height as usize, opts)
+                .map_err(|e| PreviewError::Open(e.to_string()))?;
+            // The pipeline paces the window, not minifb.
+            window.set_target_fps(0);
+            let (w, h) = (width as usize, height as usize);
+            let mut buf = vec![0x202020u32; w * h];
+            draw_text(
+                &mut buf,
+                w,
+                h,
+                4,
+                4,
+                "WAITING FOR FRAMES",
+                (h / 240).clamp(1, 4),
+            );
+            let _ = window.update_with_buffer(&buf, w, h);
+            Ok(Self {
+                window,
+                slot,
+                controls,
+                buf,
+                size: (w, h),
+                last: None,
+                hud: Hud::default(),
+                last_tick: Instant::now(),
+                last_received: 0,
+                shown: 0,
+            })
         }
-        if let Some(f) = self.slot.take() {
-            self.hud.latency_ms = f.entered.elapsed().as_secs_f64() * 1e3;
-            self.hud.skipped = self.slot.received().saturating_sub(self.shown + 1);
-            self.last = Some(f);
-            redraw = true;
+
+        /// Frames drawn so far.
+        pub fn shown(&self) -> u64 {
+            self.shown
         }
-        match (&self.last, redraw) {
-            (Some(f), true) => {
-                self.size = compose(f, self.slot.view(), Some(&self.hud), &mut self.buf);
-                self.shown += 1;
-                let (w, h) = self.size;
-                let _ = self.window.update_with_buffer(&self.buf, w, h);
+
+        /// Handles keys and shows the newest frame; call it often from the main thread.
+        pub fn tick(&mut self) -> PreviewEvent {
+            if !self.window.is_open() {
+                return PreviewEvent::Quit;
             }
-            _ => self.window.update(),
+            use minifb::{Key, KeyRepeat};
+            let mut redraw = false;
+            for k in self.window.get_keys_pressed(KeyRepeat::No) {
+                match k {
+                    Key::Q | Key::Escape => return PreviewEvent::Quit,
+                    Key::V | Key::Tab => {
+                        self.slot.toggle_view();
+                        redraw = true;
+                    }
+                    Key::B => self.controls.relearn_background(),
+                    Key::R => self.controls.recapture_reference(),
+                    _ => {}
+                }
+            }
+            let now = Instant::now();
+            let dt = now.duration_since(self.last_tick).as_secs_f64();
+            if dt >= 0.5 {
+                let received = self.slot.received();
+                let fps = (received - self.last_received) as f64 / dt;
+                self.hud.fps = if self.hud.fps == 0.0 {
+                    fps
+                } else {
+                    0.5 * self.hud.fps + 0.5 * fps
+                };
+                self.last_received = received;
+                self.last_tick = now;
+            }
+            if let Some(f) = self.slot.take() {
+                self.hud.latency_ms = f.entered.elapsed().as_secs_f64() * 1e3;
+                self.hud.skipped = self.slot.received().saturating_sub(self.shown + 1);
+                self.last = Some(f);
+                redraw = true;
+            }
+            match (&self.last, redraw) {
+                (Some(f), true) => {
+                    self.size = compose(f, self.slot.view(), Some(&self.hud), &mut self.buf);
+                    self.shown += 1;
+                    let (w, h) = self.size;
+                    let _ = self.window.update_with_buffer(&self.buf, w, h);
+                }
+                _ => self.window.update(),
+            }
+            PreviewEvent::Continue
         }
-        PreviewEvent::Continue
+    }
+}
+
+/// Without the `window` feature there is no window: opening one is an error.
+#[cfg(not(feature = "window"))]
+pub struct Preview;
+
+#[cfg(not(feature = "window"))]
+impl Preview {
+    /// Always [`PreviewError::NotBuilt`].
+    pub fn open(
+        _title: &str,
+        _width: u32,
+        _height: u32,
+        _slot: Arc<PreviewSlot>,
+        _controls: Arc<Controls>,
+    ) -> Result<Self, PreviewError> {
+        Err(PreviewError::NotBuilt)
+    }
+
+    /// Frames shown: none.
+    pub fn shown(&self) -> u64 {
+        0
+    }
+
+    /// Nothing to show: quit.
+    pub fn tick(&mut self) -> PreviewEvent {
+        PreviewEvent::Quit
     }
 }
 
