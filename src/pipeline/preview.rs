@@ -373,6 +373,8 @@ impl Preview {
 
 #[cfg(test)]
 mod tests {
+    use std::time::Instant;
+
     use super::*;
     use crate::media::{Rational, Timing};
     use image::{RgbImage, RgbaImage};
