@@ -50,6 +50,65 @@ impl SubjectPose {
     }
 }
 
+/// The anchors of the least-squares transfer: one triangle per connected component of
+/// the mesh (the root's own, else the component's largest now), sorted; and the
+/// vertices in no triangle.
+fn component_anchors(
+    tris: &[[usize; 3]],
+    pnow: &[Point],
+    n: usize,
+    root: Option<usize>,
+) -> (Vec<usize>, Vec<usize>) {
+    let area_now = |t: &[usize; 3]| cross(&pnow[t[0]], &pnow[t[1]], &pnow[t[2]]);
+    let mut parent: Vec<usize> = (0..n).collect();
+    let mut used = vec![false; n];
+    for t in tris {
+        for &v in t {
+            used[v] = true;
+        }
+        let (a, b, c) = (
+            find(&mut parent, t[0]),
+            find(&mut parent, t[1]),
+            find(&mut parent, t[2]),
+        );
+        parent[b] = a;
+        let c = find(&mut parent, c);
+        parent[c] = a;
+    }
+    let mut comp_anchor: HashMap<usize, usize> = HashMap::new();
+    for (k, t) in tris.iter().enumerate() {
+        let c = find(&mut parent, t[0]);
+        let cur = comp_anchor.get(&c).copied();
+        let better = match cur {
+            None => true,
+            Some(o) => Some(o) != root && (Some(k) == root || area_now(t) > area_now(&tris[o])),
+        };
+        if better {
+            comp_anchor.insert(c, k);
+        }
+    }
+    let mut anchor_tris: Vec<usize> = comp_anchor.values().copied().collect();
+    anchor_tris.sort_unstable();
+    let isolated: Vec<usize> = (0..n).filter(|&v| !used[v]).collect();
+    (anchor_tris, isolated)
+}
+
+/// One frame's vertices (indices shared by all four slices) and triangles, as
+/// [`Retargeter::update`] prepares them for its steps.
+#[derive(Clone, Copy)]
+struct FrameData<'a> {
+    /// Vertex ids.
+    ids: &'a [u32],
+    /// Triangles, as vertex indices.
+    tris: &'a [[usize; 3]],
+    /// The performer's vertices in the reference frame.
+    p0: &'a [Point],
+    /// The performer's vertices now.
+    pnow: &'a [Point],
+    /// The subject's vertices in the still.
+    s0: &'a [Point],
+}
+
 /// What is known of a live vertex.
 #[derive(Clone, Copy, Debug)]
 struct Live {
@@ -544,6 +603,13 @@ impl Retargeter {
         if self.cfg.smoothing == Smoothing::OneEuro {
             self.smooth(frame, &tri_src, &tris, &p0, &pnow, root, &mut lin, &mut tr);
         }
+        let d = FrameData {
+            ids: &ids,
+            tris: &tris,
+            p0: &p0,
+            pnow: &pnow,
+            s0: &s0,
+        };
         // 4b. The paper's transfer (decompose.rs) replaces steps 5–8.
         'transfer: {
             if let (Transfer::Decomposition, Some(r)) = (self.cfg.transfer, root) {
@@ -562,223 +628,16 @@ impl Retargeter {
 
             // 5. Least squares: every edge of every triangle follows its triangle's linear
             //    motion; the root node (one anchor per connected component) follows k·T.
-            let mut parent: Vec<usize> = (0..n).collect();
-            let mut used = vec![false; n];
-            for t in &tris {
-                for &v in t {
-                    used[v] = true;
-                }
-                let (a, b, c) = (
-                    find(&mut parent, t[0]),
-                    find(&mut parent, t[1]),
-                    find(&mut parent, t[2]),
-                );
-                parent[b] = a;
-                let c = find(&mut parent, c);
-                parent[c] = a;
-            }
-            let mut comp_anchor: HashMap<usize, usize> = HashMap::new();
-            for (k, t) in tris.iter().enumerate() {
-                let c = find(&mut parent, t[0]);
-                let cur = comp_anchor.get(&c).copied();
-                let better = match cur {
-                    None => true,
-                    Some(o) => {
-                        Some(o) != root && (Some(k) == root || area_now(t) > area_now(&tris[o]))
-                    }
-                };
-                if better {
-                    comp_anchor.insert(c, k);
-                }
-            }
-            let mut anchor_tris: Vec<usize> = comp_anchor.values().copied().collect();
-            anchor_tris.sort_unstable();
-            let anchors: Vec<[usize; 3]> = anchor_tris.iter().map(|&k| tris[k]).collect();
-            let isolated: Vec<usize> = (0..n).filter(|&v| !used[v]).collect();
-            // Slivers have unreliable motions: each triangle's edges are weighted by its
-            // shape quality in the reference frame (any weights keep whole-body affine
-            // motions exact: the residual is then zero). Not by its quality now: a triangle
-            // squeezed by a vertex sliding along the outline is the one whose motion
-            // cancels its neighbour's stretch.
-            let weights: Vec<f64> = tris
-                .iter()
-                .map(|t| quality(&tri_pts(&p0, t)).max(MIN_TRIANGLE_WEIGHT))
-                .collect();
-            // The whole-body prior: each vertex also follows the body's robust affine
-            // motion plus its own deviation from it (× k), with a weight that falls with
-            // that deviation (docs/RETARGET.md). An identity motion skips it (its fit is the
-            // identity only up to rounding).
-            let mut closeness = Vec::new();
-            let whole = if self.cfg.whole_body_prior > 0.0 && p0 != pnow {
-                Affine::fit_robust(
-                    &p0,
-                    &pnow,
-                    &[],
-                    self.cfg.whole_body_prior_scale_frac_size * self.performer_size,
-                    WHOLE_BODY_ROUNDS,
-                    &mut closeness,
-                )
-            } else {
-                None
-            };
-            if whole.is_none() {
-                closeness.clear();
-            }
-            let solver = Solver::new(
-                n,
-                &tris,
-                &weights,
-                &anchors,
-                &isolated,
-                self.cfg.whole_body_prior,
-                &closeness,
-            );
-            let kt = tr * self.k;
-            let mut rhs = DMatrix::<f64>::zeros(n, 2);
-            for ((t, a), &wt) in tris.iter().zip(&lin).zip(&weights) {
-                let g = (a - Matrix2::identity()) * wt;
-                if g == Matrix2::zeros() {
-                    continue;
-                }
-                for e in 0..3 {
-                    let (i, j) = (t[e], t[(e + 1) % 3]);
-                    let d = g * (s0[j] - s0[i]);
-                    rhs[(j, 0)] += d.x;
-                    rhs[(j, 1)] += d.y;
-                    rhs[(i, 0)] -= d.x;
-                    rhs[(i, 1)] -= d.y;
-                }
-            }
-            for &k in &anchor_tris {
-                let shift = if Some(k) == root {
-                    kt
-                } else {
-                    translation(&tris[k]) * self.k
-                };
-                if shift == Vector2::zeros() || !(shift.x.is_finite() && shift.y.is_finite()) {
-                    continue;
-                }
-                for &v in &tris[k] {
-                    rhs[(v, 0)] += solver.weight / 3.0 * shift.x;
-                    rhs[(v, 1)] += solver.weight / 3.0 * shift.y;
-                }
-            }
-            if let Some(whole) = whole {
-                let (cp, cs) = match root {
-                    Some(r) => (
-                        centroid3(&tri_pts(&p0, &tris[r])),
-                        centroid3(&tri_pts(&s0, &tris[r])),
-                    ),
-                    None => (pt(0.0, 0.0), pt(0.0, 0.0)),
-                };
-                let tw = (whole.apply(&cp) - cp) * self.k;
-                for i in 0..n {
-                    let d = tw
-                        + (whole.a - Matrix2::identity()) * (s0[i] - cs)
-                        + (pnow[i] - whole.apply(&p0[i])) * self.k;
-                    if d.x.is_finite() && d.y.is_finite() {
-                        rhs[(i, 0)] += solver.prior[i] * d.x;
-                        rhs[(i, 1)] += solver.prior[i] * d.y;
-                    }
-                }
-            }
-            for &v in &isolated {
-                rhs[(v, 0)] = kt.x;
-                rhs[(v, 1)] = kt.y;
-            }
-            let disp = solver.chol.as_ref().map(|c| c.solve(&rhs));
-            let root_affine = root
-                .map(|r| (lin[r], centroid3(&tri_pts(&s0, &tris[r]))))
-                .unwrap_or((Matrix2::identity(), pt(0.0, 0.0)));
-            for i in 0..n {
-                let d = match &disp {
-                    Some(d) if d[(i, 0)].is_finite() && d[(i, 1)].is_finite() => {
-                        Vector2::new(d[(i, 0)], d[(i, 1)])
-                    }
-                    _ => {
-                        // Fallback (singular system): the root triangle's affine motion.
-                        let (a, c) = root_affine;
-                        kt + (a - Matrix2::identity()) * (s0[i] - c)
-                    }
-                };
-                let mut q = s0[i] + d;
-                if !finite(&q) {
-                    q = s0[i];
-                }
-                self.pose.now.push(q);
-            }
-            // 6. The lower limbs turn about their hips (limbs.rs), relative to the motion of
-            //    the body without its branches (limbs and head).
-            let limbs = self.cfg.lower_limb_pivot > 0.0 && self.cfg.smoothing == Smoothing::None;
-            if let (true, Some(r), false) = (limbs, root, p0 == pnow) {
-                branches_into(&tris, &mut self.branch_scratch, &mut self.branches);
-                self.core_weight.clear();
-                self.core_weight.resize(n, 1.0);
-                for b in &self.branches {
-                    for &v in &b.verts {
-                        self.core_weight[v] = 0.0;
-                    }
-                }
-                let core = Affine::fit_robust(
-                    &p0,
-                    &pnow,
-                    &self.core_weight,
-                    self.cfg.whole_body_prior_scale_frac_size * self.performer_size,
-                    WHOLE_BODY_ROUNDS,
-                    &mut self.core_closeness,
-                );
-                let (cp, cs) = (
-                    centroid3(&tri_pts(&p0, &tris[r])),
-                    centroid3(&tri_pts(&s0, &tris[r])),
-                );
-                if let Some(core) = core {
-                    let body = BodyMotion {
-                        a: core.a,
-                        t: core.t,
-                        tw: (core.apply(&cp) - cp) * self.k,
-                        cs,
-                    };
-                    for b in &self.branches {
-                        let [ca, cb] = b.chord;
-                        if 0.5 * (p0[ca].y + p0[cb].y) > cp.y {
-                            place_about_hip(
-                                b,
-                                &p0,
-                                &pnow,
-                                &s0,
-                                &body,
-                                self.k,
-                                self.cfg.lower_limb_pivot,
-                                &mut self.pose.now,
-                            );
-                        }
-                    }
-                }
-            }
-            // 7. The outline follows the performer's along the ring (ring.rs): born vertices
-            //    from the performer's outline now, reference vertices a little towards their
-            //    ring neighbours' motion.
-            let ring = (self.cfg.born_vertex_blend > 0.0 || self.cfg.ring_blend > 0.0)
-                && self.cfg.smoothing == Smoothing::None
-                && p0 != pnow;
-            if ring {
-                self.is_ref.clear();
-                self.is_ref
-                    .extend(ids.iter().map(|id| self.subject.positions.contains_key(id)));
-                let frame = RingFrame::new(&self.is_ref, &p0, &pnow, &s0);
-                follow_ring(
-                    &frame,
-                    self.cfg.born_vertex_blend,
-                    self.cfg.ring_blend,
-                    &mut self.pose.now,
-                    &mut self.ring_scratch,
-                );
-            }
+            self.least_squares(&d, &lin, root, tr);
+            // 6. The lower limbs turn about their hips (limbs.rs).
+            self.turn_legs(&d, root);
+            // 7. The outline follows the performer's along the ring (ring.rs).
+            self.follow_outline(&d);
             // 8. The body parts move as similarities (parts.rs).
-            if self.cfg.part_rigidity > 0.0 && p0 != pnow {
+            if self.cfg.part_rigidity > 0.0 && d.p0 != d.pnow {
                 rigid_parts(
-                    &tris,
-                    &s0,
+                    d.tris,
+                    d.s0,
                     &mut self.pose.now,
                     self.cfg.part_rigidity,
                     &mut self.part_scratch,
@@ -814,6 +673,218 @@ impl Retargeter {
         self.pose.triangles = tris.clone();
         self.prev = Some((self.pose.ids.clone(), pnow, p0, tris));
         &self.pose
+    }
+
+    /// Step 5 of [`Retargeter::update`]: the least-squares transfer into `pose.now`.
+    fn least_squares(
+        &mut self,
+        d: &FrameData<'_>,
+        lin: &[Matrix2<f64>],
+        root: Option<usize>,
+        tr: Vector2<f64>,
+    ) {
+        let FrameData {
+            tris, p0, pnow, s0, ..
+        } = *d;
+        let n = s0.len();
+        let tri_pts = |v: &[Point], t: &[usize; 3]| [v[t[0]], v[t[1]], v[t[2]]];
+        let translation =
+            |t: &[usize; 3]| centroid3(&tri_pts(pnow, t)) - centroid3(&tri_pts(p0, t));
+        let (anchor_tris, isolated) = component_anchors(tris, pnow, n, root);
+        let anchors: Vec<[usize; 3]> = anchor_tris.iter().map(|&k| tris[k]).collect();
+        // Slivers have unreliable motions: each triangle's edges are weighted by its
+        // shape quality in the reference frame (any weights keep whole-body affine
+        // motions exact: the residual is then zero). Not by its quality now: a triangle
+        // squeezed by a vertex sliding along the outline is the one whose motion
+        // cancels its neighbour's stretch.
+        let weights: Vec<f64> = tris
+            .iter()
+            .map(|t| quality(&tri_pts(&p0, t)).max(MIN_TRIANGLE_WEIGHT))
+            .collect();
+        // The whole-body prior: each vertex also follows the body's robust affine
+        // motion plus its own deviation from it (× k), with a weight that falls with
+        // that deviation (docs/RETARGET.md). An identity motion skips it (its fit is the
+        // identity only up to rounding).
+        let mut closeness = Vec::new();
+        let whole = if self.cfg.whole_body_prior > 0.0 && p0 != pnow {
+            Affine::fit_robust(
+                &p0,
+                &pnow,
+                &[],
+                self.cfg.whole_body_prior_scale_frac_size * self.performer_size,
+                WHOLE_BODY_ROUNDS,
+                &mut closeness,
+            )
+        } else {
+            None
+        };
+        if whole.is_none() {
+            closeness.clear();
+        }
+        let solver = Solver::new(
+            n,
+            &tris,
+            &weights,
+            &anchors,
+            &isolated,
+            self.cfg.whole_body_prior,
+            &closeness,
+        );
+        let kt = tr * self.k;
+        let mut rhs = DMatrix::<f64>::zeros(n, 2);
+        for ((t, a), &wt) in tris.iter().zip(lin).zip(&weights) {
+            let g = (a - Matrix2::identity()) * wt;
+            if g == Matrix2::zeros() {
+                continue;
+            }
+            for e in 0..3 {
+                let (i, j) = (t[e], t[(e + 1) % 3]);
+                let d = g * (s0[j] - s0[i]);
+                rhs[(j, 0)] += d.x;
+                rhs[(j, 1)] += d.y;
+                rhs[(i, 0)] -= d.x;
+                rhs[(i, 1)] -= d.y;
+            }
+        }
+        for &k in &anchor_tris {
+            let shift = if Some(k) == root {
+                kt
+            } else {
+                translation(&tris[k]) * self.k
+            };
+            if shift == Vector2::zeros() || !(shift.x.is_finite() && shift.y.is_finite()) {
+                continue;
+            }
+            for &v in &tris[k] {
+                rhs[(v, 0)] += solver.weight / 3.0 * shift.x;
+                rhs[(v, 1)] += solver.weight / 3.0 * shift.y;
+            }
+        }
+        if let Some(whole) = whole {
+            let (cp, cs) = match root {
+                Some(r) => (
+                    centroid3(&tri_pts(&p0, &tris[r])),
+                    centroid3(&tri_pts(&s0, &tris[r])),
+                ),
+                None => (pt(0.0, 0.0), pt(0.0, 0.0)),
+            };
+            let tw = (whole.apply(&cp) - cp) * self.k;
+            for i in 0..n {
+                let d = tw
+                    + (whole.a - Matrix2::identity()) * (s0[i] - cs)
+                    + (pnow[i] - whole.apply(&p0[i])) * self.k;
+                if d.x.is_finite() && d.y.is_finite() {
+                    rhs[(i, 0)] += solver.prior[i] * d.x;
+                    rhs[(i, 1)] += solver.prior[i] * d.y;
+                }
+            }
+        }
+        for &v in &isolated {
+            rhs[(v, 0)] = kt.x;
+            rhs[(v, 1)] = kt.y;
+        }
+        let disp = solver.chol.as_ref().map(|c| c.solve(&rhs));
+        let root_affine = root
+            .map(|r| (lin[r], centroid3(&tri_pts(&s0, &tris[r]))))
+            .unwrap_or((Matrix2::identity(), pt(0.0, 0.0)));
+        for i in 0..n {
+            let d = match &disp {
+                Some(d) if d[(i, 0)].is_finite() && d[(i, 1)].is_finite() => {
+                    Vector2::new(d[(i, 0)], d[(i, 1)])
+                }
+                _ => {
+                    // Fallback (singular system): the root triangle's affine motion.
+                    let (a, c) = root_affine;
+                    kt + (a - Matrix2::identity()) * (s0[i] - c)
+                }
+            };
+            let mut q = s0[i] + d;
+            if !finite(&q) {
+                q = s0[i];
+            }
+            self.pose.now.push(q);
+        }
+    }
+
+    /// Step 6: the lower limbs turn about their hips (limbs.rs), relative to the motion
+    /// of the body without its branches (limbs and head).
+    fn turn_legs(&mut self, d: &FrameData<'_>, root: Option<usize>) {
+        let FrameData {
+            tris, p0, pnow, s0, ..
+        } = *d;
+        let n = s0.len();
+        let tri_pts = |v: &[Point], t: &[usize; 3]| [v[t[0]], v[t[1]], v[t[2]]];
+        let limbs = self.cfg.lower_limb_pivot > 0.0 && self.cfg.smoothing == Smoothing::None;
+        if let (true, Some(r), false) = (limbs, root, p0 == pnow) {
+            branches_into(&tris, &mut self.branch_scratch, &mut self.branches);
+            self.core_weight.clear();
+            self.core_weight.resize(n, 1.0);
+            for b in &self.branches {
+                for &v in &b.verts {
+                    self.core_weight[v] = 0.0;
+                }
+            }
+            let core = Affine::fit_robust(
+                &p0,
+                &pnow,
+                &self.core_weight,
+                self.cfg.whole_body_prior_scale_frac_size * self.performer_size,
+                WHOLE_BODY_ROUNDS,
+                &mut self.core_closeness,
+            );
+            let (cp, cs) = (
+                centroid3(&tri_pts(&p0, &tris[r])),
+                centroid3(&tri_pts(&s0, &tris[r])),
+            );
+            if let Some(core) = core {
+                let body = BodyMotion {
+                    a: core.a,
+                    t: core.t,
+                    tw: (core.apply(&cp) - cp) * self.k,
+                    cs,
+                };
+                for b in &self.branches {
+                    let [ca, cb] = b.chord;
+                    if 0.5 * (p0[ca].y + p0[cb].y) > cp.y {
+                        place_about_hip(
+                            b,
+                            &p0,
+                            &pnow,
+                            &s0,
+                            &body,
+                            self.k,
+                            self.cfg.lower_limb_pivot,
+                            &mut self.pose.now,
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// Step 7: the outline follows the performer's along the ring (ring.rs): born
+    /// vertices from the performer's outline now, reference vertices a little towards
+    /// their ring neighbours' motion.
+    fn follow_outline(&mut self, d: &FrameData<'_>) {
+        let FrameData {
+            ids, p0, pnow, s0, ..
+        } = *d;
+        let ring = (self.cfg.born_vertex_blend > 0.0 || self.cfg.ring_blend > 0.0)
+            && self.cfg.smoothing == Smoothing::None
+            && p0 != pnow;
+        if ring {
+            self.is_ref.clear();
+            self.is_ref
+                .extend(ids.iter().map(|id| self.subject.positions.contains_key(id)));
+            let frame = RingFrame::new(&self.is_ref, &p0, &pnow, &s0);
+            follow_ring(
+                &frame,
+                self.cfg.born_vertex_blend,
+                self.cfg.ring_blend,
+                &mut self.pose.now,
+                &mut self.ring_scratch,
+            );
+        }
     }
 
     /// Decomposes each triangle's motion (4.1), filters the parameters, recomposes.
