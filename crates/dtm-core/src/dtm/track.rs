@@ -4,10 +4,11 @@
 //! Per frame, while tracking:
 //! 1. critical points of the new contour (all pseudo critical points are the
 //!    measurement candidates);
-//! 2. each vertex is predicted by the mean of the last affine motions of the
+//! 2. `predict`: each vertex is predicted by the mean of the last affine motions of the
 //!    triangles that share it (on the first tracked frame: the silhouette's centroid
 //!    shift), corrected by the centroid shift while the body moves as a whole;
-//! 3. measurements (beyond the paper): each vertex's contour neighbourhood in the
+//! 3. `measure_by_patches` then `measure_by_eq2` (`dtm.measurement = "eq2"`: Eq. 2
+//!    alone). The measurements (beyond the paper): each vertex's contour neighbourhood in the
 //!    previous frame is laid onto the new contour by ICP from the prediction, then
 //!    again from the median translation of its nearest vertices; the vertices this
 //!    cannot place fall back to Eq. 2: all (vertex, candidate) pairs inside the search
@@ -16,18 +17,18 @@
 //!    point (`measured = false`); while the body moves as a whole, a vertex on a
 //!    straight stretch takes the body's motion along the stretch (the slide
 //!    correction);
-//! 4. the vertices' contour indices must stay in cyclic order (otherwise the polygon
+//! 4. `fix_order`: the vertices' contour indices must stay in cyclic order (otherwise the polygon
 //!    folds): the longest cyclically increasing subsequence is kept, the others are
 //!    put back on the contour between their neighbours (or dropped if there is no room);
-//!    then the rigid snap (beyond the paper): while the silhouette is the reference
+//!    then `snap_rigid` (beyond the paper): while the silhouette is the reference
 //!    one translated (or scaled and turned, from the two outlines' moments) and the
 //!    moved reference vertices lie on the new outline, every vertex takes its moved
 //!    reference position and step 5 is skipped (nothing is born or dies);
-//! 5. update: the critical values are recomputed over the union of the tracked
+//! 5. `update_by_critical_value`: the critical values are recomputed over the union of the tracked
 //!    vertices and the unclaimed critical points, in contour order, and the
 //!    Visvalingam–Whyatt decimation removes the insignificant ones, with hysteresis
 //!    (`death_factor`, `birth_factor`); births and deaths are recorded;
-//! 6. the triangles are kept if the polygon is still simple and no triangle flipped;
+//! 6. `finish_track`: the triangles are kept if the polygon is still simple and no triangle flipped;
 //!    otherwise (and after births/deaths) the polygon is made simple and
 //!    re-triangulated. Vertex identities persist through re-triangulation.
 
@@ -42,8 +43,6 @@ use crate::geom::{cross, finite, pt, segment_distance, triangle_area, Affine, Po
 use crate::segment::Silhouette;
 
 const NONE: usize = usize::MAX;
-/// Whether staying on the contour competes with the candidates in Eq. 2.
-const STAY_OPTION: bool = false;
 
 /// Contour-patch measurement (beyond the paper, see docs/DTM.md): half-length of the
 /// patch around a vertex, in contour steps.
@@ -831,7 +830,6 @@ impl DtmTracker {
 
     fn track(&mut self, s: &Silhouette, reacquire: bool) {
         let contour = &s.contour;
-        let n = contour.len();
         critical_points_into(contour, &self.cfg, &mut self.cs, &mut self.cp);
         if self.ring.len() < 3 || self.tris.is_empty() {
             self.reinitialise(s);
@@ -841,7 +839,49 @@ impl DtmTracker {
         let size = contour_area(contour).sqrt();
         let m = self.ring.len();
 
-        // 1. Prediction.
+        // 2. Prediction.
+        self.predict(contour, size, reacquire);
+        // 3. Measurements: contour patches, then Eq. 2 for the rest.
+        let frac = if reacquire {
+            self.cfg.reacquire_radius_frac_size
+        } else {
+            self.cfg.search_radius_frac_size
+        };
+        let radius = frac * size;
+        let r2 = radius * radius;
+        let patches = self.measure_by_patches(contour, size, radius, reacquire);
+        let mut counts = self.measure_by_eq2(contour, thr, r2, reacquire);
+
+        // 4. Cyclic order of the contour indices.
+        self.fix_order(contour);
+        // 4b. The silhouette is the reference one moved as a whole: every vertex takes
+        //     its moved reference position, and no vertex is born or dies (the shape
+        //     has not changed).
+        let rigid = if reacquire || !patches {
+            0.0
+        } else {
+            self.snap_rigid(contour)
+        };
+        counts.rigid_snap = rigid >= 1.0;
+        self.frame.measurement = counts;
+        if rigid >= 1.0 {
+            self.new_ring.clear();
+            self.new_ring.extend_from_slice(&self.ring);
+            self.remap.clear();
+            self.remap.extend(0..m);
+            self.finish_track(s, contour, false, reacquire, size);
+            return;
+        }
+        // 5. Update by critical value (3.2): union of tracked and unclaimed critical points.
+        let changed = self.update_by_critical_value(contour, thr, reacquire);
+        self.finish_track(s, contour, changed, reacquire, size);
+    }
+
+    /// Step 1 of [`track`](Self::track): each vertex's `pred`, from the triangles'
+    /// last affine motions (on re-acquisition: the silhouette's centroid and size; on
+    /// the first tracked frame: the centroid's shift).
+    fn predict(&mut self, contour: &[[i32; 2]], size: f64, reacquire: bool) {
+        let m = self.ring.len();
         if reacquire {
             let (gh, ah) = ring_centroid_area(&self.ring);
             let gn = centroid(contour);
@@ -902,16 +942,20 @@ impl DtmTracker {
             v.claim = NONE;
             v.alive = true;
         }
+    }
 
-        // 2. Measurements by Eq. 2, assigned greedily without double claims.
-        let frac = if reacquire {
-            self.cfg.reacquire_radius_frac_size
-        } else {
-            self.cfg.search_radius_frac_size
-        };
-        let radius = frac * size;
-        let r2 = radius * radius;
-        // 2a. The contour-patch measurement (beyond the paper): the vertex's contour
+    /// Step 2a: the contour-patch measurement (beyond the paper; `dtm.measurement =
+    /// "contour_patch"`): `shape[i]` the contour index that vertex `i` is placed at
+    /// (`NONE` for the vertices left to Eq. 2), `sub[i]` its sub-pixel offset.
+    fn measure_by_patches(
+        &mut self,
+        contour: &[[i32; 2]],
+        size: f64,
+        radius: f64,
+        reacquire: bool,
+    ) -> bool {
+        let (n, m) = (contour.len(), self.ring.len());
+        // The contour-patch measurement (beyond the paper): the vertex's contour
         //     neighbourhood in the previous frame, moved by the prediction, is found
         //     again on the new contour. Vertices it cannot place fall back to Eq. 2.
         self.shape.clear();
@@ -1047,6 +1091,20 @@ impl DtmTracker {
             self.anchor_limb_ends(contour);
             self.correct_slides(contour, size, trust);
         }
+        patches
+    }
+
+    /// Step 2b: Eq. 2 for the vertices the patches did not place (all of them with
+    /// `"eq2"`), assigned greedily without double claims; then every vertex's position
+    /// this frame. Returns the frame's counts by path.
+    fn measure_by_eq2(
+        &mut self,
+        contour: &[[i32; 2]],
+        thr: f64,
+        r2: f64,
+        reacquire: bool,
+    ) -> MeasurementCounts {
+        let n = contour.len();
         self.pairs.clear();
         for (i, v) in self.ring.iter().enumerate() {
             if self.shape[i] != NONE {
@@ -1079,11 +1137,8 @@ impl DtmTracker {
             let e = (q - v.pred).norm() * (1.0 + self.cfg.lambda / rel);
             self.acc.push((pt(e, ci as f64), 0));
         }
-        for &(e, i, k) in &self.pairs {
-            if self.ring[i].claim == NONE
-                && !self.taken[k]
-                && (!STAY_OPTION || e <= self.acc[i].0.x)
-            {
+        for &(_, i, k) in &self.pairs {
+            if self.ring[i].claim == NONE && !self.taken[k] {
                 self.ring[i].claim = k;
                 self.taken[k] = true;
             }
@@ -1131,28 +1186,19 @@ impl DtmTracker {
                 v.measured = false;
             }
         }
+        counts
+    }
 
-        // 3. Cyclic order of the contour indices.
-        self.fix_order(contour);
-        // 3b. The silhouette is the reference one moved as a whole: every vertex takes
-        //     its moved reference position, and no vertex is born or dies (the shape
-        //     has not changed).
-        let rigid = if reacquire || !patches {
-            0.0
-        } else {
-            self.snap_rigid(contour)
-        };
-        counts.rigid_snap = rigid >= 1.0;
-        self.frame.measurement = counts;
-        if rigid >= 1.0 {
-            self.new_ring.clear();
-            self.new_ring.extend_from_slice(&self.ring);
-            self.remap.clear();
-            self.remap.extend(0..m);
-            self.finish_track(s, contour, false, reacquire, size);
-            return;
-        }
-        // 4. Update by critical value (3.2): union of tracked and unclaimed critical points.
+    /// Step 4: the update by critical value (3.2) over the union of the tracked
+    /// vertices and the unclaimed critical points, into `new_ring` and `remap`; true
+    /// when a vertex was born or died.
+    fn update_by_critical_value(
+        &mut self,
+        contour: &[[i32; 2]],
+        thr: f64,
+        reacquire: bool,
+    ) -> bool {
+        let m = self.ring.len();
         self.entries.clear();
         for (i, v) in self.ring.iter().enumerate() {
             if v.alive {
@@ -1294,7 +1340,7 @@ impl DtmTracker {
             changed = true;
         }
 
-        self.finish_track(s, contour, changed, reacquire, size);
+        changed
     }
 
     /// Step 5 of [`track`](Self::track): `new_ring` (with `remap` from the old ring)
@@ -1307,7 +1353,7 @@ impl DtmTracker {
         reacquire: bool,
         size: f64,
     ) {
-        // 5. Keep the triangles if still valid, else re-triangulate.
+        // 6. Keep the triangles if still valid, else re-triangulate.
         if !changed {
             for t in &mut self.tris {
                 for i in t.iter_mut() {
