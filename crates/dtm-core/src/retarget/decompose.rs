@@ -22,6 +22,7 @@
 
 use nalgebra::{Matrix2, Vector2};
 
+use super::motion::{centroid3, finite_m};
 use crate::geom::{Affine, Point};
 
 /// Reusable buffers.
@@ -50,11 +51,7 @@ pub(super) struct Decomposition<'a> {
 }
 
 fn centroid(v: &[Point], t: &[usize; 3]) -> Point {
-    Point::from((v[t[0]].coords + v[t[1]].coords + v[t[2]].coords) / 3.0)
-}
-
-fn finite_m(m: &Matrix2<f64>) -> bool {
-    m.iter().all(|x| x.is_finite())
+    centroid3(&[v[t[0]], v[t[1]], v[t[2]]])
 }
 
 /// The similarity `sR(θ)` that turns and stretches `a` onto `b` (identity when either

@@ -355,7 +355,7 @@ fn find(parent: &mut [usize], mut i: usize) -> usize {
     i
 }
 
-fn centroid3(p: &[Point; 3]) -> Point {
+pub(super) fn centroid3(p: &[Point; 3]) -> Point {
     pt(
         (p[0].x + p[1].x + p[2].x) / 3.0,
         (p[0].y + p[1].y + p[2].y) / 3.0,
@@ -376,7 +376,7 @@ fn wrap_pi(a: f64) -> f64 {
     }
 }
 
-fn finite_m(a: &Matrix2<f64>) -> bool {
+pub(super) fn finite_m(a: &Matrix2<f64>) -> bool {
     a.iter().all(|v| v.is_finite())
 }
 

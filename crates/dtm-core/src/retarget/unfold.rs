@@ -13,6 +13,7 @@
 //! keeps orientation, so a region moved fully never folds inside; only its seam can,
 //! which is what the growing handles.
 
+use super::parts::Similarity;
 use crate::geom::{cross, Point};
 
 /// Reusable buffers (no allocation per frame once grown).
@@ -23,6 +24,7 @@ pub(super) struct UnfoldScratch {
     touching: Vec<usize>,
     original: Vec<Point>,
     target: Vec<Point>,
+    marked: Vec<usize>,
 }
 
 /// The blends tried, smallest first.
@@ -66,9 +68,9 @@ pub(super) fn unfold(
     s.original.extend_from_slice(now);
     for _ in 0..max_rounds {
         mark_ring(tris, s);
-        if let Some(sim) = fit_similarity(still, &s.original, &s.in_ring)
-            .or_else(|| fit_similarity(still, &s.original, &s.in_region))
-        {
+        let sim = fit_marked(still, &s.original, &s.in_ring, &mut s.marked)
+            .or_else(|| fit_marked(still, &s.original, &s.in_region, &mut s.marked));
+        if let Some(sim) = sim {
             s.target.clear();
             s.target.extend(still.iter().map(|p| sim.apply(p)));
             s.touching.clear();
@@ -125,54 +127,16 @@ fn grow(tris: &[[usize; 3]], s: &mut UnfoldScratch) -> bool {
     any
 }
 
-/// A similarity `p ↦ c + s·R·(p − c₀)`, stored as its complex form `a + i·b` and shift.
-#[derive(Clone, Copy, Debug)]
-struct Similarity {
-    a: f64,
-    b: f64,
-    from: Point,
-    to: Point,
-}
-
-impl Similarity {
-    fn apply(&self, p: &Point) -> Point {
-        let (x, y) = (p.x - self.from.x, p.y - self.from.y);
-        Point::new(
-            self.to.x + self.a * x - self.b * y,
-            self.to.y + self.b * x + self.a * y,
-        )
-    }
-}
-
-/// Least-squares similarity from `from[v]` to `to[v]` over the marked vertices; `None`
-/// for fewer than two distinct points.
-fn fit_similarity(from: &[Point], to: &[Point], mark: &[bool]) -> Option<Similarity> {
-    let (mut cf, mut ct, mut m) = (Point::origin().coords, Point::origin().coords, 0.0);
-    for v in (0..mark.len()).filter(|&v| mark[v]) {
-        cf += from[v].coords;
-        ct += to[v].coords;
-        m += 1.0;
-    }
-    if m < 2.0 {
-        return None;
-    }
-    let (cf, ct) = (Point::from(cf / m), Point::from(ct / m));
-    let (mut sa, mut sb, mut ss) = (0.0, 0.0, 0.0);
-    for v in (0..mark.len()).filter(|&v| mark[v]) {
-        let (p, q) = (from[v] - cf, to[v] - ct);
-        sa += p.x * q.x + p.y * q.y;
-        sb += p.x * q.y - p.y * q.x;
-        ss += p.norm_squared();
-    }
-    if ss <= 1e-12 || sa.hypot(sb) <= 1e-12 {
-        return None;
-    }
-    Some(Similarity {
-        a: sa / ss,
-        b: sb / ss,
-        from: cf,
-        to: ct,
-    })
+/// The least-squares similarity from `from` to `to` over the marked vertices.
+fn fit_marked(
+    from: &[Point],
+    to: &[Point],
+    mark: &[bool],
+    idx: &mut Vec<usize>,
+) -> Option<Similarity> {
+    idx.clear();
+    idx.extend((0..mark.len()).filter(|&v| mark[v]));
+    Similarity::fit(from, to, idx)
 }
 
 #[cfg(test)]
