@@ -1123,19 +1123,16 @@ impl DtmTracker {
             .sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
         self.taken.clear();
         self.taken.resize(self.cp.pseudo.len(), false);
-        // The alternative to a measurement: the prediction moved onto the contour, at
-        // the cost Eq. 2 would give a candidate there with the vertex's own value.
+        // Where a vertex without a measurement goes: the contour point nearest its
+        // prediction (its index in `acc[i].0.y`).
         self.acc.clear();
         for v in &self.ring {
-            if reacquire {
-                self.acc.push((pt(f64::INFINITY, 0.0), NONE as u32));
-                continue;
-            }
-            let ci = nearest_contour(contour, &v.pred);
-            let q = boundary_point(contour, ci, self.cfg.boundary_offset_px);
-            let rel = (v.value / thr).max(1e-6);
-            let e = (q - v.pred).norm() * (1.0 + self.cfg.lambda / rel);
-            self.acc.push((pt(e, ci as f64), 0));
+            let ci = if reacquire {
+                0
+            } else {
+                nearest_contour(contour, &v.pred)
+            };
+            self.acc.push((pt(0.0, ci as f64), 0));
         }
         for &(_, i, k) in &self.pairs {
             if self.ring[i].claim == NONE && !self.taken[k] {

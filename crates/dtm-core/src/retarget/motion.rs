@@ -611,37 +611,36 @@ impl Retargeter {
             s0: &s0,
         };
         // 4b. The paper's transfer (decompose.rs) replaces steps 5–8.
-        'transfer: {
-            if let (Transfer::Decomposition, Some(r)) = (self.cfg.transfer, root) {
-                Decomposition {
-                    tris: &tris,
-                    p0: &p0,
-                    pnow: &pnow,
-                    s0: &s0,
-                    fallback: &lin,
-                    root: r,
-                    k: self.k,
-                }
-                .apply(&mut self.pose.now, &mut self.decompose_scratch);
-                break 'transfer;
+        match (self.cfg.transfer, root) {
+            (Transfer::Decomposition, Some(r)) => Decomposition {
+                tris: &tris,
+                p0: &p0,
+                pnow: &pnow,
+                s0: &s0,
+                fallback: &lin,
+                root: r,
+                k: self.k,
             }
-
-            // 5. Least squares: every edge of every triangle follows its triangle's linear
-            //    motion; the root node (one anchor per connected component) follows k·T.
-            self.least_squares(&d, &lin, root, tr);
-            // 6. The lower limbs turn about their hips (limbs.rs).
-            self.turn_legs(&d, root);
-            // 7. The outline follows the performer's along the ring (ring.rs).
-            self.follow_outline(&d);
-            // 8. The body parts move as similarities (parts.rs).
-            if self.cfg.part_rigidity > 0.0 && d.p0 != d.pnow {
-                rigid_parts(
-                    d.tris,
-                    d.s0,
-                    &mut self.pose.now,
-                    self.cfg.part_rigidity,
-                    &mut self.part_scratch,
-                );
+            .apply(&mut self.pose.now, &mut self.decompose_scratch),
+            _ => {
+                // 5. Least squares: every edge of every triangle follows its triangle's
+                //    linear motion; the root node (one anchor per connected component)
+                //    follows k·T.
+                self.least_squares(&d, &lin, root, tr);
+                // 6. The lower limbs turn about their hips (limbs.rs).
+                self.turn_legs(&d, root);
+                // 7. The outline follows the performer's along the ring (ring.rs).
+                self.follow_outline(&d);
+                // 8. The body parts move as similarities (parts.rs).
+                if self.cfg.part_rigidity > 0.0 && d.p0 != d.pnow {
+                    rigid_parts(
+                        d.tris,
+                        d.s0,
+                        &mut self.pose.now,
+                        self.cfg.part_rigidity,
+                        &mut self.part_scratch,
+                    );
+                }
             }
         }
         // 9. Folded triangles are unfolded (unfold.rs): towards the still's shape, and
