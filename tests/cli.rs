@@ -209,6 +209,19 @@ fn validate_and_config_commands() {
         e.contains("sinks[0].path") && e.contains("links.capacity_frames"),
         "{e}"
     );
+    // Each link validates itself, wherever it is set.
+    std::fs::write(
+        &bad,
+        "[source]\npath = \"x.mp4\"\n[[stages]]\nkind = \"background\"\nlink = { capacity_frames = 5000, policy = \"block\" }\n[[sinks]]\ncontent = \"overlay\"\npath = \"o.mp4\"\nlink = { capacity_frames = 0, policy = \"block\" }\n",
+    )
+    .unwrap();
+    let o = run(&["validate", s(&bad)]);
+    assert_usage_error(&o, "stages[0].link.capacity_frames");
+    let e = stderr(&o);
+    assert!(
+        e.contains("sinks[0].link.capacity_frames = 0") && e.contains("[1, 1024]"),
+        "{e}"
+    );
 }
 
 #[test]

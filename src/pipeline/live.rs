@@ -55,7 +55,7 @@ impl Validate for LiveConfig {
             &format!("{s}.recording_link_capacity_frames"),
             self.recording_link_capacity_frames,
             1,
-            1024,
+            crate::runtime::MAX_LINK_CAPACITY_FRAMES,
         );
         c.range(
             &format!("{s}.watch_interval_ms"),

@@ -22,7 +22,7 @@ use std::time::Instant;
 use image::{GrayImage, RgbImage, RgbaImage};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{Config, ConfigIssue};
+use crate::config::{Checker, Config, ConfigIssue, Validate};
 use crate::dtm::DtmFrame;
 use crate::media::{self, MediaError, Timing};
 use crate::retarget::SubjectPose;
@@ -317,6 +317,16 @@ fn issue(key: &str, value: impl std::fmt::Display, expected: &str) -> ConfigIssu
     }
 }
 
+/// A link's own problems (it validates itself), as the pipeline's.
+fn link_issues(link: &LinkSpec, key: &str, v: &mut Vec<ConfigIssue>) {
+    let mut c = Checker::new();
+    link.validate(key, &mut c);
+    v.extend(c.into_issues().into_iter().map(|i| ConfigIssue {
+        origin: "pipeline".into(),
+        ..i
+    }));
+}
+
 impl PipelineSpec {
     /// Parses a pipeline description.
     pub fn from_toml(text: &str) -> Result<PipelineSpec, String> {
@@ -529,24 +539,12 @@ impl PipelineSpec {
                 ));
             }
             for link in s.link.iter() {
-                if !(1..=1024).contains(&link.capacity_frames) {
-                    v.push(issue(
-                        &format!("sinks[{i}].link.capacity_frames"),
-                        link.capacity_frames,
-                        "a value in [1, 1024]",
-                    ));
-                }
+                link_issues(link, &format!("sinks[{i}].link"), &mut v);
             }
         }
         for (i, s) in self.stages.iter().enumerate() {
             for link in s.link.iter() {
-                if !(1..=1024).contains(&link.capacity_frames) {
-                    v.push(issue(
-                        &format!("stages[{i}].link.capacity_frames"),
-                        link.capacity_frames,
-                        "a value in [1, 1024]",
-                    ));
-                }
+                link_issues(link, &format!("stages[{i}].link"), &mut v);
             }
         }
         v

@@ -206,14 +206,23 @@ impl LinksConfig {
     }
 }
 
-impl Validate for LinksConfig {
+/// The largest capacity a link may have, in items.
+pub const MAX_LINK_CAPACITY_FRAMES: usize = 1024;
+
+impl Validate for LinkSpec {
     fn validate(&self, section: &str, c: &mut Checker) {
         c.range(
             &format!("{section}.capacity_frames"),
             self.capacity_frames,
             1,
-            1024,
+            MAX_LINK_CAPACITY_FRAMES,
         );
+    }
+}
+
+impl Validate for LinksConfig {
+    fn validate(&self, section: &str, c: &mut Checker) {
+        self.spec().validate(section, c);
     }
 }
 
