@@ -8,7 +8,7 @@
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use dtm_retarget::dtm::{DtmConfig, DtmFrame, DtmTracker, TrackState};
 use dtm_retarget::retarget::{RetargetConfig, Retargeter};
-use dtm_retarget::scene::{figure_mask_into, zoo, Scene};
+use dtm_retarget::scene::{zoo, Scene};
 use dtm_retarget::segment::{Silhouette, SilhouetteConfig};
 use dtm_retarget::warp::{sharpen_matte, soften_matte, WarpConfig, Warper};
 use image::{GrayImage, RgbaImage};
@@ -34,11 +34,10 @@ fn tracked(z: &zoo::ZooScene) -> Option<Tracked> {
     let mut tracker = DtmTracker::new(&DtmConfig::default());
     let (mut reference, mut frames) = (None, Vec::new());
     for i in 0..zoo::FRAMES {
-        let sil = scene.pose_at(i).and_then(|pose| {
-            mask.fill(0);
-            figure_mask_into(&z.performer.figure, &pose, &mut mask);
-            Silhouette::from_mask(&mask, &scfg)
-        });
+        let sil = z
+            .performer_mask_into(&scene, i, &mut mask)
+            .then(|| Silhouette::from_mask(&mask, &scfg))
+            .flatten();
         let f = tracker.update(sil.as_ref());
         if f.is_reference && reference.is_none() {
             reference = Some((f.clone(), sil.clone()?));

@@ -33,11 +33,10 @@ fn folded_frames(z: &zoo::ZooScene, rcfg: &RetargetConfig) -> Vec<(u32, usize)> 
     let mut folded = Vec::new();
     let mut mask = GrayImage::new(w, h);
     for i in 0..zoo::FRAMES {
-        let sil = scene.pose_at(i).and_then(|pose| {
-            mask.fill(0);
-            figure_mask_into(&z.performer.figure, &pose, &mut mask);
-            Silhouette::from_mask(&mask, &scfg)
-        });
+        let sil = z
+            .performer_mask_into(&scene, i, &mut mask)
+            .then(|| Silhouette::from_mask(&mask, &scfg))
+            .flatten();
         let frame = tracker.update(sil.as_ref());
         if frame.is_reference {
             rt = Retargeter::new(rcfg, frame, sil.as_ref().unwrap(), &subject).ok();

@@ -408,6 +408,19 @@ impl ZooScene {
         (HOLD.0 + 3..HOLD.1).contains(&i)
     }
 
+    /// The performer's true mask at frame `i` into `mask` (the performer's frame size;
+    /// 255 = performer); false (and an empty mask) when the performer is not in view.
+    pub fn performer_mask_into(&self, scene: &super::Scene, i: u32, mask: &mut GrayImage) -> bool {
+        mask.fill(0);
+        match scene.pose_at(i) {
+            Some(pose) => {
+                super::figure_mask_into(&self.performer.figure, &pose, mask);
+                true
+            }
+            None => false,
+        }
+    }
+
     /// The true result at frame `i`: the subject in its true pose over the clean
     /// backdrop, and its matte; `None` when the performer is not in view.
     pub fn truth(

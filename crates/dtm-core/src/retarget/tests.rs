@@ -503,7 +503,9 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
 
     /// Any whole-body affine motion of the performer is reproduced exactly on the
-    /// subject (conjugated map, translation scaled by the size ratio).
+    /// subject (conjugated map, translation scaled by the size ratio), by either
+    /// transfer (`least_squares`, and the paper's `decomposition`); an identity motion
+    /// gives the still.
     #[test]
     fn any_affine_motion_is_conjugated(
         th in -0.6f64..0.6, sx in 0.7f64..1.4, sy in 0.7f64..1.4, sh in -0.3f64..0.3,
@@ -513,30 +515,15 @@ proptest! {
         let a = sil(&cross_mask(200, 200, 100.0, 90.0, 5.0));
         let b = sil(&cross_mask(300, 300, cx, 150.0, 5.0 * scale));
         let (_, reference) = reference_of(&a);
-        let mut rt = Retargeter::new(&RetargetConfig::default(), &reference, &a, &b).unwrap();
         let r = Matrix2::new(th.cos(), -th.sin(), th.sin(), th.cos());
         let m = Affine { a: r * Matrix2::new(sx, sh, 0.0, sy), t: Vector2::new(tx, ty) };
-        assert_conjugated(&mut rt, &reference, &m, 1e-6);
-    }
-
-    /// The paper's transfer (`transfer = "decomposition"`) reproduces any whole-body
-    /// affine motion exactly too, and an identity motion gives the still.
-    #[test]
-    fn decomposition_conjugates_any_affine_motion(
-        th in -0.6f64..0.6, sx in 0.7f64..1.4, sy in 0.7f64..1.4, sh in -0.3f64..0.3,
-        tx in -30.0f64..30.0, ty in -30.0f64..30.0,
-        scale in 0.6f64..1.6, cx in 60.0f64..140.0,
-    ) {
-        let a = sil(&cross_mask(200, 200, 100.0, 90.0, 5.0));
-        let b = sil(&cross_mask(300, 300, cx, 150.0, 5.0 * scale));
-        let (_, reference) = reference_of(&a);
-        let cfg = RetargetConfig { transfer: Transfer::Decomposition, ..RetargetConfig::default() };
-        let mut rt = Retargeter::new(&cfg, &reference, &a, &b).unwrap();
-        let pose = rt.update(&reference).clone();
-        prop_assert_eq!(&pose.now, &pose.still);
-        let r = Matrix2::new(th.cos(), -th.sin(), th.sin(), th.cos());
-        let m = Affine { a: r * Matrix2::new(sx, sh, 0.0, sy), t: Vector2::new(tx, ty) };
-        assert_conjugated(&mut rt, &reference, &m, 1e-6);
+        for transfer in [Transfer::LeastSquares, Transfer::Decomposition] {
+            let cfg = RetargetConfig { transfer, ..RetargetConfig::default() };
+            let mut rt = Retargeter::new(&cfg, &reference, &a, &b).unwrap();
+            let pose = rt.update(&reference).clone();
+            prop_assert_eq!(&pose.now, &pose.still);
+            assert_conjugated(&mut rt, &reference, &m, 1e-6);
+        }
     }
 
     /// The subject's DTM of a scaled and shifted copy is the scaled and shifted DTM

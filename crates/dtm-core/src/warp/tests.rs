@@ -541,6 +541,24 @@ fn fixed_point_sampler_matches_f64_reference() {
     }
 }
 
+/// Mean and largest difference (grey levels, all four channels) between `out`, what
+/// `w` warped from `still`, and the plain reference: `w`'s spline evaluated exactly at
+/// every pixel, sampled bilinearly in f64.
+fn error_against_exact_spline(w: &Warper, still: &RgbaImage, out: &RgbaImage) -> (f64, f64) {
+    let tps = w.spline();
+    let (mut sum, mut max) = (0.0, 0.0f64);
+    for (x, y, p) in out.enumerate_pixels() {
+        let q = tps.eval(pt(x as f64, y as f64));
+        let r = sample_f64(still, q.x, q.y, Outside::Clamp);
+        for c in 0..4 {
+            let e = (p.0[c] as f64 - r[c]).abs();
+            sum += e;
+            max = max.max(e);
+        }
+    }
+    (sum / (out.width() as f64 * out.height() as f64 * 4.0), max)
+}
+
 /// The whole optimised path (grid + fixed point) against the plain reference (exact
 /// spline per pixel + f64 bilinear), on a smooth still.
 #[test]
@@ -550,18 +568,7 @@ fn optimised_path_matches_plain_reference() {
         let (dst, src) = field(seed, harsh);
         let mut w = Warper::new(&WarpConfig::default(), 640, 480);
         let out = w.warp(&still, &dst, &src, &[]).unwrap();
-        let tps = w.spline().clone();
-        let (mut sum, mut max) = (0.0, 0.0f64);
-        for (x, y, p) in out.enumerate_pixels() {
-            let q = tps.eval(pt(x as f64, y as f64));
-            let r = sample_f64(&still, q.x, q.y, Outside::Clamp);
-            for c in 0..4 {
-                let e = (p.0[c] as f64 - r[c]).abs();
-                sum += e;
-                max = max.max(e);
-            }
-        }
-        let mean = sum / (640.0 * 480.0 * 4.0);
+        let (mean, max) = error_against_exact_spline(&w, &still, &out);
         eprintln!("harsh={harsh}: mean {mean:.3} max {max:.2} grey levels");
         // Gradients of the still ≤ 100/7 ≈ 14 levels/px.
         // Measured: smooth mean 0.30, max 3.4; harsh mean 0.80, max 27.6 (grid error up to
@@ -589,18 +596,7 @@ fn other_kernels_grid_matches_their_exact_spline() {
         };
         let mut w = Warper::new(&cfg, 640, 480);
         let out = w.warp(&still, &dst, &src, &[]).unwrap();
-        let tps = w.spline().clone();
-        let (mut sum, mut max) = (0.0, 0.0f64);
-        for (x, y, p) in out.enumerate_pixels() {
-            let q = tps.eval(pt(x as f64, y as f64));
-            let r = sample_f64(&still, q.x, q.y, Outside::Clamp);
-            for c in 0..4 {
-                let e = (p.0[c] as f64 - r[c]).abs();
-                sum += e;
-                max = max.max(e);
-            }
-        }
-        let mean = sum / (640.0 * 480.0 * 4.0);
+        let (mean, max) = error_against_exact_spline(&w, &still, &out);
         eprintln!("{rbf_kernel:?}: mean {mean:.3} max {max:.2} grey levels");
         assert!(
             mean < 1.0 && max <= 20.0,
