@@ -352,7 +352,7 @@ impl Stage<Frame> for RetargetStage {
         }
         match (f.dtm.as_deref(), self.retargeter.as_mut()) {
             (Some(d), Some(r)) if d.state == TrackState::Tracking => {
-                let pose = r.update(d);
+                let pose = r.update_seen(d, f.silhouette.as_deref());
                 if pose.flipped > 0 && !self.warned_flips {
                     self.warned_flips = true;
                     ::log::warn!(
@@ -365,6 +365,9 @@ impl Stage<Frame> for RetargetStage {
                     if self.cfg.keep_in_frame {
                         let (w, h) = self.subject.image.dimensions();
                         let d = keep_in_frame(&mut pose.now, &pose.still, w, h);
+                        if let Some(parts) = pose.parts.as_mut() {
+                            parts.shift(d);
+                        }
                         if d != nalgebra::Vector2::zeros() && !self.warned_frame {
                             self.warned_frame = true;
                             ::log::warn!(
@@ -499,13 +502,21 @@ impl Stage<Frame> for WarpStage {
         }
         let result = match f.subject_pose.as_deref() {
             Some(p) if !p.ids.is_empty() => {
-                match self.warper.warp_into(
-                    self.soft.as_ref().unwrap_or(&self.subject.image),
-                    &p.now,
-                    &p.still,
-                    &p.triangles,
-                    &mut self.scratch,
-                ) {
+                let warped = match &p.parts {
+                    Some(parts) => {
+                        let still = self.soft.as_ref().unwrap_or(&self.subject.image);
+                        crate::warp::render_parts(still, parts, &mut self.scratch);
+                        Ok(())
+                    }
+                    None => self.warper.warp_into(
+                        self.soft.as_ref().unwrap_or(&self.subject.image),
+                        &p.now,
+                        &p.still,
+                        &p.triangles,
+                        &mut self.scratch,
+                    ),
+                };
+                match warped {
                     Ok(()) => {
                         if self.soft.is_some() {
                             crate::warp::sharpen_matte(&mut self.scratch);

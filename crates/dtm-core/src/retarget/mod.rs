@@ -96,8 +96,10 @@ mod filter;
 mod keep;
 mod limbs;
 mod motion;
+mod part_labels;
 mod parts;
 mod ring;
+mod skeleton;
 mod unfold;
 
 #[cfg(test)]
@@ -142,6 +144,21 @@ pub enum Transfer {
     Decomposition,
 }
 
+/// What the subject's texture moves as (`retarget.motion`).
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum MotionModel {
+    /// One mesh (`"mesh"`): the subject's DTM vertices move by the transfer and the
+    /// warp interpolates the still between them.
+    #[default]
+    Mesh,
+    /// Rigid body parts (`"rigid_parts"`, `skeleton.rs`): the head, torso, upper and
+    /// lower limbs of the still turn by the performer's parts' rotations about their
+    /// joints, each drawn rigidly in layers; the transfer's vertices are replaced by
+    /// the parts' images.
+    RigidParts,
+}
+
 /// Causal temporal smoothing of the decomposed motion parameters.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
@@ -182,6 +199,8 @@ pub struct RetargetConfig {
     /// How the motion is carried onto the subject: `least_squares` (the default) or
     /// `decomposition` (the paper's 4.1 alone).
     pub transfer: Transfer,
+    /// What the texture moves as: `mesh` (the default) or `rigid_parts`.
+    pub motion: MotionModel,
     /// Temporal smoothing of the decomposed parameters.
     pub smoothing: Smoothing,
     /// One-euro minimum cut-off frequency, in cycles per frame (Nyquist = 0.5).
@@ -250,6 +269,7 @@ impl Default for RetargetConfig {
             repair_rounds: 8,
             size_measure: SizeMeasure::Height,
             transfer: Transfer::LeastSquares,
+            motion: MotionModel::Mesh,
             smoothing: Smoothing::None,
             smoothing_min_cutoff_per_frame: 0.1,
             smoothing_beta: 20.0,
@@ -317,7 +337,7 @@ impl Validate for RetargetConfig {
         c.range(&k("ring_blend"), self.ring_blend, 0.0, 1.0);
         c.range(&k("part_rigidity"), self.part_rigidity, 0.0, 1.0);
         c.range(&k("unfold_rounds"), self.unfold_rounds, 0, 1000);
-        // `size_measure`, `transfer` and `smoothing` are enums: serde rejects anything else.
+        // `size_measure`, `transfer`, `motion` and `smoothing` are enums: serde rejects anything else.
     }
 }
 

@@ -13,11 +13,13 @@ use super::filter::{OneEuro, OneEuroParams};
 use super::limbs::{place_about_hip, BodyMotion};
 use super::parts::{rigid_parts, PartScratch};
 use super::ring::{follow_ring, RingFrame, RingScratch};
+use super::skeleton::PartModel;
 use super::unfold::{unfold, UnfoldScratch};
-use super::{RetargetConfig, RetargetError, Smoothing, SubjectDtm, Transfer};
+use super::{MotionModel, RetargetConfig, RetargetError, Smoothing, SubjectDtm, Transfer};
 use crate::dtm::{branches_into, Branch, BranchScratch, DtmFrame};
 use crate::geom::{cross, finite, pt, segment_distance, Affine, Point};
 use crate::segment::Silhouette;
+use crate::warp::RigidParts;
 
 /// The subject's DTM in one frame: what the warp needs.
 ///
@@ -38,6 +40,9 @@ pub struct SubjectPose {
     /// Number of triangles of `now` that are flipped or degenerate (`cross ≤ 0`): 0
     /// normally; more means the motion folds the subject's DTM (draw an overlay).
     pub flipped: usize,
+    /// With `retarget.motion = "rigid_parts"`: the still's parts and their motions
+    /// (`now` is then their image of `still`); `None` with the mesh.
+    pub parts: Option<RigidParts>,
 }
 
 impl SubjectPose {
@@ -47,6 +52,7 @@ impl SubjectPose {
         self.still.clear();
         self.triangles.clear();
         self.flipped = 0;
+        self.parts = None;
     }
 }
 
@@ -407,6 +413,8 @@ pub struct Retargeter {
     part_scratch: PartScratch,
     unfold_scratch: UnfoldScratch,
     decompose_scratch: DecomposeScratch,
+    /// The rigid parts (`retarget.motion = "rigid_parts"`).
+    part_model: Option<PartModel>,
 }
 
 impl std::fmt::Debug for Retargeter {
@@ -417,6 +425,38 @@ impl std::fmt::Debug for Retargeter {
             .field("warnings", &self.subject.warnings)
             .finish_non_exhaustive()
     }
+}
+
+/// The rigid-parts model of the reference pose: the reference vertices known on both
+/// sides, in one index space, and the reference triangles over them.
+fn part_model(
+    reference: &DtmFrame,
+    performer: &Silhouette,
+    subject: &Silhouette,
+    live: &HashMap<u32, Live>,
+    k: f64,
+) -> Option<PartModel> {
+    let ids: Vec<u32> = reference
+        .vertices
+        .iter()
+        .map(|v| v.id)
+        .filter(|id| live.contains_key(id))
+        .collect();
+    let index: HashMap<u32, usize> = ids.iter().enumerate().map(|(i, &id)| (id, i)).collect();
+    let perf: Vec<Point> = ids.iter().map(|id| live[id].p0).collect();
+    let subj: Vec<Point> = ids.iter().map(|id| live[id].s0).collect();
+    let tris: Vec<[usize; 3]> = reference
+        .triangles
+        .iter()
+        .filter_map(|t| {
+            Some([
+                *index.get(&t.v[0])?,
+                *index.get(&t.v[1])?,
+                *index.get(&t.v[2])?,
+            ])
+        })
+        .collect();
+    PartModel::new((&performer.mask, &perf), (&subject.mask, &subj), &tris, k)
 }
 
 impl Retargeter {
@@ -452,7 +492,11 @@ impl Retargeter {
             refmap.perf.push([a.p0, b.p0, cc.p0]);
             refmap.subj.push([a.s0, b.s0, cc.s0]);
         }
+        let part_model = (cfg.motion == MotionModel::RigidParts)
+            .then(|| part_model(reference, performer, subject, &live, c.dtm.size_ratio))
+            .flatten();
         Ok(Self {
+            part_model,
             cfg: cfg.clone(),
             k: c.dtm.size_ratio,
             offset: c.dtm.boundary_offset_px,
@@ -508,6 +552,17 @@ impl Retargeter {
     /// the triangles using them are left out). A frame without vertices (searching)
     /// gives an empty pose. Never panics.
     pub fn update(&mut self, frame: &DtmFrame) -> &SubjectPose {
+        self.update_seen(frame, None)
+    }
+
+    /// [`Retargeter::update`] with the performer's silhouette now, which the rigid
+    /// parts (`retarget.motion = "rigid_parts"`) are fitted to; without it they follow
+    /// the DTM's vertices alone.
+    pub fn update_seen(
+        &mut self,
+        frame: &DtmFrame,
+        silhouette: Option<&Silhouette>,
+    ) -> &SubjectPose {
         self.pose.clear();
         let mut ids = Vec::with_capacity(frame.vertices.len());
         let mut pnow = Vec::with_capacity(frame.vertices.len());
@@ -656,6 +711,16 @@ impl Retargeter {
                     &mut self.unfold_scratch,
                 );
             }
+        }
+        // 10. Rigid parts (skeleton.rs) replace the mesh's positions.
+        if let Some(m) = self.part_model.as_mut() {
+            self.pose.parts = Some(m.solve(
+                &p0,
+                &pnow,
+                &s0,
+                &mut self.pose.now,
+                silhouette.map(|s| &s.mask),
+            ));
         }
         self.pose.ids = ids;
         self.pose.still = s0;

@@ -74,6 +74,16 @@ impl Similarity {
         (s.a.is_finite() && s.b.is_finite()).then_some(s)
     }
 
+    /// The source points' centroid.
+    pub(crate) fn src_centroid(&self) -> Point {
+        self.c_src
+    }
+
+    /// Its rotation, radians.
+    pub(crate) fn angle(&self) -> f64 {
+        self.b.atan2(self.a)
+    }
+
     /// The image of `p`.
     pub(crate) fn apply(&self, p: &Point) -> Point {
         let d = p - self.c_src;

@@ -38,6 +38,7 @@
 
 mod affine;
 mod grid;
+mod layered;
 mod matte;
 mod plate;
 mod sample;
@@ -52,6 +53,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::{Checker, Validate};
 use crate::geom::{finite, pt, Point};
 
+pub use layered::{render_parts, PartLayout, PartMotion, PartSpec, RigidParts, NO_PART};
 pub use matte::{is_binary_matte, sharpen_matte, soften_matte};
 pub use plate::{clean_plate, cover};
 pub use sample::Outside;

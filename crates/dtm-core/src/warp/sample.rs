@@ -61,7 +61,7 @@ impl<'a> Src<'a> {
 
     /// Bilinear sample at fixed-point `(u, v)`, clamped to the still.
     #[inline(always)]
-    fn sample_clamped(&self, u: i32, v: i32) -> u32 {
+    pub(crate) fn sample_clamped(&self, u: i32, v: i32) -> u32 {
         let umax = ((self.w - 1) << 8) as i32;
         let vmax = ((self.h - 1) << 8) as i32;
         let u = u.clamp(0, umax);

@@ -1,0 +1,841 @@
+//! The subject moved as rigid body parts (`retarget.motion = "rigid_parts"`).
+//!
+//! At the reference pose the DTM's branches (its limbs and head, the paper's stick
+//! figure) are classified by where they leave the torso: the branch pointing up from
+//! the top is the head (one part), those leaving below the centroid and pointing down
+//! are legs, the rest arms; a limb is cut at half its length into a proximal and a
+//! distal part (upper arm / forearm, thigh / shin). Each body — the performer at the
+//! reference, the subject in the still — gets a label image of its parts: the DTM's
+//! triangles of a branch belong to its limb, cut across the limb's axis at the joint;
+//! the other triangles are the torso; silhouette pixels outside every triangle take
+//! the nearest label.
+//!
+//! Per frame, each part's rotation is the rotation of the least-squares similarity
+//! carrying its performer vertices from the reference to now (a part without enough
+//! vertices keeps its last rotation). The subject's torso turns by the torso's
+//! rotation about its pivot (between the hips, else the torso's centroid), moved by the
+//! performer's pivot's displacement times the size ratio `k`; each limb part turns
+//! about its joint, carried by its parent's motion: the subject keeps its own bone
+//! lengths and takes the performer's angles, as the zoo's truth defines retargeting.
+//! The parts are drawn by [`crate::warp::render_parts`].
+
+use std::collections::VecDeque;
+use std::sync::Arc;
+
+use image::GrayImage;
+
+use super::parts::Similarity;
+use crate::dtm::{branches_into, Branch, BranchScratch};
+use crate::geom::{pt, Point};
+use crate::warp::{PartLayout, PartMotion, PartSpec, RigidParts, NO_PART};
+
+use super::part_labels::{grow_limbs_by_thinness, limb_base, split_limb};
+
+/// Where a limb is cut into its proximal and distal parts, as a fraction of the
+/// distance from its base (the chord's midpoint) to its tip.
+const JOINT_AT: f64 = 0.5;
+/// The radius around a joint within which a wedge opened by bending is filled, as a
+/// fraction of the limb's base width (its chord).
+const JOINT_RADIUS_FRAC_WIDTH: f64 = 0.6;
+/// The head's pixels while the limbs grow (so that no limb grows into the neck); they
+/// are the torso's after: the head turns with the torso.
+const HEAD: u8 = NO_PART - 1;
+/// Fewest vertices from which a part's rotation is measured.
+const MIN_FIT_VERTICES: usize = 3;
+/// How far (pixels) a vertex looks for a labelled pixel around its position.
+const LABEL_SEARCH_PX: i64 = 4;
+/// The torso's fit to the silhouette: rounds, shift per round (pixels each way) and
+/// rotation either side of the last (degrees).
+const TORSO_ROUNDS: usize = 3;
+const TORSO_SHIFT_PX: i32 = 3;
+const TORSO_TURN_DEG: i32 = 8;
+/// The performer's parts are matched to the silhouette by a grid of pixels, about
+/// this many per body height (every 2nd pixel of a 250-pixel performer).
+const TEMPLATE_ROWS_PER_HEIGHT: f64 = 125.0;
+/// A limb part's rotation is searched this far either side of its last, degrees.
+const SEARCH_HALF_RANGE_DEG: i32 = 48;
+/// A candidate rotation's score loses this much (per template pixel) per degree away
+/// from the last rotation, so that equally good rotations keep the last.
+const TURN_COST_PER_DEG: f64 = 0.002;
+/// A limb's two parts are searched together on a grid of this step (degrees); the
+/// child within [`CHAIN_CHILD_RANGE_DEG`] of its last rotation carried by its parent's.
+const CHAIN_STEP_DEG: i32 = 6;
+const CHAIN_CHILD_RANGE_DEG: i32 = 48;
+/// A limb is also tried at every this many degrees all round (its child straight or
+/// bent by up to 60°), so that a lost limb is found again.
+const GLOBAL_STEP_DEG: i32 = 10;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Kind {
+    Head,
+    Arm,
+    Leg,
+}
+
+/// One branch of the shared graph as a body part: its kind and its parts' indices
+/// (`distal` = `None` for the head).
+#[derive(Clone, Copy, Debug)]
+struct Limb {
+    branch: usize,
+    kind: Kind,
+    proximal: usize,
+    distal: Option<usize>,
+}
+
+/// A branch's base (the chord's midpoint), tip (its farthest vertex) and base width,
+/// on one body.
+#[derive(Clone, Copy, Debug)]
+struct Axis {
+    base: Point,
+    tip: Point,
+    width: f64,
+}
+
+impl Axis {
+    fn of(b: &Branch, pts: &[Point]) -> Axis {
+        let [ca, cb] = b.chord;
+        let base = Point::from((pts[ca].coords + pts[cb].coords) * 0.5);
+        let tip = b
+            .verts
+            .iter()
+            .map(|&v| pts[v])
+            .max_by(|p, q| (p - base).norm().total_cmp(&(q - base).norm()))
+            .unwrap_or(base);
+        Axis {
+            base,
+            tip,
+            width: (pts[ca] - pts[cb]).norm(),
+        }
+    }
+
+    fn joint(&self) -> Point {
+        self.base + (self.tip - self.base) * JOINT_AT
+    }
+}
+
+/// One body's parts: its label image, its axes, the torso pivot.
+#[derive(Clone, Debug)]
+struct Body {
+    labels: GrayImage,
+    axes: Vec<Axis>,
+    pivot: Point,
+}
+
+/// The rigid-parts model of one reference pose.
+#[derive(Clone, Debug)]
+pub(crate) struct PartModel {
+    performer: Body,
+    layout: Arc<PartLayout>,
+    k: f64,
+    /// Each part's last measured rotation, radians.
+    angles: Vec<f64>,
+    /// The performer's torso pivot at the last measured frame.
+    pivot_now: Point,
+    /// The performer's torso pivot moved by the translation of its DTM vertices'
+    /// centroid this frame.
+    pivot_dtm: Point,
+    /// Each part's pixels on the performer at the reference (every `step`-th, see
+    /// [`TEMPLATE_ROWS_PER_HEIGHT`]), and its joint there.
+    step: u32,
+    templates: Vec<Vec<Point>>,
+    joints_ref: Vec<Point>,
+    parents: Vec<Option<usize>>,
+    /// Parts that hang from the torso's translation alone (the thighs: the hips stay
+    /// level when the trunk bends).
+    upright: Vec<bool>,
+    groups: Vec<Vec<usize>>,
+    /// Pixels of the silhouette now already explained by a placed part.
+    claimed: GrayImage,
+}
+
+/// The centroid and height of a mask's pixels, or `None` when empty.
+fn centroid_height(mask: &GrayImage) -> Option<(Point, f64)> {
+    let (mut sx, mut sy, mut n, mut y0, mut y1) = (0.0, 0.0, 0.0, f64::MAX, f64::MIN);
+    for (x, y, p) in mask.enumerate_pixels() {
+        if p.0[0] > 0 {
+            let (x, y) = (f64::from(x), f64::from(y));
+            (sx, sy, n, y0, y1) = (sx + x, sy + y, n + 1.0, y0.min(y), y1.max(y));
+        }
+    }
+    (n > 0.0).then(|| (pt(sx / n, sy / n), y1 - y0 + 1.0))
+}
+
+/// The kinds of the branches, from their axes on the performer at the reference: the
+/// head is the branch that holds the topmost vertex (`top`), leaving the torso above
+/// the centroid; legs leave below the centroid and point down; the rest are arms.
+fn classify(branches: &[Branch], axes: &[Axis], centroid: Point, top: usize) -> Vec<Kind> {
+    let dir = |a: &Axis| {
+        let d = a.tip - a.base;
+        d / d.norm().max(1e-9)
+    };
+    branches
+        .iter()
+        .zip(axes)
+        .map(|(b, a)| match () {
+            _ if a.base.y < centroid.y && b.verts.contains(&top) => Kind::Head,
+            _ if a.base.y > centroid.y && dir(a).y > 0.5 => Kind::Leg,
+            _ => Kind::Arm,
+        })
+        .collect()
+}
+
+/// The parts (torso first) of the limbs of `kinds`.
+fn limbs_of(kinds: &[Kind]) -> (Vec<Limb>, usize) {
+    let mut next = 1;
+    let limbs = kinds
+        .iter()
+        .enumerate()
+        .map(|(branch, &kind)| {
+            if kind == Kind::Head {
+                return Limb {
+                    branch,
+                    kind,
+                    proximal: usize::from(HEAD),
+                    distal: None,
+                };
+            }
+            next += 2;
+            Limb {
+                branch,
+                kind,
+                proximal: next - 2,
+                distal: Some(next - 1),
+            }
+        })
+        .collect();
+    (limbs, next)
+}
+
+/// The branch each triangle belongs to (all its vertices on the branch or its chord,
+/// one of them beyond the chord), else `None` (the torso).
+fn triangle_branches(tris: &[[usize; 3]], branches: &[Branch], n: usize) -> Vec<Option<usize>> {
+    let mut beyond = vec![None; n];
+    for (bi, b) in branches.iter().enumerate() {
+        for &v in &b.verts {
+            beyond[v] = Some(bi);
+        }
+    }
+    tris.iter()
+        .map(|t| {
+            let bi = t.iter().find_map(|&v| beyond[v])?;
+            let on = |v: usize| beyond[v] == Some(bi) || branches[bi].chord.contains(&v);
+            t.iter().all(|&v| on(v)).then_some(bi)
+        })
+        .collect()
+}
+
+/// Labels the mask's pixels by part: the triangles first (a branch's as its limb's
+/// proximal part), then the nearest label; the limbs then grow into the thin parts of
+/// the torso they touch ([`grow_limbs_by_thinness`]), and are cut at their joints.
+fn label_image(
+    mask: &GrayImage,
+    pts: &[Point],
+    tris: &[[usize; 3]],
+    tri_branch: &[Option<usize>],
+    limbs: &[Limb],
+    axes: &mut [Axis],
+) -> GrayImage {
+    let (w, h) = mask.dimensions();
+    let mut labels = GrayImage::from_pixel(w, h, image::Luma([NO_PART]));
+    for (t, &branch) in tris.iter().zip(tri_branch) {
+        let part = branch.map_or(0, |b| limbs[b].proximal) as u8;
+        let [a, b, c] = [pts[t[0]], pts[t[1]], pts[t[2]]];
+        let x0 = a.x.min(b.x).min(c.x).floor().max(0.0) as u32;
+        let y0 = a.y.min(b.y).min(c.y).floor().max(0.0) as u32;
+        let x1 = (a.x.max(b.x).max(c.x).ceil().max(0.0) as u32).min(w.saturating_sub(1));
+        let y1 = (a.y.max(b.y).max(c.y).ceil().max(0.0) as u32).min(h.saturating_sub(1));
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let p = pt(f64::from(x), f64::from(y));
+                if mask.get_pixel(x, y).0[0] == 0
+                    || labels.get_pixel(x, y).0[0] != NO_PART
+                    || !in_triangle(&p, &a, &b, &c)
+                {
+                    continue;
+                }
+                labels.put_pixel(x, y, image::Luma([part]));
+            }
+        }
+    }
+    fill_nearest(mask, &mut labels);
+    let grow: Vec<u8> = limbs
+        .iter()
+        .filter(|l| l.kind != Kind::Head)
+        .map(|l| l.proximal as u8)
+        .collect();
+    grow_limbs_by_thinness(mask, &mut labels, &grow);
+    for l in labels.iter_mut().filter(|l| **l == HEAD) {
+        *l = 0;
+    }
+    for l in limbs.iter().filter(|l| l.kind != Kind::Head) {
+        axes[l.branch].base = limb_base(&labels, l.proximal as u8).unwrap_or(axes[l.branch].base);
+        if let Some(d) = l.distal {
+            let a = &axes[l.branch];
+            split_limb(
+                &mut labels,
+                (l.proximal as u8, d as u8),
+                (a.base, a.tip),
+                JOINT_AT,
+            );
+        }
+    }
+    labels
+}
+
+fn in_triangle(p: &Point, a: &Point, b: &Point, c: &Point) -> bool {
+    let s = |u: &Point, v: &Point| (v.x - u.x) * (p.y - u.y) - (v.y - u.y) * (p.x - u.x);
+    let (d0, d1, d2) = (s(a, b), s(b, c), s(c, a));
+    (d0 >= 0.0 && d1 >= 0.0 && d2 >= 0.0) || (d0 <= 0.0 && d1 <= 0.0 && d2 <= 0.0)
+}
+
+/// Unlabelled pixels of the mask take the label of the nearest labelled one
+/// (breadth-first, 4-connected, inside the mask).
+fn fill_nearest(mask: &GrayImage, labels: &mut GrayImage) {
+    let (w, h) = mask.dimensions();
+    let mut queue: VecDeque<(u32, u32)> = labels
+        .enumerate_pixels()
+        .filter(|(_, _, l)| l.0[0] != NO_PART)
+        .map(|(x, y, _)| (x, y))
+        .collect();
+    while let Some((x, y)) = queue.pop_front() {
+        let l = *labels.get_pixel(x, y);
+        let nb = [
+            (x.wrapping_sub(1), y),
+            (x + 1, y),
+            (x, y.wrapping_sub(1)),
+            (x, y + 1),
+        ];
+        for (nx, ny) in nb {
+            if nx < w && ny < h && mask.get_pixel(nx, ny).0[0] > 0 {
+                if labels.get_pixel(nx, ny).0[0] == NO_PART {
+                    labels.put_pixel(nx, ny, l);
+                    queue.push_back((nx, ny));
+                }
+            }
+        }
+    }
+}
+
+/// The label at `p`, or the nearest within [`LABEL_SEARCH_PX`]; the torso if none.
+fn label_near(labels: &GrayImage, p: &Point) -> usize {
+    let (w, h) = (i64::from(labels.width()), i64::from(labels.height()));
+    let (cx, cy) = (p.x.round() as i64, p.y.round() as i64);
+    let mut best = (i64::MAX, 0usize);
+    for dy in -LABEL_SEARCH_PX..=LABEL_SEARCH_PX {
+        for dx in -LABEL_SEARCH_PX..=LABEL_SEARCH_PX {
+            let (x, y) = (cx + dx, cy + dy);
+            if x < 0 || y < 0 || x >= w || y >= h {
+                continue;
+            }
+            let l = labels.get_pixel(x as u32, y as u32).0[0];
+            let d = dx * dx + dy * dy;
+            if l != NO_PART && d < best.0 {
+                best = (d, usize::from(l));
+            }
+        }
+    }
+    best.1
+}
+
+/// The torso's pivot: between the legs' bases, else the torso pixels' centroid.
+fn torso_pivot(limbs: &[Limb], axes: &[Axis], labels: &GrayImage) -> Point {
+    let legs: Vec<Point> = limbs
+        .iter()
+        .filter(|l| l.kind == Kind::Leg)
+        .map(|l| axes[l.branch].base)
+        .collect();
+    if !legs.is_empty() {
+        let s = legs
+            .iter()
+            .fold(nalgebra::Vector2::zeros(), |s, p| s + p.coords);
+        return Point::from(s / legs.len() as f64);
+    }
+    let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
+    for (x, y, l) in labels.enumerate_pixels() {
+        if l.0[0] == 0 {
+            (sx, sy, n) = (sx + f64::from(x), sy + f64::from(y), n + 1.0);
+        }
+    }
+    if n > 0.0 {
+        pt(sx / n, sy / n)
+    } else {
+        pt(0.0, 0.0)
+    }
+}
+
+/// The parts' specs on the subject (joints, radii, bounding boxes) and the drawing
+/// order (arms, head, torso, legs; distal before proximal).
+fn layout_of(limbs: &[Limb], n_parts: usize, body: &Body) -> PartLayout {
+    let mut parts = vec![
+        PartSpec {
+            parent: None,
+            joint_still: body.pivot,
+            joint_radius_px: 0.0,
+            bbox: [0; 4],
+        };
+        n_parts
+    ];
+    for l in limbs.iter().filter(|l| l.kind != Kind::Head) {
+        let a = &body.axes[l.branch];
+        let radius = (a.width * JOINT_RADIUS_FRAC_WIDTH).max(2.0);
+        parts[l.proximal] = PartSpec {
+            parent: Some(0),
+            joint_still: a.base,
+            joint_radius_px: radius,
+            bbox: [0; 4],
+        };
+        if let Some(d) = l.distal {
+            parts[d] = PartSpec {
+                parent: Some(l.proximal),
+                joint_still: a.joint(),
+                joint_radius_px: radius,
+                bbox: [0; 4],
+            };
+        }
+    }
+    set_bboxes(&body.labels, &mut parts);
+    let rank = |kind: Kind| match kind {
+        Kind::Arm => 0,
+        Kind::Head => 1,
+        Kind::Leg => 3,
+    };
+    let mut order: Vec<(usize, usize)> = vec![(2, 0)];
+    for l in limbs.iter().filter(|l| l.kind != Kind::Head) {
+        order.extend(l.distal.map(|d| (rank(l.kind) * 2, d)));
+        order.push((rank(l.kind) * 2 + 1, l.proximal));
+    }
+    order.sort_by_key(|&(r, p)| (r, p));
+    PartLayout {
+        labels: body.labels.clone(),
+        parts,
+        order: order.into_iter().map(|(_, p)| p).collect(),
+    }
+}
+
+fn set_bboxes(labels: &GrayImage, parts: &mut [PartSpec]) {
+    let mut b = vec![[u32::MAX, u32::MAX, 0, 0]; parts.len()];
+    for (x, y, l) in labels.enumerate_pixels() {
+        if let Some(bb) = b.get_mut(usize::from(l.0[0])) {
+            *bb = [bb[0].min(x), bb[1].min(y), bb[2].max(x), bb[3].max(y)];
+        }
+    }
+    for (p, bb) in parts.iter_mut().zip(b) {
+        p.bbox = if bb[0] == u32::MAX { [0; 4] } else { bb };
+    }
+}
+
+/// One body's parts on the shared graph.
+struct BodyInput<'a> {
+    mask: &'a GrayImage,
+    pts: &'a [Point],
+}
+
+impl PartModel {
+    /// The model of a reference pose: the performer's vertices `perf` and the
+    /// subject's `subj` (the same vertices, one index space), the shared triangles
+    /// `tris`, both silhouettes' masks, the size ratio `k`. `None` when the
+    /// performer's mask is empty or there are more parts than labels.
+    pub(crate) fn new(
+        perf: (&GrayImage, &[Point]),
+        subj: (&GrayImage, &[Point]),
+        tris: &[[usize; 3]],
+        k: f64,
+    ) -> Option<PartModel> {
+        let mut branches = Vec::new();
+        branches_into(tris, &mut BranchScratch::default(), &mut branches);
+        let (centroid, height) = centroid_height(perf.0)?;
+        branches.retain(|b| !b.verts.is_empty());
+        let perf_axes: Vec<Axis> = branches.iter().map(|b| Axis::of(b, perf.1)).collect();
+        let top = (0..perf.1.len()).min_by(|&a, &b| perf.1[a].y.total_cmp(&perf.1[b].y))?;
+        let (limbs, n_parts) = limbs_of(&classify(&branches, &perf_axes, centroid, top));
+        if n_parts >= usize::from(NO_PART) {
+            return None;
+        }
+        let tri_branch = triangle_branches(tris, &branches, perf.1.len());
+        let body = |b: BodyInput<'_>| {
+            let mut axes: Vec<Axis> = branches.iter().map(|br| Axis::of(br, b.pts)).collect();
+            let labels = label_image(b.mask, b.pts, tris, &tri_branch, &limbs, &mut axes);
+            let pivot = torso_pivot(&limbs, &axes, &labels);
+            Body {
+                labels,
+                axes,
+                pivot,
+            }
+        };
+        let performer = body(BodyInput {
+            mask: perf.0,
+            pts: perf.1,
+        });
+        let subject = body(BodyInput {
+            mask: subj.0,
+            pts: subj.1,
+        });
+        let step = ((height / TEMPLATE_ROWS_PER_HEIGHT).round() as u32).max(1);
+        let templates = templates_of(&performer.labels, n_parts, step);
+        let mut joints_ref = vec![performer.pivot; n_parts];
+        let mut parents = vec![None; n_parts];
+        let mut upright = vec![false; n_parts];
+        for l in limbs.iter().filter(|l| l.kind != Kind::Head) {
+            let a = &performer.axes[l.branch];
+            joints_ref[l.proximal] = a.base;
+            parents[l.proximal] = Some(0);
+            upright[l.proximal] = l.kind == Kind::Leg;
+            if let Some(d) = l.distal {
+                joints_ref[d] = a.joint();
+                parents[d] = Some(l.proximal);
+            }
+        }
+        Some(PartModel {
+            step,
+            templates,
+            joints_ref,
+            parents,
+            upright,
+            claimed: GrayImage::new(0, 0),
+            pivot_now: performer.pivot,
+            pivot_dtm: performer.pivot,
+            layout: Arc::new(layout_of(&limbs, n_parts, &subject)),
+            performer,
+            k,
+            angles: vec![0.0; n_parts],
+            groups: vec![Vec::new(); n_parts],
+        })
+    }
+
+    /// Per frame: the parts' motions from the performer's vertices at the reference
+    /// (`p0`) and now (`pnow`); `now` (the subject's vertices, still positions `s0`)
+    /// is set to what the parts show.
+    pub(crate) fn solve(
+        &mut self,
+        p0: &[Point],
+        pnow: &[Point],
+        s0: &[Point],
+        now: &mut [Point],
+        silhouette: Option<&GrayImage>,
+    ) -> RigidParts {
+        let last = self.angles.clone();
+        self.measure(p0, pnow);
+        match silhouette {
+            Some(mask) => self.fit_limbs(mask, &last),
+            None => self.pivot_now = self.pivot_dtm,
+        }
+        let lay = &self.layout;
+        let mut motions: Vec<PartMotion> = Vec::with_capacity(lay.parts.len());
+        let torso = lay.parts[0].joint_still;
+        let shift = (self.pivot_now - self.performer.pivot) * self.k;
+        motions.push(PartMotion {
+            angle_rad: self.angles[0],
+            pivot_still: torso,
+            pivot_now: torso + shift,
+        });
+        for (spec, &angle) in lay.parts.iter().zip(&self.angles).skip(1) {
+            let parent = self.parent_motion(&motions, spec.parent, motions.len());
+            motions.push(PartMotion {
+                angle_rad: angle,
+                pivot_still: spec.joint_still,
+                pivot_now: parent.apply(&spec.joint_still),
+            });
+        }
+        for (q, s) in now.iter_mut().zip(s0) {
+            *q = motions[label_near(&lay.labels, s)].apply(s);
+        }
+        RigidParts {
+            layout: lay.clone(),
+            motions,
+        }
+    }
+
+    /// Each part's rotation (and the torso pivot) from its performer vertices; a part
+    /// without enough of them keeps its last.
+    fn measure(&mut self, p0: &[Point], pnow: &[Point]) {
+        for g in &mut self.groups {
+            g.clear();
+        }
+        for (i, p) in p0.iter().enumerate() {
+            let part = label_near(&self.performer.labels, p);
+            self.groups[part].push(i);
+        }
+        for (part, g) in self.groups.iter().enumerate() {
+            if g.len() < MIN_FIT_VERTICES {
+                continue;
+            }
+            let Some(s) = Similarity::fit(p0, pnow, g) else {
+                continue;
+            };
+            self.angles[part] = s.angle();
+            if part == 0 {
+                self.pivot_dtm =
+                    self.performer.pivot + (s.apply(&s.src_centroid()) - s.src_centroid());
+            }
+        }
+    }
+}
+
+/// Every `step`-th pixel of each part's label.
+fn templates_of(labels: &GrayImage, n_parts: usize, step: u32) -> Vec<Vec<Point>> {
+    let mut t = vec![Vec::new(); n_parts];
+    for (x, y, l) in labels.enumerate_pixels() {
+        if x % step == 0 && y % step == 0 {
+            if let Some(v) = t.get_mut(usize::from(l.0[0])) {
+                v.push(pt(f64::from(x), f64::from(y)));
+            }
+        }
+    }
+    t
+}
+
+/// How well `template` moved by `m` explains `mask`: +1 per pixel on the silhouette
+/// not yet claimed, −1 per pixel off it, 0 on claimed pixels.
+fn score(template: &[Point], m: &PartMotion, mask: &GrayImage, claimed: &GrayImage) -> f64 {
+    let (w, h) = (i64::from(mask.width()), i64::from(mask.height()));
+    let (s, c) = m.angle_rad.sin_cos();
+    let mut sum = 0i64;
+    for p in template {
+        let d = p - m.pivot_still;
+        let x = (m.pivot_now.x + c * d.x - s * d.y).round() as i64;
+        let y = (m.pivot_now.y + s * d.x + c * d.y).round() as i64;
+        if x < 0 || y < 0 || x >= w || y >= h || mask.get_pixel(x as u32, y as u32).0[0] == 0 {
+            sum -= 1;
+        } else if claimed.get_pixel(x as u32, y as u32).0[0] == 0 {
+            sum += 1;
+        }
+    }
+    sum as f64
+}
+
+/// Marks the pixels of `template` moved by `m` (and their 4-neighbours, the
+/// template's gaps) as claimed.
+fn claim(template: &[Point], m: &PartMotion, step: u32, claimed: &mut GrayImage) {
+    let (w, h) = (i64::from(claimed.width()), i64::from(claimed.height()));
+    let r = i64::from(step / 2);
+    for p in template {
+        let q = m.apply(p);
+        let (cx, cy) = (q.x.round() as i64, q.y.round() as i64);
+        for y in cy - r..=cy + r {
+            for x in cx - r..=cx + r {
+                if x >= 0 && y >= 0 && x < w && y < h {
+                    claimed.put_pixel(x as u32, y as u32, image::Luma([255]));
+                }
+            }
+        }
+    }
+}
+
+impl PartModel {
+    /// The motion `part` hangs from: its parent's, or for an upright part the
+    /// torso's translation alone.
+    fn parent_motion(
+        &self,
+        motions: &[PartMotion],
+        parent: Option<usize>,
+        part: usize,
+    ) -> PartMotion {
+        let m = motions[parent.unwrap_or(0)];
+        if self.upright[part] {
+            PartMotion {
+                angle_rad: 0.0,
+                ..m
+            }
+        } else {
+            m
+        }
+    }
+
+    /// The performer's motion of `part` by `angle`, hanging from `parent`.
+    fn performer_motion(&self, part: usize, angle: f64, parent: &PartMotion) -> PartMotion {
+        let j = self.joints_ref[part];
+        PartMotion {
+            angle_rad: angle,
+            pivot_still: j,
+            pivot_now: parent.apply(&j),
+        }
+    }
+
+    /// Each limb part's rotation, searched around its last (`last`) and the DTM's
+    /// measurement, as the one whose template best explains the silhouette `mask` not
+    /// yet explained by the torso and the parts placed before it.
+    fn fit_limbs(&mut self, mask: &GrayImage, last: &[f64]) {
+        if self.claimed.dimensions() != mask.dimensions() {
+            self.claimed = GrayImage::new(mask.width(), mask.height());
+        }
+        self.claimed.as_mut().fill(0);
+        let torso = PartMotion {
+            angle_rad: self.angles[0],
+            pivot_still: self.performer.pivot,
+            pivot_now: self.pivot_now,
+        };
+        let torso = self.fit_torso(mask, torso, last[0]);
+        (self.angles[0], self.pivot_now) = (torso.angle_rad, torso.pivot_now);
+        let mut placed = vec![torso; self.angles.len()];
+        claim(&self.templates[0], &torso, self.step, &mut self.claimed);
+        let mut part = 1;
+        while part < self.angles.len() {
+            let parent = self.parent_motion(&placed, self.parents[part], part);
+            let chain = (part + 1 < self.angles.len() && self.parents[part + 1] == Some(part))
+                .then_some(part + 1);
+            let (a, b) = match chain {
+                Some(d) => self.fit_chain(mask, (part, d), &parent, last),
+                None => (self.fit_one(mask, part, &parent, last[part]), 0.0),
+            };
+            self.angles[part] = wrap(a);
+            placed[part] = self.performer_motion(part, self.angles[part], &parent);
+            claim(
+                &self.templates[part],
+                &placed[part],
+                self.step,
+                &mut self.claimed,
+            );
+            if let Some(d) = chain {
+                self.angles[d] = wrap(b);
+                placed[d] = self.performer_motion(d, self.angles[d], &placed[part]);
+                claim(&self.templates[d], &placed[d], self.step, &mut self.claimed);
+            }
+            part += if chain.is_some() { 2 } else { 1 };
+        }
+    }
+
+    /// The rotation of a part without a child (the head), within
+    /// [`SEARCH_HALF_RANGE_DEG`] of its last and near the DTM's measurement.
+    fn fit_one(&self, mask: &GrayImage, part: usize, parent: &PartMotion, last: f64) -> f64 {
+        let measured = self.angles[part];
+        let candidates = (-SEARCH_HALF_RANGE_DEG..=SEARCH_HALF_RANGE_DEG)
+            .map(|d| last + f64::from(d).to_radians())
+            .chain((-10..=10).map(|d| measured + f64::from(d).to_radians()));
+        let mut best = (f64::NEG_INFINITY, last);
+        for angle in candidates {
+            let m = self.performer_motion(part, angle, parent);
+            let t = &self.templates[part];
+            let v = score(t, &m, mask, &self.claimed) / t.len().max(1) as f64
+                - TURN_COST_PER_DEG * wrap(angle - last).abs().to_degrees();
+            if v > best.0 {
+                best = (v, angle);
+            }
+        }
+        best.1
+    }
+
+    /// The rotations of a proximal part and its distal child together: a coarse grid
+    /// (every [`CHAIN_STEP_DEG`]) around their last rotations — the child's carried by
+    /// the parent's turn — and around the DTM's measurement, then refined by single
+    /// degrees around the best.
+    fn fit_chain(
+        &self,
+        mask: &GrayImage,
+        (p, d): (usize, usize),
+        parent: &PartMotion,
+        last: &[f64],
+    ) -> (f64, f64) {
+        let (tp, td) = (&self.templates[p], &self.templates[d]);
+        let n = (tp.len() + td.len()).max(1) as f64;
+        let eval = |a: f64, b: f64| {
+            let mp = self.performer_motion(p, a, parent);
+            let md = self.performer_motion(d, b, &mp);
+            let turn = wrap(a - last[p]).abs() + wrap(b - last[d]).abs();
+            (score(tp, &mp, mask, &self.claimed) + score(td, &md, mask, &self.claimed)) / n
+                - TURN_COST_PER_DEG * turn.to_degrees()
+        };
+        let mut best = (f64::NEG_INFINITY, last[p], last[d]);
+        let consider = |a: f64, b: f64, best: &mut (f64, f64, f64)| {
+            let v = eval(a, b);
+            if v > best.0 {
+                *best = (v, a, b);
+            }
+        };
+        let step = f64::from(CHAIN_STEP_DEG).to_radians();
+        let (np, nd) = (
+            SEARCH_HALF_RANGE_DEG / CHAIN_STEP_DEG,
+            CHAIN_CHILD_RANGE_DEG / CHAIN_STEP_DEG,
+        );
+        let (cp, cd) = (last[p], last[d]);
+        for i in -np..=np {
+            let a = cp + f64::from(i) * step;
+            for j in -nd..=nd {
+                consider(a, cd + (a - cp) + f64::from(j) * step, &mut best);
+            }
+        }
+        // The DTM's measurement.
+        for i in -1..=1 {
+            for j in -1..=1 {
+                let (a, b) = (self.angles[p], self.angles[d]);
+                consider(a + f64::from(i) * step, b + f64::from(j) * step, &mut best);
+            }
+        }
+        // Anywhere: a lost limb is found again.
+        for i in 0..360 / GLOBAL_STEP_DEG {
+            let a = f64::from(i * GLOBAL_STEP_DEG).to_radians();
+            for j in -2..=2 {
+                consider(a, a + f64::from(j * 30).to_radians(), &mut best);
+            }
+        }
+        let (_, a0, b0) = best;
+        let one = 1f64.to_radians();
+        let r = CHAIN_STEP_DEG - 1;
+        for i in -r..=r {
+            for j in -r..=r {
+                consider(a0 + f64::from(i) * one, b0 + f64::from(j) * one, &mut best);
+            }
+        }
+        (best.1, best.2)
+    }
+}
+
+impl PartModel {
+    /// The torso's motion that best explains the silhouette: from the last pivot or
+    /// the DTM's, turned to the last rotation `last`, alternately the best shift
+    /// (within [`TORSO_SHIFT_PX`]) and the best rotation (within [`TORSO_TURN_DEG`]
+    /// of the last).
+    fn fit_torso(&self, mask: &GrayImage, start: PartMotion, last: f64) -> PartMotion {
+        let none = GrayImage::new(mask.width(), mask.height());
+        let n0 = self.templates[0].len().max(1) as f64;
+        let sc = |m: &PartMotion| score(&self.templates[0], m, mask, &none) / n0;
+        let from = |p: Point| PartMotion {
+            angle_rad: last,
+            pivot_now: p,
+            ..start
+        };
+        let (a, b) = (from(start.pivot_now), from(self.pivot_dtm));
+        let mut m = if sc(&b) > sc(&a) { b } else { a };
+        for _ in 0..TORSO_ROUNDS {
+            let mut best = (sc(&m), m);
+            for dy in -TORSO_SHIFT_PX..=TORSO_SHIFT_PX {
+                for dx in -TORSO_SHIFT_PX..=TORSO_SHIFT_PX {
+                    let shift = nalgebra::Vector2::new(f64::from(dx), f64::from(dy));
+                    let c = PartMotion {
+                        pivot_now: m.pivot_now + shift,
+                        ..m
+                    };
+                    let v = sc(&c);
+                    if v > best.0 {
+                        best = (v, c);
+                    }
+                }
+            }
+            for d in -TORSO_TURN_DEG..=TORSO_TURN_DEG {
+                let c = PartMotion {
+                    angle_rad: last + f64::from(d).to_radians(),
+                    ..best.1
+                };
+                let v = sc(&c) - TURN_COST_PER_DEG * f64::from(d.abs());
+                if v > best.0 {
+                    best = (v, c);
+                }
+            }
+            if best.1 == m {
+                break;
+            }
+            m = best.1;
+        }
+        m
+    }
+}
+
+/// `a` wrapped into (−π, π].
+fn wrap(a: f64) -> f64 {
+    let t = std::f64::consts::TAU;
+    let r = a.rem_euclid(t);
+    if r > std::f64::consts::PI {
+        r - t
+    } else {
+        r
+    }
+}

@@ -1,0 +1,377 @@
+//! Rigid body parts rendered in layers (`retarget.motion = "rigid_parts"`): each part
+//! of the still (a label image) moves by its own rotation about a joint and a
+//! translation; an output pixel takes the front-most part whose inverse motion lands
+//! on that part's own pixels of the still. Where a bent joint opens a wedge that no
+//! part covers, a part near the joint lends its neighbour's pixels there.
+
+use std::sync::Arc;
+
+use image::{GrayImage, RgbaImage};
+use nalgebra::Vector2;
+
+use super::sample::Src;
+use crate::geom::{finite, pt, Point};
+
+/// The label of still pixels that belong to no part.
+pub const NO_PART: u8 = u8::MAX;
+
+/// A rigid motion: a rotation by `angle_rad` about `pivot_still`, which goes to
+/// `pivot_now`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PartMotion {
+    /// Rotation, radians (positive: clockwise on screen, x right and y down).
+    pub angle_rad: f64,
+    /// The joint in the still, pixels.
+    pub pivot_still: Point,
+    /// Where the joint is now, pixels.
+    pub pivot_now: Point,
+}
+
+impl PartMotion {
+    /// The identity about `p`.
+    pub fn identity(p: Point) -> Self {
+        Self {
+            angle_rad: 0.0,
+            pivot_still: p,
+            pivot_now: p,
+        }
+    }
+
+    /// The image of the still position `p`.
+    pub fn apply(&self, p: &Point) -> Point {
+        let (s, c) = self.angle_rad.sin_cos();
+        let d = p - self.pivot_still;
+        self.pivot_now + Vector2::new(c * d.x - s * d.y, s * d.x + c * d.y)
+    }
+
+    /// The still position whose image is `q`.
+    pub fn invert(&self, q: &Point) -> Point {
+        let (s, c) = self.angle_rad.sin_cos();
+        let d = q - self.pivot_now;
+        self.pivot_still + Vector2::new(c * d.x + s * d.y, -s * d.x + c * d.y)
+    }
+}
+
+/// One part of the still's subject.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PartSpec {
+    /// The part it hangs from (`None`: the torso, the root).
+    pub parent: Option<usize>,
+    /// The joint with its parent (the torso: its pivot), pixels of the still.
+    pub joint_still: Point,
+    /// How far from the joint a wedge opened by bending is filled, pixels.
+    pub joint_radius_px: f64,
+    /// The part's pixels' bounding box in the still `[x0, y0, x1, y1]`, inclusive.
+    pub bbox: [u32; 4],
+}
+
+/// The still's subject cut into parts: built once per reference pose.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PartLayout {
+    /// The still's size; each pixel is the index of its part, or [`NO_PART`].
+    pub labels: GrayImage,
+    /// The parts, parents before children.
+    pub parts: Vec<PartSpec>,
+    /// Drawing order, front-most first.
+    pub order: Vec<usize>,
+}
+
+/// The subject's parts now: the layout and one motion per part.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RigidParts {
+    /// The still's parts.
+    pub layout: Arc<PartLayout>,
+    /// One motion per part of `layout`.
+    pub motions: Vec<PartMotion>,
+}
+
+impl RigidParts {
+    /// Moves every part by `d` (pixels).
+    pub fn shift(&mut self, d: Vector2<f64>) {
+        for m in &mut self.motions {
+            m.pivot_now += d;
+        }
+    }
+
+    /// The label of the still at `p` (nearest pixel), or [`NO_PART`] outside.
+    fn label_at(&self, p: &Point) -> u8 {
+        let l = &self.layout.labels;
+        let (x, y) = (p.x.round(), p.y.round());
+        if !(x >= 0.0 && y >= 0.0 && x < f64::from(l.width()) && y < f64::from(l.height())) {
+            return NO_PART;
+        }
+        l.get_pixel(x as u32, y as u32).0[0]
+    }
+
+    /// The output's bounding box of every part (clipped to `w × h`), or `None`.
+    fn bounds(&self, w: u32, h: u32) -> Option<[u32; 4]> {
+        let (mut lo, mut hi) = (pt(f64::INFINITY, f64::INFINITY), pt(-1e18, -1e18));
+        for (spec, m) in self.layout.parts.iter().zip(&self.motions) {
+            let [x0, y0, x1, y1] = spec.bbox.map(f64::from);
+            for c in [pt(x0, y0), pt(x1, y0), pt(x0, y1), pt(x1, y1)] {
+                let q = m.apply(&c);
+                lo = pt(lo.x.min(q.x), lo.y.min(q.y));
+                hi = pt(hi.x.max(q.x), hi.y.max(q.y));
+            }
+        }
+        if !(finite(&lo) && finite(&hi)) || hi.x < 0.0 || hi.y < 0.0 {
+            return None;
+        }
+        let clip = |v: f64, max: u32| (v.max(0.0) as u32).min(max.saturating_sub(1));
+        let b = [
+            clip(lo.x.floor() - 2.0, w),
+            clip(lo.y.floor() - 2.0, h),
+            clip(hi.x.ceil() + 2.0, w),
+            clip(hi.y.ceil() + 2.0, h),
+        ];
+        (lo.x < f64::from(w) && lo.y < f64::from(h)).then_some(b)
+    }
+
+    /// Which part draws the output pixel `q`, and where in the still: the front-most
+    /// part whose inverse motion lands on its own pixels; failing that, the front-most
+    /// part that lands, within its joint radius of a joint it shares, on the pixels of
+    /// the part across that joint. `inv[k]` is the inverse of the `k`-th part drawn.
+    fn source_of(&self, q: &Point, inv: &[Inverse]) -> Option<Point> {
+        let lay = &self.layout;
+        for (&p, m) in lay.order.iter().zip(inv) {
+            let s = m.apply(q);
+            if usize::from(self.label_at(&s)) == p {
+                return Some(s);
+            }
+        }
+        for (&p, m) in lay.order.iter().zip(inv) {
+            let s = m.apply(q);
+            let l = self.label_at(&s);
+            if l == NO_PART {
+                continue;
+            }
+            let l = usize::from(l);
+            // The joint between p and its neighbour l (p's own, or l's when l hangs
+            // from p).
+            let joint = match (lay.parts[p].parent, lay.parts.get(l).and_then(|x| x.parent)) {
+                (Some(par), _) if par == l => &lay.parts[p],
+                (_, Some(par)) if par == p => &lay.parts[l],
+                _ => continue,
+            };
+            if (s - joint.joint_still).norm() <= joint.joint_radius_px {
+                return Some(s);
+            }
+        }
+        None
+    }
+}
+
+/// A part's inverse motion, its rotation evaluated once.
+#[derive(Clone, Copy, Debug)]
+struct Inverse {
+    cos: f64,
+    sin: f64,
+    from: Point,
+    to: Point,
+}
+
+impl Inverse {
+    fn of(m: &PartMotion) -> Self {
+        let (sin, cos) = m.angle_rad.sin_cos();
+        Self {
+            cos,
+            sin,
+            from: m.pivot_now,
+            to: m.pivot_still,
+        }
+    }
+
+    /// Same as [`PartMotion::invert`].
+    fn apply(&self, q: &Point) -> Point {
+        let d = q - self.from;
+        self.to
+            + Vector2::new(
+                self.cos * d.x + self.sin * d.y,
+                -self.sin * d.x + self.cos * d.y,
+            )
+    }
+}
+
+/// Renders `parts` of `still` (RGBA, alpha = the subject's matte) into `out` (the
+/// still's size): transparent where no part lands.
+pub fn render_parts(still: &RgbaImage, parts: &RigidParts, out: &mut RgbaImage) {
+    let (w, h) = still.dimensions();
+    if out.dimensions() != (w, h) {
+        *out = RgbaImage::new(w, h);
+    }
+    out.as_mut().fill(0);
+    let n = parts.layout.parts.len();
+    if parts.layout.labels.dimensions() != (w, h)
+        || parts.motions.len() != n
+        || parts.layout.order.iter().any(|&p| p >= n)
+    {
+        return;
+    }
+    let (Some(src), Some([x0, y0, x1, y1])) = (Src::new(still.as_raw(), w, h), parts.bounds(w, h))
+    else {
+        return;
+    };
+    let inv: Vec<Inverse> = parts
+        .layout
+        .order
+        .iter()
+        .map(|&p| Inverse::of(&parts.motions[p]))
+        .collect();
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            let Some(s) = parts.source_of(&pt(f64::from(x), f64::from(y)), &inv) else {
+                continue;
+            };
+            let (u, v) = ((s.x * 256.0).round() as i32, (s.y * 256.0).round() as i32);
+            let px = src.sample_clamped(u, v).to_ne_bytes();
+            out.get_pixel_mut(x, y).0 = px;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::{Luma, Rgba};
+    use proptest::prelude::*;
+
+    /// A 40×30 still: a textured subject in x ∈ [10, 30), cut into a left part 0
+    /// (x < 20) and a right part 1 hanging from it at (20, 15).
+    fn fixture() -> (RgbaImage, Arc<PartLayout>) {
+        let still = RgbaImage::from_fn(40, 30, |x, y| {
+            let inside = (10..30).contains(&x) && (5..25).contains(&y);
+            let a = if inside { 255 } else { 0 };
+            Rgba([(x * 7) as u8, (y * 9) as u8, ((x + y) * 3) as u8, a])
+        });
+        let labels = GrayImage::from_fn(40, 30, |x, y| {
+            let inside = (10..30).contains(&x) && (5..25).contains(&y);
+            Luma([match (inside, x < 20) {
+                (false, _) => NO_PART,
+                (true, true) => 0,
+                (true, false) => 1,
+            }])
+        });
+        let parts = vec![
+            PartSpec {
+                parent: None,
+                joint_still: pt(15.0, 15.0),
+                joint_radius_px: 0.0,
+                bbox: [10, 5, 19, 24],
+            },
+            PartSpec {
+                parent: Some(0),
+                joint_still: pt(20.0, 15.0),
+                joint_radius_px: 6.0,
+                bbox: [20, 5, 29, 24],
+            },
+        ];
+        let layout = PartLayout {
+            labels,
+            parts,
+            order: vec![1, 0],
+        };
+        (still, Arc::new(layout))
+    }
+
+    #[test]
+    fn identity_motions_reproduce_the_still_inside_the_parts() {
+        let (still, layout) = fixture();
+        let motions = layout
+            .parts
+            .iter()
+            .map(|p| PartMotion::identity(p.joint_still))
+            .collect();
+        let parts = RigidParts { layout, motions };
+        let mut out = RgbaImage::new(1, 1);
+        render_parts(&still, &parts, &mut out);
+        for (x, y, p) in out.enumerate_pixels() {
+            let s = still.get_pixel(x, y);
+            if s.0[3] == 255 {
+                assert_eq!(p, s, "({x}, {y})");
+            } else {
+                assert_eq!(p.0[3], 0, "({x}, {y}) is outside the subject");
+            }
+        }
+    }
+
+    #[test]
+    fn a_shifted_subject_is_the_still_shifted() {
+        let (still, layout) = fixture();
+        let mut parts = RigidParts {
+            motions: layout
+                .parts
+                .iter()
+                .map(|p| PartMotion::identity(p.joint_still))
+                .collect(),
+            layout,
+        };
+        parts.shift(Vector2::new(3.0, -2.0));
+        let mut out = RgbaImage::new(40, 30);
+        render_parts(&still, &parts, &mut out);
+        for y in 5..25u32 {
+            for x in 10..30u32 {
+                assert_eq!(out.get_pixel(x + 3, y - 2), still.get_pixel(x, y));
+            }
+        }
+        assert_eq!(out.get_pixel(11, 10).0[3], 0, "the old place is empty");
+    }
+
+    #[test]
+    fn a_bent_joint_leaves_no_hole_at_the_joint() {
+        let (still, layout) = fixture();
+        let torso = PartMotion::identity(layout.parts[0].joint_still);
+        let j = layout.parts[1].joint_still;
+        // The right part turns by 40° about its joint (clockwise on screen).
+        let bent = PartMotion {
+            angle_rad: 40f64.to_radians(),
+            pivot_still: j,
+            pivot_now: torso.apply(&j),
+        };
+        let parts = RigidParts {
+            layout,
+            motions: vec![torso, bent],
+        };
+        let mut out = RgbaImage::new(40, 30);
+        render_parts(&still, &parts, &mut out);
+        // In the wedge the bend opens above the joint, right of the cut, neither part
+        // lands on its own pixels; the part beside the joint fills it.
+        for (x, y) in [(21, 13), (22, 12), (21, 11)] {
+            assert_eq!(out.get_pixel(x, y).0[3], 255, "({x}, {y})");
+        }
+        // Far from the joint, the part has moved: its old top-right corner is empty.
+        assert_eq!(out.get_pixel(29, 5).0[3], 0);
+    }
+
+    #[test]
+    fn mismatched_inputs_give_an_empty_picture() {
+        let (still, layout) = fixture();
+        let parts = RigidParts {
+            layout,
+            motions: vec![],
+        };
+        let mut out = RgbaImage::new(40, 30);
+        render_parts(&still, &parts, &mut out);
+        assert!(out.pixels().all(|p| p.0[3] == 0));
+    }
+
+    proptest! {
+        #[test]
+        fn invert_undoes_apply(
+            a in -7.0f64..7.0,
+            px in -500.0f64..500.0, py in -500.0f64..500.0,
+            sx in -100.0f64..100.0, sy in -100.0f64..100.0,
+            nx in -100.0f64..100.0, ny in -100.0f64..100.0,
+        ) {
+            let m = PartMotion { angle_rad: a, pivot_still: pt(sx, sy), pivot_now: pt(nx, ny) };
+            let p = pt(px, py);
+            let back = m.invert(&m.apply(&p));
+            prop_assert!((back - p).norm() < 1e-9);
+            // Rigid: distances are kept.
+            let q = pt(py, px);
+            let d0 = (p - q).norm();
+            let d1 = (m.apply(&p) - m.apply(&q)).norm();
+            prop_assert!((d0 - d1).abs() < 1e-9 * (1.0 + d0));
+            prop_assert!((m.apply(&m.pivot_still) - m.pivot_now).norm() < 1e-9);
+        }
+    }
+}
