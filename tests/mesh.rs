@@ -12,7 +12,7 @@
 
 use dtm_retarget::dtm::{DtmConfig, DtmTracker, TrackState};
 use dtm_retarget::geom::cross;
-use dtm_retarget::retarget::{RetargetConfig, Retargeter};
+use dtm_retarget::retarget::{MotionModel, RetargetConfig, Retargeter};
 use dtm_retarget::scene::zoo;
 use dtm_retarget::scene::{figure_mask_into, Scene};
 use dtm_retarget::segment::{Silhouette, SilhouetteConfig};
@@ -68,6 +68,7 @@ fn scenes() -> Vec<zoo::ZooScene> {
 fn unfolding(rounds: u32) -> RetargetConfig {
     RetargetConfig {
         unfold_rounds: rounds,
+        motion: MotionModel::Mesh,
         ..RetargetConfig::default()
     }
 }

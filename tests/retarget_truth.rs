@@ -11,7 +11,7 @@
 use std::time::Instant;
 
 use dtm_retarget::dtm::{DtmConfig, DtmFrame, DtmTracker};
-use dtm_retarget::retarget::{RetargetConfig, Retargeter, SubjectPose};
+use dtm_retarget::retarget::{MotionModel, RetargetConfig, Retargeter, SubjectPose};
 use dtm_retarget::scene::{
     figure_bounds, figure_mask_into, place_standing, render_figure, retarget_pose, subject_still,
     FigureSpec, Motion, Pose, Scene, SceneConfig,
@@ -19,6 +19,15 @@ use dtm_retarget::scene::{
 use dtm_retarget::segment::{Silhouette, SilhouetteConfig};
 use dtm_retarget::warp::{sharpen_matte, soften_matte, WarpConfig, WarpMethod, Warper};
 use image::{GrayImage, Luma, RgbImage, RgbaImage};
+
+/// The mesh's transfer (`retarget.motion = "mesh"`): these tests warp the subject's
+/// DTM with both warp methods (the rigid parts' figures are `tests/parts.rs`').
+fn mesh() -> RetargetConfig {
+    RetargetConfig {
+        motion: MotionModel::Mesh,
+        ..RetargetConfig::default()
+    }
+}
 
 const W: u32 = 320;
 const H: u32 = 240;
@@ -84,13 +93,8 @@ fn run(motion: Motion, frames: u32, subj_ref: &Pose, subj_sil: &Silhouette) -> R
         let sil = Silhouette::from_mask(&mask, &scfg);
         let f = tracker.update(sil.as_ref());
         if f.is_reference && rt.is_none() {
-            let r = Retargeter::new(
-                &RetargetConfig::default(),
-                f,
-                sil.as_ref().unwrap(),
-                subj_sil,
-            )
-            .expect("correspondence");
+            let r = Retargeter::new(&mesh(), f, sil.as_ref().unwrap(), subj_sil)
+                .expect("correspondence");
             warnings = r.subject().warnings.clone();
             rt = Some((r, now));
         }
@@ -415,13 +419,7 @@ fn diagnose_translate_tracking() {
         let f = tracker.update(sil.as_ref()).clone();
         if f.is_reference && rt.is_none() {
             rt = Some((
-                Retargeter::new(
-                    &RetargetConfig::default(),
-                    &f,
-                    sil.as_ref().unwrap(),
-                    &subj_sil,
-                )
-                .unwrap(),
+                Retargeter::new(&mesh(), &f, sil.as_ref().unwrap(), &subj_sil).unwrap(),
                 now,
             ));
         }
@@ -541,13 +539,8 @@ fn perfect_tracking(
             let sil = Silhouette::from_mask(&mask, &SilhouetteConfig::default());
             let f = tracker.update(sil.as_ref());
             if f.is_reference {
-                let r = Retargeter::new(
-                    &RetargetConfig::default(),
-                    f,
-                    sil.as_ref().expect("silhouette"),
-                    &subj_sil,
-                )
-                .expect("correspondence");
+                let r = Retargeter::new(&mesh(), f, sil.as_ref().expect("silhouette"), &subj_sil)
+                    .expect("correspondence");
                 rt = Some((r, now.clone(), f.clone()));
             }
         }

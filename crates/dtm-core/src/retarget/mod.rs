@@ -148,14 +148,15 @@ pub enum Transfer {
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum MotionModel {
-    /// One mesh (`"mesh"`): the subject's DTM vertices move by the transfer and the
-    /// warp interpolates the still between them.
-    #[default]
+    /// One mesh (`"mesh"`, the paper's 4.1–4.2): the subject's DTM vertices move by
+    /// the transfer and the warp interpolates the still between them.
     Mesh,
-    /// Rigid body parts (`"rigid_parts"`, `skeleton.rs`): the head, torso, upper and
-    /// lower limbs of the still turn by the performer's parts' rotations about their
-    /// joints, each drawn rigidly in layers; the transfer's vertices are replaced by
-    /// the parts' images.
+    /// Rigid body parts (`"rigid_parts"`, `skeleton.rs`, beyond the paper): the torso
+    /// (with the head), upper and lower limbs of the still turn by the performer's
+    /// parts' rotations about their joints, fitted to the performer's silhouette, and
+    /// are drawn rigidly in layers; the transfer, the warp's method and its kernels are
+    /// unused.
+    #[default]
     RigidParts,
 }
 
@@ -199,7 +200,7 @@ pub struct RetargetConfig {
     /// How the motion is carried onto the subject: `least_squares` (the default) or
     /// `decomposition` (the paper's 4.1 alone).
     pub transfer: Transfer,
-    /// What the texture moves as: `mesh` (the default) or `rigid_parts`.
+    /// What the texture moves as: `rigid_parts` (the default) or `mesh`.
     pub motion: MotionModel,
     /// Temporal smoothing of the decomposed parameters.
     pub smoothing: Smoothing,
@@ -269,7 +270,7 @@ impl Default for RetargetConfig {
             repair_rounds: 8,
             size_measure: SizeMeasure::Height,
             transfer: Transfer::LeastSquares,
-            motion: MotionModel::Mesh,
+            motion: MotionModel::RigidParts,
             smoothing: Smoothing::None,
             smoothing_min_cutoff_per_frame: 0.1,
             smoothing_beta: 20.0,

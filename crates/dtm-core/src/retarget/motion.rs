@@ -614,11 +614,51 @@ impl Retargeter {
         let p0: Vec<Point> = lv.iter().map(|l| l.p0).collect();
         let s0: Vec<Point> = lv.iter().map(|l| l.s0).collect();
 
+        match self.part_model.as_mut() {
+            // Rigid parts (skeleton.rs) instead of the mesh's transfer.
+            Some(m) => {
+                self.pose.now.clone_from(&s0);
+                let parts = m.solve(
+                    &p0,
+                    &pnow,
+                    &s0,
+                    &mut self.pose.now,
+                    silhouette.map(|s| &s.mask),
+                );
+                self.pose.parts = Some(parts);
+            }
+            None => self.transfer_mesh(frame, &ids, (&tris, &tri_src), (&p0, &pnow, &s0)),
+        }
+        self.pose.ids = ids;
+        self.pose.still = s0;
+        self.pose.flipped = tris
+            .iter()
+            .filter(|t| {
+                !(cross(
+                    &self.pose.now[t[0]],
+                    &self.pose.now[t[1]],
+                    &self.pose.now[t[2]],
+                ) > 0.0)
+            })
+            .count();
+        self.pose.triangles = tris.clone();
+        self.prev = Some((self.pose.ids.clone(), pnow, p0, tris));
+        &self.pose
+    }
+
+    /// Steps 2–9 of [`Retargeter::update`]: the mesh's transfer into `pose.now`.
+    fn transfer_mesh(
+        &mut self,
+        frame: &DtmFrame,
+        ids: &[u32],
+        (tris, tri_src): (&Vec<[usize; 3]>, &Vec<usize>),
+        (p0, pnow, s0): (&Vec<Point>, &Vec<Point>, &Vec<Point>),
+    ) {
         // 2. Each triangle's linear motion from the reference frame: its 1-ring's fit,
         //    else its own affine map, else the tracker's.
         let ring = ring_linear_parts(&tris, &p0, &pnow);
         let mut lin: Vec<Matrix2<f64>> = Vec::with_capacity(tris.len());
-        for ((t, &src), fit) in tris.iter().zip(&tri_src).zip(ring) {
+        for ((t, &src), fit) in tris.iter().zip(tri_src.iter()).zip(ring) {
             let a = [p0[t[0]], p0[t[1]], p0[t[2]]];
             let b = [pnow[t[0]], pnow[t[1]], pnow[t[2]]];
             let m = match fit.or_else(|| Affine::from_triangles(&a, &b).map(|m| m.a)) {
@@ -712,31 +752,6 @@ impl Retargeter {
                 );
             }
         }
-        // 10. Rigid parts (skeleton.rs) replace the mesh's positions.
-        if let Some(m) = self.part_model.as_mut() {
-            self.pose.parts = Some(m.solve(
-                &p0,
-                &pnow,
-                &s0,
-                &mut self.pose.now,
-                silhouette.map(|s| &s.mask),
-            ));
-        }
-        self.pose.ids = ids;
-        self.pose.still = s0;
-        self.pose.flipped = tris
-            .iter()
-            .filter(|t| {
-                !(cross(
-                    &self.pose.now[t[0]],
-                    &self.pose.now[t[1]],
-                    &self.pose.now[t[2]],
-                ) > 0.0)
-            })
-            .count();
-        self.pose.triangles = tris.clone();
-        self.prev = Some((self.pose.ids.clone(), pnow, p0, tris));
-        &self.pose
     }
 
     /// Step 5 of [`Retargeter::update`]: the least-squares transfer into `pose.now`.

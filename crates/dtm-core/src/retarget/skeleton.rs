@@ -40,6 +40,9 @@ const JOINT_RADIUS_FRAC_WIDTH: f64 = 0.6;
 /// The head's pixels while the limbs grow (so that no limb grows into the neck); they
 /// are the torso's after: the head turns with the torso.
 const HEAD: u8 = NO_PART - 1;
+/// A silhouette whose bottom row holds a run of pixels this wide (as a fraction of its
+/// height) is cut at the hips: it shows no legs.
+const CUT_TRUNK_FRAC_HEIGHT: f64 = 0.15;
 /// Fewest vertices from which a part's rotation is measured.
 const MIN_FIT_VERTICES: usize = 3;
 /// How far (pixels) a vertex looks for a labelled pixel around its position.
@@ -140,9 +143,6 @@ pub(crate) struct PartModel {
     templates: Vec<Vec<Point>>,
     joints_ref: Vec<Point>,
     parents: Vec<Option<usize>>,
-    /// Parts that hang from the torso's translation alone (the thighs: the hips stay
-    /// level when the trunk bends).
-    upright: Vec<bool>,
     groups: Vec<Vec<usize>>,
     /// Pixels of the silhouette now already explained by a placed part.
     claimed: GrayImage,
@@ -163,7 +163,13 @@ fn centroid_height(mask: &GrayImage) -> Option<(Point, f64)> {
 /// The kinds of the branches, from their axes on the performer at the reference: the
 /// head is the branch that holds the topmost vertex (`top`), leaving the torso above
 /// the centroid; legs leave below the centroid and point down; the rest are arms.
-fn classify(branches: &[Branch], axes: &[Axis], centroid: Point, top: usize) -> Vec<Kind> {
+fn classify(
+    branches: &[Branch],
+    axes: &[Axis],
+    centroid: Point,
+    top: usize,
+    legs_in_view: bool,
+) -> Vec<Kind> {
     let dir = |a: &Axis| {
         let d = a.tip - a.base;
         d / d.norm().max(1e-9)
@@ -173,10 +179,29 @@ fn classify(branches: &[Branch], axes: &[Axis], centroid: Point, top: usize) -> 
         .zip(axes)
         .map(|(b, a)| match () {
             _ if a.base.y < centroid.y && b.verts.contains(&top) => Kind::Head,
-            _ if a.base.y > centroid.y && dir(a).y > 0.5 => Kind::Leg,
+            _ if legs_in_view && a.base.y > centroid.y && dir(a).y > 0.5 => Kind::Leg,
             _ => Kind::Arm,
         })
         .collect()
+}
+
+/// Whether the silhouette is cut by the picture's bottom edge across the trunk (a
+/// webcam framing, hips up): its widest run of pixels on the bottom row is at least
+/// [`CUT_TRUNK_FRAC_HEIGHT`] of its `height` (feet standing on the edge are narrower).
+fn cut_at_the_hips(mask: &GrayImage, height: f64) -> bool {
+    let Some(y) = mask.height().checked_sub(1) else {
+        return false;
+    };
+    let (mut run, mut widest) = (0u32, 0u32);
+    for x in 0..mask.width() {
+        run = if mask.get_pixel(x, y).0[0] > 0 {
+            run + 1
+        } else {
+            0
+        };
+        widest = widest.max(run);
+    }
+    f64::from(widest) >= CUT_TRUNK_FRAC_HEIGHT * height
 }
 
 /// The parts (torso first) of the limbs of `kinds`.
@@ -319,6 +344,11 @@ fn fill_nearest(mask: &GrayImage, labels: &mut GrayImage) {
 /// The label at `p`, or the nearest within [`LABEL_SEARCH_PX`]; the torso if none.
 fn label_near(labels: &GrayImage, p: &Point) -> usize {
     let (w, h) = (i64::from(labels.width()), i64::from(labels.height()));
+    // Far outside (or not finite): the torso.
+    let far = |v: f64, max: i64| !(v > -10.0 && v < (max + 10) as f64);
+    if far(p.x, w) || far(p.y, h) {
+        return 0;
+    }
     let (cx, cy) = (p.x.round() as i64, p.y.round() as i64);
     let mut best = (i64::MAX, 0usize);
     for dy in -LABEL_SEARCH_PX..=LABEL_SEARCH_PX {
@@ -424,12 +454,6 @@ fn set_bboxes(labels: &GrayImage, parts: &mut [PartSpec]) {
     }
 }
 
-/// One body's parts on the shared graph.
-struct BodyInput<'a> {
-    mask: &'a GrayImage,
-    pts: &'a [Point],
-}
-
 impl PartModel {
     /// The model of a reference pose: the performer's vertices `perf` and the
     /// subject's `subj` (the same vertices, one index space), the shared triangles
@@ -443,43 +467,72 @@ impl PartModel {
     ) -> Option<PartModel> {
         let mut branches = Vec::new();
         branches_into(tris, &mut BranchScratch::default(), &mut branches);
-        let (centroid, height) = centroid_height(perf.0)?;
         branches.retain(|b| !b.verts.is_empty());
-        let perf_axes: Vec<Axis> = branches.iter().map(|b| Axis::of(b, perf.1)).collect();
+        let (centroid, height) = centroid_height(perf.0)?;
         let top = (0..perf.1.len()).min_by(|&a, &b| perf.1[a].y.total_cmp(&perf.1[b].y))?;
-        let (limbs, n_parts) = limbs_of(&classify(&branches, &perf_axes, centroid, top));
+        let legs = !cut_at_the_hips(perf.0, height);
+        let build = |branches: &[Branch]| {
+            let perf_axes: Vec<Axis> = branches.iter().map(|b| Axis::of(b, perf.1)).collect();
+            let (limbs, n_parts) = limbs_of(&classify(branches, &perf_axes, centroid, top, legs));
+            let tri_branch = triangle_branches(tris, branches, perf.1.len());
+            let body = |mask: &GrayImage, pts: &[Point]| {
+                let mut axes: Vec<Axis> = branches.iter().map(|br| Axis::of(br, pts)).collect();
+                let labels = label_image(mask, pts, tris, &tri_branch, &limbs, &mut axes);
+                let pivot = torso_pivot(&limbs, &axes, &labels);
+                Body {
+                    labels,
+                    axes,
+                    pivot,
+                }
+            };
+            let (performer, subject) = (body(perf.0, perf.1), body(subj.0, subj.1));
+            (limbs, n_parts, performer, subject)
+        };
+        let (mut limbs, mut n_parts, mut performer, mut subject) = build(&branches);
+        // A limb shorter (its tip from where it meets the torso) than its base is wide
+        // is a bump of the outline (hair, the picture's edge across the body): it stays
+        // with the torso.
+        let bump = |l: &Limb| {
+            let a = &performer.axes[l.branch];
+            l.kind != Kind::Head && (a.tip - a.base).norm() < a.width
+        };
+        if limbs.iter().any(bump) {
+            let keep: Vec<bool> = limbs.iter().map(|l| !bump(l)).collect();
+            let mut k = keep.iter();
+            branches.retain(|_| *k.next().unwrap_or(&true));
+            (limbs, n_parts, performer, subject) = build(&branches);
+        }
         if n_parts >= usize::from(NO_PART) {
             return None;
         }
-        let tri_branch = triangle_branches(tris, &branches, perf.1.len());
-        let body = |b: BodyInput<'_>| {
-            let mut axes: Vec<Axis> = branches.iter().map(|br| Axis::of(br, b.pts)).collect();
-            let labels = label_image(b.mask, b.pts, tris, &tri_branch, &limbs, &mut axes);
-            let pivot = torso_pivot(&limbs, &axes, &labels);
-            Body {
-                labels,
-                axes,
-                pivot,
-            }
-        };
-        let performer = body(BodyInput {
-            mask: perf.0,
-            pts: perf.1,
-        });
-        let subject = body(BodyInput {
-            mask: subj.0,
-            pts: subj.1,
-        });
+        if let Ok(dir) = std::env::var("DTM_DEBUG_PARTS") {
+            let colour = |l: &GrayImage| {
+                image::RgbImage::from_fn(l.width(), l.height(), |x, y| {
+                    let v = l.get_pixel(x, y).0[0];
+                    if v == NO_PART {
+                        image::Rgb([0, 0, 0])
+                    } else {
+                        image::Rgb([
+                            (v as u32 * 97 % 255 + 40) as u8,
+                            (v as u32 * 53 % 255) as u8,
+                            (v as u32 * 181 % 255) as u8,
+                        ])
+                    }
+                })
+            };
+            let _ = colour(&performer.labels).save(format!("{dir}/perf.png"));
+            let _ = colour(&subject.labels).save(format!("{dir}/subj.png"));
+            eprintln!("limbs {:?}", limbs);
+            eprintln!("axes {:?} subj {:?}", performer.axes, subject.axes);
+        }
         let step = ((height / TEMPLATE_ROWS_PER_HEIGHT).round() as u32).max(1);
         let templates = templates_of(&performer.labels, n_parts, step);
         let mut joints_ref = vec![performer.pivot; n_parts];
         let mut parents = vec![None; n_parts];
-        let mut upright = vec![false; n_parts];
         for l in limbs.iter().filter(|l| l.kind != Kind::Head) {
             let a = &performer.axes[l.branch];
             joints_ref[l.proximal] = a.base;
             parents[l.proximal] = Some(0);
-            upright[l.proximal] = l.kind == Kind::Leg;
             if let Some(d) = l.distal {
                 joints_ref[d] = a.joint();
                 parents[d] = Some(l.proximal);
@@ -490,7 +543,6 @@ impl PartModel {
             templates,
             joints_ref,
             parents,
-            upright,
             claimed: GrayImage::new(0, 0),
             pivot_now: performer.pivot,
             pivot_dtm: performer.pivot,
@@ -529,7 +581,7 @@ impl PartModel {
             pivot_now: torso + shift,
         });
         for (spec, &angle) in lay.parts.iter().zip(&self.angles).skip(1) {
-            let parent = self.parent_motion(&motions, spec.parent, motions.len());
+            let parent = motions[spec.parent.unwrap_or(0)];
             motions.push(PartMotion {
                 angle_rad: angle,
                 pivot_still: spec.joint_still,
@@ -546,7 +598,7 @@ impl PartModel {
     }
 
     /// Each part's rotation (and the torso pivot) from its performer vertices; a part
-    /// without enough of them keeps its last.
+    /// without enough of them keeps its angle to its parent.
     fn measure(&mut self, p0: &[Point], pnow: &[Point]) {
         for g in &mut self.groups {
             g.clear();
@@ -555,11 +607,16 @@ impl PartModel {
             let part = label_near(&self.performer.labels, p);
             self.groups[part].push(i);
         }
+        let last = self.angles.clone();
         for (part, g) in self.groups.iter().enumerate() {
-            if g.len() < MIN_FIT_VERTICES {
-                continue;
-            }
-            let Some(s) = Similarity::fit(p0, pnow, g) else {
+            let fit = (g.len() >= MIN_FIT_VERTICES)
+                .then(|| Similarity::fit(p0, pnow, g))
+                .flatten();
+            let Some(s) = fit else {
+                // Unmeasured: it keeps its angle to its parent.
+                if let Some(p) = self.parents[part] {
+                    self.angles[part] = last[part] + (self.angles[p] - last[p]);
+                }
                 continue;
             };
             self.angles[part] = s.angle();
@@ -585,22 +642,41 @@ fn templates_of(labels: &GrayImage, n_parts: usize, step: u32) -> Vec<Vec<Point>
 }
 
 /// How well `template` moved by `m` explains `mask`: +1 per pixel on the silhouette
-/// not yet claimed, −1 per pixel off it, 0 on claimed pixels.
+/// not yet claimed, −1 per pixel off it, 0 on claimed pixels and outside the picture
+/// (a body cut by the picture's edge goes on beyond it).
 fn score(template: &[Point], m: &PartMotion, mask: &GrayImage, claimed: &GrayImage) -> f64 {
     let (w, h) = (i64::from(mask.width()), i64::from(mask.height()));
+    let (mask, claimed) = (mask.as_raw(), claimed.as_raw());
+    if claimed.len() != mask.len() {
+        return f64::NEG_INFINITY;
+    }
+    // q = pivot_now + R (p − pivot_still), as one affine map, + 0.5 for rounding.
     let (s, c) = m.angle_rad.sin_cos();
+    let (ps, pn) = (m.pivot_still, m.pivot_now);
+    let ox = pn.x - c * ps.x + s * ps.y + 0.5;
+    let oy = pn.y - s * ps.x - c * ps.y + 0.5;
     let mut sum = 0i64;
     for p in template {
-        let d = p - m.pivot_still;
-        let x = (m.pivot_now.x + c * d.x - s * d.y).round() as i64;
-        let y = (m.pivot_now.y + s * d.x + c * d.y).round() as i64;
-        if x < 0 || y < 0 || x >= w || y >= h || mask.get_pixel(x as u32, y as u32).0[0] == 0 {
+        let (x, y) = (floor(ox + c * p.x - s * p.y), floor(oy + s * p.x + c * p.y));
+        if x < 0 || y < 0 || x >= w || y >= h {
+            continue; // outside the picture: unknown
+        }
+        let i = (y * w + x) as usize;
+        if mask[i] == 0 {
             sum -= 1;
-        } else if claimed.get_pixel(x as u32, y as u32).0[0] == 0 {
+        } else if claimed[i] == 0 {
             sum += 1;
         }
     }
     sum as f64
+}
+
+/// `v.floor()` as an integer, without a call into libm (values far outside `i64`
+/// saturate).
+#[inline(always)]
+fn floor(v: f64) -> i64 {
+    let t = v as i64;
+    t - i64::from((t as f64) > v)
 }
 
 /// Marks the pixels of `template` moved by `m` (and their 4-neighbours, the
@@ -610,6 +686,9 @@ fn claim(template: &[Point], m: &PartMotion, step: u32, claimed: &mut GrayImage)
     let r = i64::from(step / 2);
     for p in template {
         let q = m.apply(p);
+        if !(q.x > -10.0 && q.y > -10.0 && q.x < (w + 10) as f64 && q.y < (h + 10) as f64) {
+            continue;
+        }
         let (cx, cy) = (q.x.round() as i64, q.y.round() as i64);
         for y in cy - r..=cy + r {
             for x in cx - r..=cx + r {
@@ -622,25 +701,6 @@ fn claim(template: &[Point], m: &PartMotion, step: u32, claimed: &mut GrayImage)
 }
 
 impl PartModel {
-    /// The motion `part` hangs from: its parent's, or for an upright part the
-    /// torso's translation alone.
-    fn parent_motion(
-        &self,
-        motions: &[PartMotion],
-        parent: Option<usize>,
-        part: usize,
-    ) -> PartMotion {
-        let m = motions[parent.unwrap_or(0)];
-        if self.upright[part] {
-            PartMotion {
-                angle_rad: 0.0,
-                ..m
-            }
-        } else {
-            m
-        }
-    }
-
     /// The performer's motion of `part` by `angle`, hanging from `parent`.
     fn performer_motion(&self, part: usize, angle: f64, parent: &PartMotion) -> PartMotion {
         let j = self.joints_ref[part];
@@ -668,9 +728,17 @@ impl PartModel {
         (self.angles[0], self.pivot_now) = (torso.angle_rad, torso.pivot_now);
         let mut placed = vec![torso; self.angles.len()];
         claim(&self.templates[0], &torso, self.step, &mut self.claimed);
+        // The limbs' last rotations, carried by the torso's turn since.
+        let turn = wrap(torso.angle_rad - last[0]);
+        let last: Vec<f64> = last
+            .iter()
+            .enumerate()
+            .map(|(i, a)| if i == 0 { *a } else { a + turn })
+            .collect();
+        let last = &last[..];
         let mut part = 1;
         while part < self.angles.len() {
-            let parent = self.parent_motion(&placed, self.parents[part], part);
+            let parent = placed[self.parents[part].unwrap_or(0)];
             let chain = (part + 1 < self.angles.len() && self.parents[part + 1] == Some(part))
                 .then_some(part + 1);
             let (a, b) = match chain {
@@ -785,9 +853,10 @@ impl PartModel {
     /// (within [`TORSO_SHIFT_PX`]) and the best rotation (within [`TORSO_TURN_DEG`]
     /// of the last).
     fn fit_torso(&self, mask: &GrayImage, start: PartMotion, last: f64) -> PartMotion {
-        let none = GrayImage::new(mask.width(), mask.height());
+        // Nothing is claimed yet.
+        let none = &self.claimed;
         let n0 = self.templates[0].len().max(1) as f64;
-        let sc = |m: &PartMotion| score(&self.templates[0], m, mask, &none) / n0;
+        let sc = |m: &PartMotion| score(&self.templates[0], m, mask, none) / n0;
         let from = |p: Point| PartMotion {
             angle_rad: last,
             pivot_now: p,

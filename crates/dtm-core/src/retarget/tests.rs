@@ -24,6 +24,15 @@ fn cross_mask(w: u32, h: u32, cx: f64, cy: f64, s: f64) -> GrayImage {
     })
 }
 
+/// The mesh's transfer (`retarget.motion = "mesh"`), whose properties these tests
+/// check; the rigid parts have their own below.
+fn mesh() -> RetargetConfig {
+    RetargetConfig {
+        motion: MotionModel::Mesh,
+        ..RetargetConfig::default()
+    }
+}
+
 fn sil(m: &GrayImage) -> Silhouette {
     Silhouette::from_mask(m, &SilhouetteConfig::default()).expect("a silhouette")
 }
@@ -167,7 +176,7 @@ fn identity_motion_gives_the_still_positions_exactly() {
 fn whole_body_affine_motions_are_reproduced_exactly() {
     let (_pp, ps, _sp, ss) = renderer_pair();
     let (_, reference) = reference_of(&ps);
-    let mut rt = Retargeter::new(&RetargetConfig::default(), &reference, &ps, &ss).unwrap();
+    let mut rt = Retargeter::new(&mesh(), &reference, &ps, &ss).unwrap();
     assert!((rt.size_ratio() - ss_height(&ss) / ss_height(&ps)).abs() < 1e-12);
     let c = pt(160.0, 120.0);
     let about = |a: Matrix2<f64>| Affine {
@@ -481,7 +490,7 @@ fn smoothing_follows_a_held_motion() {
     let (_, reference) = reference_of(&ps);
     let cfg = RetargetConfig {
         smoothing: Smoothing::OneEuro,
-        ..RetargetConfig::default()
+        ..mesh()
     };
     let mut rt = Retargeter::new(&cfg, &reference, &ps, &ss).unwrap();
     rt.update(&reference);
@@ -502,6 +511,45 @@ fn smoothing_follows_a_held_motion() {
 proptest! {
     #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
 
+    /// The rigid parts carry any whole-body rigid motion of the performer (a rotation
+    /// and a translation, from its DTM's vertices) as one rigid motion of the subject:
+    /// the same rotation, every distance kept; a pure translation moves every vertex
+    /// by k·t; the identity gives the still.
+    #[test]
+    fn rigid_parts_carry_a_rigid_motion_rigidly(
+        th in -0.6f64..0.6, tx in -30.0f64..30.0, ty in -30.0f64..30.0,
+        scale in 0.6f64..1.6, cx in 60.0f64..140.0,
+    ) {
+        let a = sil(&cross_mask(200, 200, 100.0, 90.0, 5.0));
+        let b = sil(&cross_mask(300, 300, cx, 150.0, 5.0 * scale));
+        let (_, reference) = reference_of(&a);
+        let mut rt = Retargeter::new(&RetargetConfig::default(), &reference, &a, &b).unwrap();
+        let pose = rt.update(&reference).clone();
+        prop_assert!(pose.parts.is_some());
+        prop_assert_eq!(&pose.now, &pose.still);
+        let c = pt(100.0, 90.0);
+        let r = Matrix2::new(th.cos(), -th.sin(), th.sin(), th.cos());
+        let m = Affine { a: r, t: Vector2::new(tx, ty) + c.coords - r * c.coords };
+        let pose = rt.update(&moved(&reference, &m)).clone();
+        let n = pose.now.len();
+        for i in 0..n {
+            for j in (i + 1)..n {
+                let (d0, d1) = ((pose.still[i] - pose.still[j]).norm(), (pose.now[i] - pose.now[j]).norm());
+                prop_assert!((d0 - d1).abs() < 1e-6, "{} {}: {} vs {}", i, j, d0, d1);
+                if d0 > 10.0 {
+                    let (u, v) = (pose.still[j] - pose.still[i], pose.now[j] - pose.now[i]);
+                    let turn = (u.x * v.y - u.y * v.x).atan2(u.dot(&v));
+                    prop_assert!((turn - th).abs() < 1e-6, "turn {} vs {}", turn, th);
+                }
+            }
+        }
+        let k = rt.size_ratio();
+        let pose = rt.update(&moved(&reference, &Affine::translation(tx, ty))).clone();
+        for (q, s) in pose.now.iter().zip(&pose.still) {
+            prop_assert!((q - s - Vector2::new(tx, ty) * k).norm() < 1e-6);
+        }
+    }
+
     /// Any whole-body affine motion of the performer is reproduced exactly on the
     /// subject (conjugated map, translation scaled by the size ratio), by either
     /// transfer (`least_squares`, and the paper's `decomposition`); an identity motion
@@ -518,7 +566,7 @@ proptest! {
         let r = Matrix2::new(th.cos(), -th.sin(), th.sin(), th.cos());
         let m = Affine { a: r * Matrix2::new(sx, sh, 0.0, sy), t: Vector2::new(tx, ty) };
         for transfer in [Transfer::LeastSquares, Transfer::Decomposition] {
-            let cfg = RetargetConfig { transfer, ..RetargetConfig::default() };
+            let cfg = RetargetConfig { transfer, ..mesh() };
             let mut rt = Retargeter::new(&cfg, &reference, &a, &b).unwrap();
             let pose = rt.update(&reference).clone();
             prop_assert_eq!(&pose.now, &pose.still);

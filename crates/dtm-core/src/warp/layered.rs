@@ -93,14 +93,22 @@ impl RigidParts {
         }
     }
 
-    /// The label of the still at `p` (nearest pixel), or [`NO_PART`] outside.
+    /// The label of the still at `p` (nearest pixel). Beyond the still's edge, the
+    /// edge's: a part cut by the edge goes on beyond it (its edge pixels stretched, as
+    /// the sampler clamps); [`NO_PART`] for a non-finite `p`.
     fn label_at(&self, p: &Point) -> u8 {
         let l = &self.layout.labels;
-        let (x, y) = (p.x.round(), p.y.round());
-        if !(x >= 0.0 && y >= 0.0 && x < f64::from(l.width()) && y < f64::from(l.height())) {
+        if !finite(p) {
             return NO_PART;
         }
-        l.get_pixel(x as u32, y as u32).0[0]
+        // Nearest pixel, clamped (`as` saturates; no call into libm's `round`).
+        let (w, h) = (l.width() as i64, l.height() as i64);
+        let x = ((p.x + 0.5).floor() as i64).clamp(0, (w - 1).max(0));
+        let y = ((p.y + 0.5).floor() as i64).clamp(0, (h - 1).max(0));
+        l.as_raw()
+            .get((y * w + x) as usize)
+            .copied()
+            .unwrap_or(NO_PART)
     }
 
     /// The output's bounding box of every part (clipped to `w × h`), or `None`.
@@ -133,13 +141,13 @@ impl RigidParts {
     /// the part across that joint. `inv[k]` is the inverse of the `k`-th part drawn.
     fn source_of(&self, q: &Point, inv: &[Inverse]) -> Option<Point> {
         let lay = &self.layout;
-        for (&p, m) in lay.order.iter().zip(inv) {
+        for (&p, m) in lay.order.iter().zip(inv).filter(|(_, m)| m.reaches(q)) {
             let s = m.apply(q);
             if usize::from(self.label_at(&s)) == p {
                 return Some(s);
             }
         }
-        for (&p, m) in lay.order.iter().zip(inv) {
+        for (&p, m) in lay.order.iter().zip(inv).filter(|(_, m)| m.reaches(q)) {
             let s = m.apply(q);
             let l = self.label_at(&s);
             if l == NO_PART {
@@ -161,24 +169,45 @@ impl RigidParts {
     }
 }
 
-/// A part's inverse motion, its rotation evaluated once.
+/// A part's inverse motion, its rotation evaluated once, and the output box outside
+/// which it draws nothing.
 #[derive(Clone, Copy, Debug)]
 struct Inverse {
     cos: f64,
     sin: f64,
     from: Point,
     to: Point,
+    /// `[x0, y0, x1, y1]`: the part's moved still box, grown by its joint radius (the
+    /// wedge it may fill) and a pixel.
+    reach: [f64; 4],
 }
 
 impl Inverse {
-    fn of(m: &PartMotion) -> Self {
+    fn of(m: &PartMotion, spec: &PartSpec) -> Self {
         let (sin, cos) = m.angle_rad.sin_cos();
+        let [x0, y0, x1, y1] = spec.bbox.map(f64::from);
+        let (mut lo, mut hi) = (
+            pt(f64::INFINITY, f64::INFINITY),
+            pt(f64::NEG_INFINITY, f64::NEG_INFINITY),
+        );
+        for c in [pt(x0, y0), pt(x1, y0), pt(x0, y1), pt(x1, y1)] {
+            let q = m.apply(&c);
+            lo = pt(lo.x.min(q.x), lo.y.min(q.y));
+            hi = pt(hi.x.max(q.x), hi.y.max(q.y));
+        }
+        let r = spec.joint_radius_px.max(0.0) + 1.5;
         Self {
             cos,
             sin,
             from: m.pivot_now,
             to: m.pivot_still,
+            reach: [lo.x - r, lo.y - r, hi.x + r, hi.y + r],
         }
+    }
+
+    fn reaches(&self, q: &Point) -> bool {
+        let [x0, y0, x1, y1] = self.reach;
+        q.x >= x0 && q.x <= x1 && q.y >= y0 && q.y <= y1
     }
 
     /// Same as [`PartMotion::invert`].
@@ -215,7 +244,7 @@ pub fn render_parts(still: &RgbaImage, parts: &RigidParts, out: &mut RgbaImage) 
         .layout
         .order
         .iter()
-        .map(|&p| Inverse::of(&parts.motions[p]))
+        .map(|&p| Inverse::of(&parts.motions[p], &parts.layout.parts[p]))
         .collect();
     for y in y0..=y1 {
         for x in x0..=x1 {
