@@ -1,26 +1,33 @@
 //! Retarget + warp per 640×480 frame on one core (the quality issue's speed target:
-//! together ≤ 3 ms): the motion transfer (`Retargeter::update`) and the texture mapping
-//! (`Warper::warp_into` with the default config, plus the matte's sharpening), on DTM
-//! frames tracked beforehand from the zoo's scenes (the renderer's true silhouettes).
+//! together ≤ 3 ms), on DTM frames tracked beforehand from the zoo's dev scenes (the
+//! renderer's true silhouettes):
+//! - `rigid_parts/…` (the default): the parts fitted to the silhouette
+//!   (`Retargeter::update_seen`) and drawn (`render_parts`), plus the matte's
+//!   sharpening;
+//! - `mesh/…`: the mesh's transfer (`Retargeter::update`) and the texture mapping
+//!   (`Warper::warp_into`, the default piecewise-affine warp).
 //!
 //! `cargo bench --bench retarget`
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use dtm_retarget::dtm::{DtmConfig, DtmFrame, DtmTracker, TrackState};
-use dtm_retarget::retarget::{RetargetConfig, Retargeter};
+use dtm_retarget::retarget::{MotionModel, RetargetConfig, Retargeter};
 use dtm_retarget::scene::{zoo, Scene};
 use dtm_retarget::segment::{Silhouette, SilhouetteConfig};
-use dtm_retarget::warp::{sharpen_matte, soften_matte, WarpConfig, Warper};
+use dtm_retarget::warp::{render_parts, sharpen_matte, soften_matte, WarpConfig, Warper};
 use image::{GrayImage, RgbaImage};
 
 /// One scene's reference (DTM frame and silhouette), subject silhouette and still, and
-/// its tracked frames.
+/// its first [`FRAMES_PER_SCENE`] tracked frames with their silhouettes.
 struct Tracked {
     reference: (DtmFrame, Silhouette),
     subject: Silhouette,
     still: RgbaImage,
-    frames: Vec<DtmFrame>,
+    frames: Vec<(DtmFrame, Silhouette)>,
 }
+
+/// Tracked frames kept per scene (each holds a 640×480 mask).
+const FRAMES_PER_SCENE: usize = 40;
 
 fn tracked(z: &zoo::ZooScene) -> Option<Tracked> {
     let scfg = SilhouetteConfig::default();
@@ -41,8 +48,11 @@ fn tracked(z: &zoo::ZooScene) -> Option<Tracked> {
         let f = tracker.update(sil.as_ref());
         if f.is_reference && reference.is_none() {
             reference = Some((f.clone(), sil.clone()?));
-        } else if reference.is_some() && f.state == TrackState::Tracking {
-            frames.push(f.clone());
+        } else if reference.is_some()
+            && f.state == TrackState::Tracking
+            && frames.len() < FRAMES_PER_SCENE
+        {
+            frames.push((f.clone(), sil?));
         }
     }
     Some(Tracked {
@@ -62,7 +72,6 @@ fn bench(c: &mut Criterion) {
         .filter_map(tracked)
         .collect();
     assert!(!scenes.is_empty(), "no scene tracked");
-    let rcfg = RetargetConfig::default();
     let wcfg = WarpConfig::default();
     let mut group = c.benchmark_group("640x480");
     group.sample_size(20);
@@ -71,10 +80,20 @@ fn bench(c: &mut Criterion) {
         .iter()
         .map(|t| soften_matte(&t.still, wcfg.matte_soften_px))
         .collect();
-    let mut rts: Vec<Retargeter> = scenes
-        .iter()
-        .map(|t| Retargeter::new(&rcfg, &t.reference.0, &t.reference.1, &t.subject).unwrap())
-        .collect();
+    let retargeters = |motion: MotionModel| -> Vec<Retargeter> {
+        let rcfg = RetargetConfig {
+            motion,
+            ..RetargetConfig::default()
+        };
+        scenes
+            .iter()
+            .map(|t| Retargeter::new(&rcfg, &t.reference.0, &t.reference.1, &t.subject).unwrap())
+            .collect()
+    };
+    let (mut parts, mut mesh) = (
+        retargeters(MotionModel::RigidParts),
+        retargeters(MotionModel::Mesh),
+    );
     let mut warper = Warper::new(&wcfg, 640, 480);
     eprintln!(
         "{} dev scenes, {} tracked frames",
@@ -91,11 +110,34 @@ fn bench(c: &mut Criterion) {
         };
         (s, f)
     };
-    group.bench_function("retarget+warp", |b| {
+    group.bench_function("rigid_parts/retarget+render", |b| {
         b.iter(|| {
             let (s, f) = next(&scenes);
             let t = &scenes[s];
-            let pose = rts[s].update(&t.frames[f]);
+            let (frame, sil) = &t.frames[f];
+            let pose = parts[s].update_seen(frame, Some(sil));
+            let img = soft[s].as_ref().unwrap_or(&t.still);
+            if let Some(p) = &pose.parts {
+                render_parts(img, p, &mut out);
+                if soft[s].is_some() {
+                    sharpen_matte(&mut out);
+                }
+            }
+            black_box(out.get_pixel(320, 240)[3])
+        })
+    });
+    group.bench_function("rigid_parts/retarget", |b| {
+        b.iter(|| {
+            let (s, f) = next(&scenes);
+            let (frame, sil) = &scenes[s].frames[f];
+            black_box(parts[s].update_seen(frame, Some(sil)).now.len())
+        })
+    });
+    group.bench_function("mesh/retarget+warp", |b| {
+        b.iter(|| {
+            let (s, f) = next(&scenes);
+            let t = &scenes[s];
+            let pose = mesh[s].update(&t.frames[f].0);
             let img = soft[s].as_ref().unwrap_or(&t.still);
             if warper
                 .warp_into(img, &pose.now, &pose.still, &pose.triangles, &mut out)
@@ -107,10 +149,10 @@ fn bench(c: &mut Criterion) {
             black_box(out.get_pixel(320, 240)[3])
         })
     });
-    group.bench_function("retarget", |b| {
+    group.bench_function("mesh/retarget", |b| {
         b.iter(|| {
             let (s, f) = next(&scenes);
-            black_box(rts[s].update(&scenes[s].frames[f]).now.len())
+            black_box(mesh[s].update(&scenes[s].frames[f].0).now.len())
         })
     });
     group.finish();

@@ -122,7 +122,7 @@ fn rigid_parts_follow_the_true_silhouettes_and_the_vertices_are_what_is_drawn() 
     let mean = scores.iter().map(|s| s.1).sum::<f64>() / scores.len() as f64;
     let worst = scores.iter().map(|s| s.1).fold(1.0, f64::min);
     eprintln!("rigid parts on true silhouettes: mean IoU {mean:.3}, worst {worst:.3}: {scores:?}");
-    // Measured 0.895 and 0.838 (2026-12-17, 320×240); the bounds leave 0.035.
+    // Measured 0.897 and 0.832 (2026-12-17, 320×240); the bounds leave ≥ 0.03.
     assert!(mean >= 0.86, "mean IoU {mean:.3}");
     assert!(worst >= 0.80, "worst IoU {worst:.3}");
 }

@@ -1,11 +1,14 @@
 //! Subject correspondence on arbitrary pairs of masks: the performer's reference DTM
 //! (built by the tracker from the first mask) carried onto an arbitrary subject
-//! silhouette, then a few frames of motion retargeting. No panic, no endless loop,
-//! finite positions; errors are fine.
+//! silhouette, then a few frames of motion retargeting (the mesh or the rigid parts,
+//! fitted to the silhouettes and drawn). No panic, no endless loop, finite positions;
+//! errors are fine.
 #![no_main]
 
 use dtm_core::dtm::{DtmConfig, DtmTracker};
-use dtm_core::retarget::{RetargetConfig, Retargeter};
+use dtm_core::retarget::{MotionModel, RetargetConfig, Retargeter};
+use dtm_core::warp::render_parts;
+use image::{Rgba, RgbaImage};
 use dtm_core::segment::{Silhouette, SilhouetteConfig};
 use fuzz_common::{mask, size, Bytes};
 use libfuzzer_sys::fuzz_target;
@@ -38,7 +41,20 @@ fuzz_target!(|data: &[u8]| {
     let Some(reference) = tracker.reference().cloned() else {
         return;
     };
-    let rcfg = RetargetConfig::default();
+    let motion = if b.is_empty() || data[0] % 2 == 0 {
+        MotionModel::RigidParts
+    } else {
+        MotionModel::Mesh
+    };
+    let rcfg = RetargetConfig {
+        motion,
+        ..RetargetConfig::default()
+    };
+    let still = RgbaImage::from_fn(sw, sh, |x, y| {
+        let a = subj.mask.get_pixel(x, y).0[0];
+        Rgba([(x * 5) as u8, (y * 7) as u8, 90, a])
+    });
+    let mut out = RgbaImage::new(1, 1);
     // `Retargeter::new` runs the correspondence (`correspond`) and builds on it.
     let Ok(mut r) = Retargeter::new(&rcfg, &reference, &perf, &subj) else {
         return;
@@ -59,8 +75,11 @@ fuzz_target!(|data: &[u8]| {
         let m = mask(&mut b, pw, ph, prev.as_ref());
         let s = Silhouette::from_mask(&m, &sil_cfg);
         let f = tracker.update(s.as_ref()).clone();
-        let pose = r.update(&f);
-        let _ = pose;
+        let pose = r.update_seen(&f, s.as_ref());
+        assert!(pose.now.iter().all(|p| p.x.is_finite() && p.y.is_finite()));
+        if let Some(parts) = &pose.parts {
+            render_parts(&still, parts, &mut out);
+        }
         prev = Some(m);
     }
 });

@@ -67,6 +67,9 @@ const CHAIN_CHILD_RANGE_DEG: i32 = 48;
 /// A limb is also tried at every this many degrees all round (its child straight or
 /// bent by up to 60°), so that a lost limb is found again.
 const GLOBAL_STEP_DEG: i32 = 10;
+/// The all-round search runs when the best nearby fit scores below this (per template
+/// pixel: 1 = every pixel on the silhouette and unexplained by other parts).
+const GLOBAL_SEARCH_BELOW: f64 = 0.5;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Kind {
@@ -795,20 +798,22 @@ impl PartModel {
     ) -> (f64, f64) {
         let (tp, td) = (&self.templates[p], &self.templates[d]);
         let n = (tp.len() + td.len()).max(1) as f64;
-        let eval = |a: f64, b: f64| {
-            let mp = self.performer_motion(p, a, parent);
-            let md = self.performer_motion(d, b, &mp);
-            let turn = wrap(a - last[p]).abs() + wrap(b - last[d]).abs();
-            (score(tp, &mp, mask, &self.claimed) + score(td, &md, mask, &self.claimed)) / n
-                - TURN_COST_PER_DEG * turn.to_degrees()
+        let cost = |a: f64, b: f64| {
+            TURN_COST_PER_DEG * (wrap(a - last[p]).abs() + wrap(b - last[d]).abs()).to_degrees()
         };
-        let mut best = (f64::NEG_INFINITY, last[p], last[d]);
-        let consider = |a: f64, b: f64, best: &mut (f64, f64, f64)| {
-            let v = eval(a, b);
-            if v > best.0 {
-                *best = (v, a, b);
+        // The parent part's motion and score for `a`, then the child's for each `b`.
+        let row = |a: f64, bs: &mut dyn Iterator<Item = f64>, best: &mut (f64, f64, f64)| {
+            let mp = self.performer_motion(p, a, parent);
+            let sp = score(tp, &mp, mask, &self.claimed);
+            for b in bs {
+                let md = self.performer_motion(d, b, &mp);
+                let v = (sp + score(td, &md, mask, &self.claimed)) / n - cost(a, b);
+                if v > best.0 {
+                    *best = (v, a, b);
+                }
             }
         };
+        let mut best = (f64::NEG_INFINITY, last[p], last[d]);
         let step = f64::from(CHAIN_STEP_DEG).to_radians();
         let (np, nd) = (
             SEARCH_HALF_RANGE_DEG / CHAIN_STEP_DEG,
@@ -817,30 +822,50 @@ impl PartModel {
         let (cp, cd) = (last[p], last[d]);
         for i in -np..=np {
             let a = cp + f64::from(i) * step;
-            for j in -nd..=nd {
-                consider(a, cd + (a - cp) + f64::from(j) * step, &mut best);
-            }
+            row(
+                a,
+                &mut (-nd..=nd).map(|j| cd + (a - cp) + f64::from(j) * step),
+                &mut best,
+            );
         }
         // The DTM's measurement.
+        let (mp, md) = (self.angles[p], self.angles[d]);
         for i in -1..=1 {
-            for j in -1..=1 {
-                let (a, b) = (self.angles[p], self.angles[d]);
-                consider(a + f64::from(i) * step, b + f64::from(j) * step, &mut best);
+            let a = mp + f64::from(i) * step;
+            row(
+                a,
+                &mut (-1..=1).map(|j| md + f64::from(j) * step),
+                &mut best,
+            );
+        }
+        // Anywhere, when nothing near fits well: a lost limb is found again.
+        if best.0 < GLOBAL_SEARCH_BELOW {
+            for i in 0..360 / GLOBAL_STEP_DEG {
+                let a = f64::from(i * GLOBAL_STEP_DEG).to_radians();
+                row(
+                    a,
+                    &mut (-2..=2).map(|j| a + f64::from(j * 30).to_radians()),
+                    &mut best,
+                );
             }
         }
-        // Anywhere: a lost limb is found again.
-        for i in 0..360 / GLOBAL_STEP_DEG {
-            let a = f64::from(i * GLOBAL_STEP_DEG).to_radians();
-            for j in -2..=2 {
-                consider(a, a + f64::from(j * 30).to_radians(), &mut best);
-            }
-        }
-        let (_, a0, b0) = best;
+        // By single degrees around the best: the child, then the parent with it.
         let one = 1f64.to_radians();
         let r = CHAIN_STEP_DEG - 1;
-        for i in -r..=r {
-            for j in -r..=r {
-                consider(a0 + f64::from(i) * one, b0 + f64::from(j) * one, &mut best);
+        for _ in 0..2 {
+            let (_, a0, b0) = best;
+            row(
+                a0,
+                &mut (-r..=r).map(|j| b0 + f64::from(j) * one),
+                &mut best,
+            );
+            for i in (-r..=r).filter(|&i| i != 0) {
+                let a = a0 + f64::from(i) * one;
+                row(
+                    a,
+                    &mut (-1..=1).map(|j| b0 + (a - a0) + f64::from(j) * one),
+                    &mut best,
+                );
             }
         }
         (best.1, best.2)

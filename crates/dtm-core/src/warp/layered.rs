@@ -139,13 +139,17 @@ impl RigidParts {
     /// part whose inverse motion lands on its own pixels; failing that, the front-most
     /// part that lands, within its joint radius of a joint it shares, on the pixels of
     /// the part across that joint. `inv[k]` is the inverse of the `k`-th part drawn.
-    fn source_of(&self, q: &Point, inv: &[Inverse]) -> Option<Point> {
+    fn source_of(&self, q: &Point, inv: &[Inverse], joints: &[(Point, f64)]) -> Option<Point> {
         let lay = &self.layout;
         for (&p, m) in lay.order.iter().zip(inv).filter(|(_, m)| m.reaches(q)) {
             let s = m.apply(q);
             if usize::from(self.label_at(&s)) == p {
                 return Some(s);
             }
+        }
+        // A wedge is filled only near a joint (where it is now).
+        if !joints.iter().any(|(j, r)| (q - j).norm_squared() <= r * r) {
+            return None;
         }
         for (&p, m) in lay.order.iter().zip(inv).filter(|(_, m)| m.reaches(q)) {
             let s = m.apply(q);
@@ -246,9 +250,17 @@ pub fn render_parts(still: &RgbaImage, parts: &RigidParts, out: &mut RgbaImage) 
         .iter()
         .map(|&p| Inverse::of(&parts.motions[p], &parts.layout.parts[p]))
         .collect();
+    let joints: Vec<(Point, f64)> = parts
+        .layout
+        .parts
+        .iter()
+        .zip(&parts.motions)
+        .filter(|(spec, _)| spec.parent.is_some())
+        .map(|(spec, m)| (m.apply(&spec.joint_still), spec.joint_radius_px + 0.5))
+        .collect();
     for y in y0..=y1 {
         for x in x0..=x1 {
-            let Some(s) = parts.source_of(&pt(f64::from(x), f64::from(y)), &inv) else {
+            let Some(s) = parts.source_of(&pt(f64::from(x), f64::from(y)), &inv, &joints) else {
                 continue;
             };
             let (u, v) = ((s.x * 256.0).round() as i32, (s.y * 256.0).round() as i32);
@@ -381,6 +393,69 @@ mod tests {
         let mut out = RgbaImage::new(40, 30);
         render_parts(&still, &parts, &mut out);
         assert!(out.pixels().all(|p| p.0[3] == 0));
+    }
+
+    /// The plain reference of [`render_parts`]: every pixel, every part, no reach boxes
+    /// and no joint pre-check, [`PartMotion::invert`] per part and pixel.
+    fn render_plain(still: &RgbaImage, parts: &RigidParts) -> RgbaImage {
+        let (w, h) = still.dimensions();
+        let lay = &parts.layout;
+        let src = Src::new(still.as_raw(), w, h).unwrap();
+        RgbaImage::from_fn(w, h, |x, y| {
+            let q = pt(f64::from(x), f64::from(y));
+            let own = lay.order.iter().find_map(|&p| {
+                let s = parts.motions[p].invert(&q);
+                (usize::from(parts.label_at(&s)) == p).then_some(s)
+            });
+            let lent = || {
+                lay.order.iter().find_map(|&p| {
+                    let s = parts.motions[p].invert(&q);
+                    let l = usize::from(parts.label_at(&s));
+                    let spec = match (lay.parts[p].parent, lay.parts.get(l).and_then(|x| x.parent))
+                    {
+                        (Some(par), _) if par == l => &lay.parts[p],
+                        (_, Some(par)) if par == p => &lay.parts[l],
+                        _ => return None,
+                    };
+                    ((s - spec.joint_still).norm() <= spec.joint_radius_px).then_some(s)
+                })
+            };
+            match own.or_else(lent) {
+                Some(s) => {
+                    let (u, v) = ((s.x * 256.0).round() as i32, (s.y * 256.0).round() as i32);
+                    image::Rgba(src.sample_clamped(u, v).to_ne_bytes())
+                }
+                None => image::Rgba([0, 0, 0, 0]),
+            }
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
+
+        /// The optimised renderer (reach boxes, the joint pre-check, rotations evaluated
+        /// once) draws exactly what the plain reference draws.
+        #[test]
+        fn render_parts_equals_the_plain_reference(
+            a0 in -0.8f64..0.8, a1 in -2.0f64..2.0,
+            tx in -8.0f64..8.0, ty in -8.0f64..8.0,
+        ) {
+            let (still, layout) = fixture();
+            let torso = PartMotion {
+                angle_rad: a0,
+                pivot_still: layout.parts[0].joint_still,
+                pivot_now: layout.parts[0].joint_still + Vector2::new(tx, ty),
+            };
+            let j = layout.parts[1].joint_still;
+            let limb = PartMotion { angle_rad: a1, pivot_still: j, pivot_now: torso.apply(&j) };
+            let parts = RigidParts { layout, motions: vec![torso, limb] };
+            let mut out = RgbaImage::new(40, 30);
+            render_parts(&still, &parts, &mut out);
+            let plain = render_plain(&still, &parts);
+            for (x, y, p) in out.enumerate_pixels() {
+                prop_assert_eq!(p, plain.get_pixel(x, y), "({}, {})", x, y);
+            }
+        }
     }
 
     proptest! {
