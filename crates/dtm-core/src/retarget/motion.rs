@@ -39,6 +39,7 @@ pub struct SubjectPose {
     pub triangles: Vec<[usize; 3]>,
     /// Number of triangles of `now` that are flipped or degenerate (`cross ≤ 0`): 0
     /// normally; more means the motion folds the subject's DTM (draw an overlay).
+    /// Always 0 with the rigid parts (`parts` set), which fold no texture.
     pub flipped: usize,
     /// With `retarget.motion = "rigid_parts"`: the still's parts and their motions
     /// (`now` is then their image of `still`); `None` with the mesh.
@@ -631,8 +632,11 @@ impl Retargeter {
         }
         self.pose.ids = ids;
         self.pose.still = s0;
+        // The rigid parts are drawn part by part: a triangle across two of them may
+        // turn over at a bent joint without folding any texture.
         self.pose.flipped = tris
             .iter()
+            .filter(|_| self.part_model.is_none())
             .filter(|t| {
                 !(cross(
                     &self.pose.now[t[0]],
