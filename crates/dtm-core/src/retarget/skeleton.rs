@@ -1,23 +1,29 @@
 //! The subject moved as rigid body parts (`retarget.motion = "rigid_parts"`).
 //!
 //! At the reference pose the DTM's branches (its limbs and head, the paper's stick
-//! figure) are classified by where they leave the torso: the branch pointing up from
-//! the top is the head (one part), those leaving below the centroid and pointing down
-//! are legs, the rest arms; a limb is cut at half its length into a proximal and a
-//! distal part (upper arm / forearm, thigh / shin). Each body — the performer at the
-//! reference, the subject in the still — gets a label image of its parts: the DTM's
-//! triangles of a branch belong to its limb, cut across the limb's axis at the joint;
-//! the other triangles are the torso; silhouette pixels outside every triangle take
-//! the nearest label.
+//! figure) are classified by where they leave the torso: the branch holding the
+//! topmost vertex is the head, which turns with the torso; those leaving below the
+//! centroid and pointing down are legs (none when the silhouette is cut across the
+//! trunk by the picture's bottom edge); the rest are arms. Each body — the performer at
+//! the reference, the subject in the still — gets a label image of its parts: the DTM's
+//! triangles of a branch belong to its limb, the others to the torso, silhouette
+//! pixels outside every triangle take the nearest label; each limb then grows into the
+//! thin torso pixels it touches (`part_labels.rs`) and is cut across its axis at half
+//! its length into a proximal and a distal part (upper arm / forearm, thigh / shin). A
+//! branch shorter than it is wide (hair, the picture's edge) stays with the torso.
 //!
-//! Per frame, each part's rotation is the rotation of the least-squares similarity
-//! carrying its performer vertices from the reference to now (a part without enough
-//! vertices keeps its last rotation). The subject's torso turns by the torso's
-//! rotation about its pivot (between the hips, else the torso's centroid), moved by the
-//! performer's pivot's displacement times the size ratio `k`; each limb part turns
-//! about its joint, carried by its parent's motion: the subject keeps its own bone
-//! lengths and takes the performer's angles, as the zoo's truth defines retargeting.
-//! The parts are drawn by [`crate::warp::render_parts`].
+//! Per frame, each part's rotation is first measured from the DTM: the rotation of the
+//! least-squares similarity carrying its performer vertices from the reference to now
+//! (a part without enough of them keeps its angle to its parent). With the performer's
+//! silhouette ([`super::Retargeter::update_seen`]) the parts are then fitted to it: the
+//! torso shifted and turned, then each limb's two parts searched together around their
+//! last rotations and the DTM's, scored by the silhouette pixels they explain that no
+//! part placed before explains. The subject's torso turns by the torso's rotation about
+//! its pivot (between the hips, else the torso's centroid), moved by the performer's
+//! pivot's displacement times the size ratio `k`; each limb part turns about its joint,
+//! carried by its parent's motion: the subject keeps its own bone lengths and takes the
+//! performer's angles, as the zoo's truth defines retargeting. The parts are drawn by
+//! [`crate::warp::render_parts`].
 
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -507,26 +513,6 @@ impl PartModel {
         }
         if n_parts >= usize::from(NO_PART) {
             return None;
-        }
-        if let Ok(dir) = std::env::var("DTM_DEBUG_PARTS") {
-            let colour = |l: &GrayImage| {
-                image::RgbImage::from_fn(l.width(), l.height(), |x, y| {
-                    let v = l.get_pixel(x, y).0[0];
-                    if v == NO_PART {
-                        image::Rgb([0, 0, 0])
-                    } else {
-                        image::Rgb([
-                            (v as u32 * 97 % 255 + 40) as u8,
-                            (v as u32 * 53 % 255) as u8,
-                            (v as u32 * 181 % 255) as u8,
-                        ])
-                    }
-                })
-            };
-            let _ = colour(&performer.labels).save(format!("{dir}/perf.png"));
-            let _ = colour(&subject.labels).save(format!("{dir}/subj.png"));
-            eprintln!("limbs {:?}", limbs);
-            eprintln!("axes {:?} subj {:?}", performer.axes, subject.axes);
         }
         let step = ((height / TEMPLATE_ROWS_PER_HEIGHT).round() as u32).max(1);
         let templates = templates_of(&performer.labels, n_parts, step);

@@ -37,8 +37,12 @@ impl PartMotion {
         }
     }
 
-    /// The image of the still position `p`.
+    /// The image of the still position `p` (a motion without rotation is the exact
+    /// shift, so that the identity keeps every position bit for bit).
     pub fn apply(&self, p: &Point) -> Point {
+        if self.angle_rad == 0.0 {
+            return p + (self.pivot_now - self.pivot_still);
+        }
         let (s, c) = self.angle_rad.sin_cos();
         let d = p - self.pivot_still;
         self.pivot_now + Vector2::new(c * d.x - s * d.y, s * d.x + c * d.y)
@@ -46,6 +50,9 @@ impl PartMotion {
 
     /// The still position whose image is `q`.
     pub fn invert(&self, q: &Point) -> Point {
+        if self.angle_rad == 0.0 {
+            return q + (self.pivot_still - self.pivot_now);
+        }
         let (s, c) = self.angle_rad.sin_cos();
         let d = q - self.pivot_now;
         self.pivot_still + Vector2::new(c * d.x + s * d.y, -s * d.x + c * d.y)
@@ -216,6 +223,9 @@ impl Inverse {
 
     /// Same as [`PartMotion::invert`].
     fn apply(&self, q: &Point) -> Point {
+        if self.sin == 0.0 && self.cos == 1.0 {
+            return q + (self.to - self.from);
+        }
         let d = q - self.from;
         self.to
             + Vector2::new(
