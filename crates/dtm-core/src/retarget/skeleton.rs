@@ -435,7 +435,7 @@ fn layout_of(limbs: &[Limb], n_parts: usize, body: &Body) -> PartLayout {
     set_bboxes(&body.labels, &mut parts);
     let rank = |kind: Kind| match kind {
         Kind::Arm => 0,
-        Kind::Head => 1,
+        Kind::Head => 1, // not drawn on its own: it is the torso's
         Kind::Leg => 3,
     };
     let mut order: Vec<(usize, usize)> = vec![(2, 0)];
@@ -725,50 +725,19 @@ impl PartModel {
             .map(|(i, a)| if i == 0 { *a } else { a + turn })
             .collect();
         let last = &last[..];
-        let mut part = 1;
-        while part < self.angles.len() {
+        // Every limb is a proximal part followed by its distal child (`limbs_of`).
+        for part in (1..self.angles.len().saturating_sub(1)).step_by(2) {
+            let d = part + 1;
             let parent = placed[self.parents[part].unwrap_or(0)];
-            let chain = (part + 1 < self.angles.len() && self.parents[part + 1] == Some(part))
-                .then_some(part + 1);
-            let (a, b) = match chain {
-                Some(d) => self.fit_chain(mask, (part, d), &parent, last),
-                None => (self.fit_one(mask, part, &parent, last[part]), 0.0),
-            };
+            let (a, b) = self.fit_chain(mask, (part, d), &parent, last);
             self.angles[part] = wrap(a);
             placed[part] = self.performer_motion(part, self.angles[part], &parent);
-            claim(
-                &self.templates[part],
-                &placed[part],
-                self.step,
-                &mut self.claimed,
-            );
-            if let Some(d) = chain {
-                self.angles[d] = wrap(b);
-                placed[d] = self.performer_motion(d, self.angles[d], &placed[part]);
-                claim(&self.templates[d], &placed[d], self.step, &mut self.claimed);
-            }
-            part += if chain.is_some() { 2 } else { 1 };
-        }
-    }
-
-    /// The rotation of a part without a child (the head), within
-    /// [`SEARCH_HALF_RANGE_DEG`] of its last and near the DTM's measurement.
-    fn fit_one(&self, mask: &GrayImage, part: usize, parent: &PartMotion, last: f64) -> f64 {
-        let measured = self.angles[part];
-        let candidates = (-SEARCH_HALF_RANGE_DEG..=SEARCH_HALF_RANGE_DEG)
-            .map(|d| last + f64::from(d).to_radians())
-            .chain((-10..=10).map(|d| measured + f64::from(d).to_radians()));
-        let mut best = (f64::NEG_INFINITY, last);
-        for angle in candidates {
-            let m = self.performer_motion(part, angle, parent);
-            let t = &self.templates[part];
-            let v = score(t, &m, mask, &self.claimed) / t.len().max(1) as f64
-                - TURN_COST_PER_DEG * wrap(angle - last).abs().to_degrees();
-            if v > best.0 {
-                best = (v, angle);
+            self.angles[d] = wrap(b);
+            placed[d] = self.performer_motion(d, self.angles[d], &placed[part]);
+            for p in [part, d] {
+                claim(&self.templates[p], &placed[p], self.step, &mut self.claimed);
             }
         }
-        best.1
     }
 
     /// The rotations of a proximal part and its distal child together: a coarse grid

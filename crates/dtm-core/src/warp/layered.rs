@@ -118,30 +118,6 @@ impl RigidParts {
             .unwrap_or(NO_PART)
     }
 
-    /// The output's bounding box of every part (clipped to `w × h`), or `None`.
-    fn bounds(&self, w: u32, h: u32) -> Option<[u32; 4]> {
-        let (mut lo, mut hi) = (pt(f64::INFINITY, f64::INFINITY), pt(-1e18, -1e18));
-        for (spec, m) in self.layout.parts.iter().zip(&self.motions) {
-            let [x0, y0, x1, y1] = spec.bbox.map(f64::from);
-            for c in [pt(x0, y0), pt(x1, y0), pt(x0, y1), pt(x1, y1)] {
-                let q = m.apply(&c);
-                lo = pt(lo.x.min(q.x), lo.y.min(q.y));
-                hi = pt(hi.x.max(q.x), hi.y.max(q.y));
-            }
-        }
-        if !(finite(&lo) && finite(&hi)) || hi.x < 0.0 || hi.y < 0.0 {
-            return None;
-        }
-        let clip = |v: f64, max: u32| (v.max(0.0) as u32).min(max.saturating_sub(1));
-        let b = [
-            clip(lo.x.floor() - 2.0, w),
-            clip(lo.y.floor() - 2.0, h),
-            clip(hi.x.ceil() + 2.0, w),
-            clip(hi.y.ceil() + 2.0, h),
-        ];
-        (lo.x < f64::from(w) && lo.y < f64::from(h)).then_some(b)
-    }
-
     /// Which part draws the output pixel `q`, and where in the still: the front-most
     /// part whose inverse motion lands on its own pixels; failing that, the front-most
     /// part that lands, within its joint radius of a joint it shares, on the pixels of
@@ -235,6 +211,36 @@ impl Inverse {
     }
 }
 
+/// The output pixels any part reaches (the union of the parts' reach boxes, clipped to
+/// `w × h`), or `None`.
+fn reach(inv: &[Inverse], w: u32, h: u32) -> Option<[u32; 4]> {
+    let mut b = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for r in inv.iter().map(|m| m.reach) {
+        b = [
+            b[0].min(r[0]),
+            b[1].min(r[1]),
+            b[2].max(r[2]),
+            b[3].max(r[3]),
+        ];
+    }
+    let (wf, hf) = (f64::from(w), f64::from(h));
+    if !b.iter().all(|v| v.is_finite()) || b[2] < 0.0 || b[3] < 0.0 || b[0] >= wf || b[1] >= hf {
+        return None;
+    }
+    let clip = |v: f64, max: u32| (v.max(0.0) as u32).min(max.saturating_sub(1));
+    Some([
+        clip(b[0].floor(), w),
+        clip(b[1].floor(), h),
+        clip(b[2].ceil(), w),
+        clip(b[3].ceil(), h),
+    ])
+}
+
 /// Renders `parts` of `still` (RGBA, alpha = the subject's matte) into `out` (the
 /// still's size): transparent where no part lands.
 pub fn render_parts(still: &RgbaImage, parts: &RigidParts, out: &mut RgbaImage) {
@@ -250,16 +256,16 @@ pub fn render_parts(still: &RgbaImage, parts: &RigidParts, out: &mut RgbaImage) 
     {
         return;
     }
-    let (Some(src), Some([x0, y0, x1, y1])) = (Src::new(still.as_raw(), w, h), parts.bounds(w, h))
-    else {
-        return;
-    };
     let inv: Vec<Inverse> = parts
         .layout
         .order
         .iter()
         .map(|&p| Inverse::of(&parts.motions[p], &parts.layout.parts[p]))
         .collect();
+    let (Some(src), Some([x0, y0, x1, y1])) = (Src::new(still.as_raw(), w, h), reach(&inv, w, h))
+    else {
+        return;
+    };
     let joints: Vec<(Point, f64)> = parts
         .layout
         .parts
