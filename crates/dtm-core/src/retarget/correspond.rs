@@ -68,7 +68,91 @@ pub(crate) fn size_of(c: &Curve, s: &Silhouette, m: SizeMeasure) -> f64 {
             let a = if s.area > 0 { s.area as f64 } else { c.area };
             a.sqrt().max(1.0)
         }
+        SizeMeasure::BelowShoulders => below_shoulders(s).unwrap_or(c.height),
+        SizeMeasure::HeightHeadChecked => c.height,
     }
+}
+
+/// The two sizes (performer, subject) for the ratio `k`. Under
+/// [`SizeMeasure::HeightHeadChecked`], when one silhouette's part above its shoulder
+/// line is less than [`HEAD_LOST_FRAC`] of the other's (relative to their heights),
+/// it has lost its head and both are measured below the shoulders.
+pub(crate) fn sizes_of(
+    (pc, ps): (&Curve, &Silhouette),
+    (sc, ss): (&Curve, &Silhouette),
+    m: SizeMeasure,
+) -> (f64, f64) {
+    let plain = (size_of(pc, ps, m), size_of(sc, ss, m));
+    if m != SizeMeasure::HeightHeadChecked {
+        return plain;
+    }
+    let head_frac = |c: &Curve, s: &Silhouette| {
+        shoulder_row(s).map(|y| f64::from(y.saturating_sub(s.bbox[1])) / c.height.max(1.0))
+    };
+    let (Some(hp), Some(hs)) = (head_frac(pc, ps), head_frac(sc, ss)) else {
+        return plain;
+    };
+    if hp < HEAD_LOST_FRAC * hs || hs < HEAD_LOST_FRAC * hp {
+        if let (Some(a), Some(b)) = (below_shoulders(ps), below_shoulders(ss)) {
+            return (a, b);
+        }
+    }
+    plain
+}
+
+/// A silhouette whose part above the shoulders is under this fraction of the other's
+/// has lost its head.
+const HEAD_LOST_FRAC: f64 = 0.5;
+
+/// The height from the shoulder line to the silhouette's bottom.
+fn below_shoulders(s: &Silhouette) -> Option<f64> {
+    shoulder_row(s).map(|y| (f64::from(s.bbox[3]) - f64::from(y) + 1.0).max(1.0))
+}
+
+/// The shoulder line is the first row whose run is this fraction of the silhouette's
+/// height: wider than a head with its hair (0.12–0.19 of a body's height), narrower
+/// than the shoulders with the upper arms (0.24–0.30).
+const SHOULDER_FRAC_HEIGHT: f64 = 0.21;
+
+/// The silhouette's shoulder line: scanning down from its top, the first row where the
+/// run of the mask nearest the body's centre line is at least [`SHOULDER_FRAC_HEIGHT`]
+/// of its height. A head the background model lost leaves the top at the shoulders,
+/// and the line is found there all the same. `None` without a mask, or for a
+/// silhouette cut by the picture's bottom edge (no whole body to measure).
+pub(crate) fn shoulder_row(s: &Silhouette) -> Option<u32> {
+    let m = &s.mask;
+    let [x0, y0, x1, y1] = s.bbox;
+    if m.width() == 0 || x1 >= m.width() || y1 + 1 >= m.height() || y1 <= y0 {
+        return None;
+    }
+    let (mut sx, mut n) = (0u64, 0u64);
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            if m.get_pixel(x, y).0[0] != 0 {
+                (sx, n) = (sx + u64::from(x), n + 1);
+            }
+        }
+    }
+    let cx = (sx / n.max(1)) as u32;
+    let min_run = SHOULDER_FRAC_HEIGHT * f64::from(y1 - y0 + 1);
+    (y0..y0 + (y1 - y0) / 2).find(|&y| f64::from(run_width_near(m, y, cx, x0, x1)) >= min_run)
+}
+
+/// The width of the run of mask pixels in row `y` nearest to column `cx`, within
+/// `[x0, x1]` (0 when the row is empty).
+fn run_width_near(m: &image::GrayImage, y: u32, cx: u32, x0: u32, x1: u32) -> u32 {
+    let on = |x: u32| m.get_pixel(x, y).0[0] != 0;
+    let Some(seed) = (0..=(x1 - x0)).find_map(|d| {
+        [cx.checked_sub(d), cx.checked_add(d)]
+            .into_iter()
+            .flatten()
+            .find(|&x| (x0..=x1).contains(&x) && on(x))
+    }) else {
+        return 0;
+    };
+    let left = (x0..seed).rev().take_while(|&x| on(x)).count() as u32;
+    let right = (seed + 1..=x1).take_while(|&x| on(x)).count() as u32;
+    left + 1 + right
 }
 
 /// Half-window of the local refinement of each vertex, in samples.
@@ -329,8 +413,7 @@ pub(crate) fn correspond_full(
     }
     let pc = curve_of(performer, "performer")?;
     let sc = curve_of(subject, "subject")?;
-    let size_p = size_of(&pc, performer, cfg.size_measure);
-    let size_s = size_of(&sc, subject, cfg.size_measure);
+    let (size_p, size_s) = sizes_of((&pc, performer), (&sc, subject), cfg.size_measure);
     let k = size_s / size_p;
 
     // --- Alignment of the two contours.

@@ -121,11 +121,21 @@ pub use motion::{Retargeter, SubjectPose};
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum SizeMeasure {
-    /// Bounding-box height (`"height"`).
-    #[default]
+    /// Bounding-box height (`"height"`; the paper's).
     Height,
     /// Square root of the area (`"sqrt_area"`).
     SqrtArea,
+    /// The height from the shoulder line to the silhouette's bottom
+    /// (`"below_shoulders"`): hair, hats and a head the background model lost (skin in
+    /// front of a beige wall) do not count. The bounding-box height when no shoulder
+    /// line is found.
+    BelowShoulders,
+    /// The bounding-box height, unless one silhouette has lost its head (its part above
+    /// the shoulder line is under half the other's, relative to their heights): then
+    /// both heights below the shoulders (`"height_head_checked"`). Silhouettes cut by
+    /// the picture's bottom edge are measured by their heights.
+    #[default]
+    HeightHeadChecked,
 }
 
 /// How the performer's motion is carried onto the subject (`retarget.transfer`).
@@ -268,7 +278,7 @@ impl Default for RetargetConfig {
             max_shape_distance_frac_height: 0.06,
             min_area_ratio: 0.1,
             repair_rounds: 8,
-            size_measure: SizeMeasure::Height,
+            size_measure: SizeMeasure::HeightHeadChecked,
             transfer: Transfer::LeastSquares,
             motion: MotionModel::RigidParts,
             smoothing: Smoothing::None,

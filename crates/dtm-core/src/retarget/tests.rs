@@ -618,3 +618,75 @@ proptest! {
         prop_assert_eq!(pose.now.len(), pose.ids.len());
     }
 }
+
+/// The size ratio of two silhouettes under `m`.
+fn ratio_of(ps: &Silhouette, ss: &Silhouette, m: SizeMeasure) -> f64 {
+    let (pc, sc) = (
+        correspond::curve_of(ps, "performer").unwrap(),
+        correspond::curve_of(ss, "subject").unwrap(),
+    );
+    let (a, b) = correspond::sizes_of((&pc, ps), (&sc, ss), m);
+    b / a
+}
+
+/// `s` with every row above `frac` of its height (from its top) cleared.
+fn beheaded(s: &Silhouette, frac: f64) -> Silhouette {
+    let [_, y0, _, y1] = s.bbox;
+    let cut = y0 + (frac * f64::from(y1 - y0)).round() as u32;
+    let mut m = s.mask.clone();
+    for (_, y, p) in m.enumerate_pixels_mut() {
+        if y < cut {
+            p.0[0] = 0;
+        }
+    }
+    sil(&m)
+}
+
+#[test]
+fn the_shoulder_line_is_below_the_head_and_above_the_chest() {
+    let (_, ps, _, ss) = renderer_pair();
+    for s in [&ps, &ss] {
+        let [_, y0, _, y1] = s.bbox;
+        let h = f64::from(y1 - y0);
+        let y = correspond::shoulder_row(s).expect("a shoulder line");
+        let frac = f64::from(y - y0) / h;
+        assert!(
+            (0.12..0.26).contains(&frac),
+            "shoulders at {frac} of the height"
+        );
+    }
+}
+
+#[test]
+fn a_lost_head_does_not_change_the_size_ratio_when_heads_are_checked() {
+    let (_, ps, _, ss) = renderer_pair();
+    let whole = ratio_of(&ps, &ss, SizeMeasure::Height);
+    // Both heads there: the checked measure is the heights'.
+    assert_eq!(ratio_of(&ps, &ss, SizeMeasure::HeightHeadChecked), whole);
+    // The performer's head lost (skin in front of a beige wall): the heights are
+    // far off, the checked measure is not.
+    let headless = beheaded(&ps, 0.17);
+    let plain = ratio_of(&headless, &ss, SizeMeasure::Height);
+    let checked = ratio_of(&headless, &ss, SizeMeasure::HeightHeadChecked);
+    assert!((plain / whole - 1.0).abs() > 0.1, "{plain} vs {whole}");
+    assert!((checked / whole - 1.0).abs() < 0.05, "{checked} vs {whole}");
+    // And the other way round.
+    let checked = ratio_of(&ps, &beheaded(&ss, 0.17), SizeMeasure::HeightHeadChecked);
+    assert!((checked / whole - 1.0).abs() < 0.05, "{checked} vs {whole}");
+}
+
+#[test]
+fn a_body_cut_by_the_bottom_edge_is_measured_by_its_height() {
+    let (w, h) = (320, 240);
+    let mut pose = place_standing(&FigureSpec::performer(), w, h, 0.7);
+    pose.root.y += 60.0; // the legs leave the picture
+    let cut = figure_sil(&FigureSpec::performer(), &pose, w, h);
+    assert_eq!(cut.bbox[3], h - 1);
+    assert_eq!(correspond::shoulder_row(&cut), None);
+    let (_, _, _, ss) = renderer_pair();
+    let headless = beheaded(&cut, 0.2);
+    assert_eq!(
+        ratio_of(&headless, &ss, SizeMeasure::HeightHeadChecked),
+        ratio_of(&headless, &ss, SizeMeasure::Height)
+    );
+}
