@@ -8,6 +8,7 @@
 //! Each stage's parameters live in a `FooConfig` struct in that stage's module; this
 //! module only merges, type-checks and validates.
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -95,6 +96,8 @@ pub struct ConfigLoader {
     defaults: toml::Table,
     merged: toml::Table,
     issues: Vec<ConfigIssue>,
+    /// Where each key's value came from (`FILE:LINE` or `--set`), for the messages.
+    origins: HashMap<String, String>,
 }
 
 impl Default for ConfigLoader {
@@ -113,6 +116,7 @@ impl ConfigLoader {
             merged: defaults.clone(),
             defaults,
             issues: Vec::new(),
+            origins: HashMap::new(),
         }
     }
 
@@ -125,29 +129,39 @@ impl ConfigLoader {
         self.add_str(&text, &path.display().to_string())
     }
 
-    /// Adds a layer given as TOML text; `origin` names it in messages.
+    /// Adds a layer given as TOML text; `origin` names it in messages (with the line
+    /// of each key: `origin:LINE`).
     pub fn add_str(&mut self, text: &str, origin: &str) -> Result<&mut Self, ConfigError> {
         let table: toml::Table =
             text.parse()
                 .map_err(|e: toml::de::Error| ConfigError::Syntax {
-                    path: origin.to_string(),
-                    message: e.message().to_string(),
+                    path: match e.span() {
+                        Some(sp) => format!("{origin}:{}", line_of(text, sp.start)),
+                        None => origin.to_string(),
+                    },
+                    message: e.message().trim().replace('\n', "; "),
                 })?;
-        self.add_table(table, origin);
+        let lines = key_lines(text);
+        self.add_layer(table, &|key| match lines.get(key) {
+            Some(l) => format!("{origin}:{l}"),
+            None => origin.to_string(),
+        });
         Ok(self)
     }
 
     /// Adds a layer given as a parsed table.
     pub fn add_table(&mut self, table: toml::Table, origin: &str) {
+        self.add_layer(table, &|_| origin.to_string());
+    }
+
+    fn add_layer(&mut self, table: toml::Table, origin_of: &dyn Fn(&str) -> String) {
         let defaults = self.defaults.clone();
-        merge_checked(
-            &mut self.merged,
-            &defaults,
-            table,
-            "",
-            origin,
-            &mut self.issues,
-        );
+        let mut m = Merge {
+            origin_of,
+            issues: &mut self.issues,
+            origins: &mut self.origins,
+        };
+        m.merge(&mut self.merged, &defaults, table, "");
     }
 
     /// Adds one `section.key=value` override. The value is read as TOML, or as a
@@ -197,11 +211,25 @@ impl ConfigLoader {
         let mut c = Checker::new();
         cfg.validate("", &mut c);
         issues.extend(c.into_issues());
+        for i in &mut issues {
+            if i.origin == UNKNOWN_ORIGIN {
+                i.origin = self.origin_of(&i.key);
+            }
+        }
         if issues.is_empty() {
             Ok(cfg)
         } else {
             Err(ConfigError::Invalid(issues))
         }
+    }
+
+    /// Where `key`'s value came from: its layer (`FILE:LINE`, `--set`), or the
+    /// built-in defaults.
+    fn origin_of(&self, key: &str) -> String {
+        self.origins
+            .get(key)
+            .cloned()
+            .unwrap_or_else(|| "the built-in defaults".to_string())
     }
 
     /// Convenience: defaults, then `files`, then `sets`.
@@ -243,8 +271,8 @@ fn section_into<T: serde::de::DeserializeOwned>(
                 issues.push(ConfigIssue {
                     key: format!("{name}.{k}"),
                     value: show(v),
-                    expected: e.message().trim().to_string(),
-                    origin: "config".into(),
+                    expected: plain_words(e.message()),
+                    origin: UNKNOWN_ORIGIN.into(),
                 });
             }
         }
@@ -253,8 +281,8 @@ fn section_into<T: serde::de::DeserializeOwned>(
         issues.push(ConfigIssue {
             key: name.into(),
             value: "(section)".into(),
-            expected: err.message().trim().to_string(),
-            origin: "config".into(),
+            expected: plain_words(err.message()),
+            origin: UNKNOWN_ORIGIN.into(),
         });
     }
 }
@@ -309,58 +337,144 @@ fn show(v: &toml::Value) -> String {
     }
 }
 
-/// Deep-merges `layer` into `dst`, checking every key against `defaults`.
-fn merge_checked(
-    dst: &mut toml::Table,
-    defaults: &toml::Table,
-    layer: toml::Table,
-    prefix: &str,
-    origin: &str,
-    issues: &mut Vec<ConfigIssue>,
-) {
-    for (k, v) in layer {
-        let key = if prefix.is_empty() {
-            k.clone()
-        } else {
-            format!("{prefix}.{k}")
-        };
-        let Some(def) = defaults.get(&k) else {
-            let mut known: Vec<&str> = defaults.keys().map(|s| s.as_str()).collect();
-            known.sort();
-            issues.push(ConfigIssue {
-                key,
-                value: show(&v),
-                expected: format!(
-                    "a known key (unknown key; known here: {})",
-                    known.join(", ")
-                ),
-                origin: origin.into(),
-            });
-            continue;
-        };
-        match (def, v) {
-            (toml::Value::Table(dt), toml::Value::Table(vt)) => {
-                let sub = dst
-                    .entry(k.clone())
-                    .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-                if let toml::Value::Table(st) = sub {
-                    merge_checked(st, dt, vt, &key, origin, issues);
+/// Deep-merges layers into the merged table, checking every key against the defaults.
+struct Merge<'a> {
+    origin_of: &'a dyn Fn(&str) -> String,
+    issues: &'a mut Vec<ConfigIssue>,
+    origins: &'a mut HashMap<String, String>,
+}
+
+impl Merge<'_> {
+    fn merge(
+        &mut self,
+        dst: &mut toml::Table,
+        defaults: &toml::Table,
+        layer: toml::Table,
+        prefix: &str,
+    ) {
+        for (k, v) in layer {
+            let key = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            let Some(def) = defaults.get(&k) else {
+                let mut known: Vec<&str> = defaults.keys().map(|s| s.as_str()).collect();
+                known.sort();
+                self.issue(
+                    key,
+                    &v,
+                    format!("a known key (known here: {})", known.join(", ")),
+                );
+                continue;
+            };
+            match (def, v) {
+                (toml::Value::Table(dt), toml::Value::Table(vt)) => {
+                    let sub = dst
+                        .entry(k.clone())
+                        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+                    if let toml::Value::Table(st) = sub {
+                        self.merge(st, dt, vt, &key);
+                    }
+                }
+                (toml::Value::Float(_), toml::Value::Integer(i)) => {
+                    self.origins.insert(key.clone(), (self.origin_of)(&key));
+                    dst.insert(k, toml::Value::Float(i as f64));
+                }
+                (d, v) if std::mem::discriminant(d) == std::mem::discriminant(&v) => {
+                    self.origins.insert(key.clone(), (self.origin_of)(&key));
+                    dst.insert(k, v);
+                }
+                (d, v) => {
+                    let expected = format!("{} (like the default {})", type_name(d), show(d));
+                    self.issue(key, &v, expected);
                 }
             }
-            (toml::Value::Float(_), toml::Value::Integer(i)) => {
-                dst.insert(k, toml::Value::Float(i as f64));
-            }
-            (d, v) if std::mem::discriminant(d) == std::mem::discriminant(&v) => {
-                dst.insert(k, v);
-            }
-            (d, v) => issues.push(ConfigIssue {
-                key,
-                value: show(&v),
-                expected: format!("{} (like the default {})", type_name(d), show(d)),
-                origin: origin.into(),
-            }),
         }
     }
+
+    fn issue(&mut self, key: String, v: &toml::Value, expected: String) {
+        let origin = (self.origin_of)(&key);
+        self.issues.push(ConfigIssue {
+            key,
+            value: show(v),
+            expected,
+            origin,
+        });
+    }
+}
+
+/// The origin of an issue found after merging, until [`ConfigLoader::build`] names it.
+const UNKNOWN_ORIGIN: &str = "config";
+
+/// The 1-based line of byte `at` in `text`.
+fn line_of(text: &str, at: usize) -> usize {
+    text.as_bytes()[..at.min(text.len())]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
+}
+
+/// The line of each `key = value` of a TOML text, by dotted key (`section.key`).
+/// Enough for messages: keys inside inline tables are not listed.
+fn key_lines(text: &str) -> HashMap<String, usize> {
+    let mut lines = HashMap::new();
+    let mut section = String::new();
+    for (i, line) in text.lines().enumerate() {
+        let l = line.trim();
+        if l.starts_with('[') {
+            let name = l.trim_start_matches('[').split(']').next().unwrap_or("");
+            section = name.trim().to_string();
+        } else if let Some((k, _)) = l.split_once('=').filter(|_| !l.starts_with('#')) {
+            let k = k.trim().trim_matches('"');
+            let key = if section.is_empty() {
+                k.to_string()
+            } else {
+                format!("{section}.{k}")
+            };
+            lines.entry(key).or_insert(i + 1);
+        }
+    }
+    lines
+}
+
+/// serde's message in the user's words: `unknown variant `x`, expected `a` or `b``
+/// becomes `one of "a", "b"`; `expected u8` becomes a range.
+fn plain_words(message: &str) -> String {
+    let m = message.trim();
+    if let Some((_, exp)) = m
+        .split_once("unknown variant")
+        .and_then(|(_, r)| r.split_once("expected "))
+    {
+        let names: Vec<String> = exp
+            .split('`')
+            .enumerate()
+            .filter(|(i, _)| i % 2 == 1)
+            .map(|(_, n)| format!("\"{n}\""))
+            .collect();
+        if !names.is_empty() {
+            return format!("one of {}", names.join(", "));
+        }
+    }
+    for (ty, range) in [
+        ("u8", "a whole number in [0, 255]"),
+        ("u16", "a whole number in [0, 65535]"),
+        ("u32", "a whole number in [0, 4294967295]"),
+        ("u64", "a whole number of at least 0"),
+        ("usize", "a whole number of at least 0"),
+        ("i32", "a whole number"),
+        ("i64", "a whole number"),
+        ("f32", "a number"),
+        ("f64", "a number"),
+        ("a boolean", "true or false"),
+        ("a sequence", "an array"),
+    ] {
+        if m.ends_with(&format!("expected {ty}")) {
+            return range.to_string();
+        }
+    }
+    m.to_string()
 }
 
 #[cfg(test)]
@@ -441,5 +555,45 @@ mod tests {
         assert_eq!(t["a"]["b"]["c"].as_integer(), Some(3));
         assert!(parse_assignment("novalue").is_err());
         assert!(parse_assignment(".x=1").is_err());
+    }
+
+    #[test]
+    fn every_problem_names_its_file_and_line_in_plain_words() {
+        let mut l = ConfigLoader::new();
+        l.add_str(
+            "# a comment\n[retarget]\nmotion = \"meshy\"\n\n[dtm]\nlambda = -5\n[silhouette]\nopen_radius_px = -1\n",
+            "my.toml",
+        )
+        .unwrap();
+        l.add_set("warp.matte_soften_px=-3").unwrap();
+        let ConfigError::Invalid(issues) = l.build().unwrap_err() else {
+            panic!("expected Invalid")
+        };
+        let line = |k: &str| {
+            let i = issues.iter().find(|i| i.key == k).expect(k);
+            i.to_string()
+        };
+        let motion = line("retarget.motion");
+        assert!(motion.starts_with("my.toml:3: "), "{motion}");
+        assert!(
+            motion.ends_with("expected one of \"mesh\", \"rigid_parts\""),
+            "{motion}"
+        );
+        let lambda = line("dtm.lambda");
+        assert!(lambda.starts_with("my.toml:6: "), "{lambda}");
+        let open = line("silhouette.open_radius_px");
+        assert!(open.starts_with("my.toml:8: "), "{open}");
+        assert!(!open.contains("u32"), "{open}");
+        assert!(line("warp.matte_soften_px").starts_with("--set: "));
+    }
+
+    #[test]
+    fn a_syntax_error_names_its_line() {
+        let mut l = ConfigLoader::new();
+        let Err(ConfigError::Syntax { path, .. }) = l.add_str("[dtm]\nlambda = = 3\n", "s.toml")
+        else {
+            panic!("expected a syntax error")
+        };
+        assert_eq!(path, "s.toml:2");
     }
 }
