@@ -826,8 +826,23 @@ fn summary(spec: &PipelineSpec, info: &pipeline::BuildInfo, report: &RunReport) 
             t.searching.load(Relaxed),
             t.lost.load(Relaxed),
         );
+        let why: Vec<String> = [
+            (&t.missed_too_small, "too small"),
+            (&t.missed_out_of_view, "out of view"),
+            (&t.missed_others_only, "only others in view"),
+        ]
+        .into_iter()
+        .map(|(n, what)| (n.load(Relaxed), what))
+        .filter(|&(n, _)| n > 0)
+        .map(|(n, what)| format!("{what} {n}"))
+        .collect();
+        let why = if why.is_empty() {
+            String::new()
+        } else {
+            format!("; no performer: {}", why.join(", "))
+        };
         parts.push(format!(
-            "tracked {tracking} of {} frames (searching {searching}, lost {lost})",
+            "tracked {tracking} of {} frames (searching {searching}, lost {lost}{why})",
             tracking + searching + lost
         ));
     }

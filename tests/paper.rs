@@ -84,6 +84,15 @@ fn the_default_measures_by_contour_patch_and_eq2_by_eq2_alone() {
         .iter()
         .sum::<u64>();
     assert_eq!(all, u64::from(FRAMES), "{}", stats["dtm"]);
+    let missed = [
+        "frames_missed_too_small",
+        "frames_missed_out_of_view",
+        "frames_missed_others_only",
+    ]
+    .map(|k| stats["dtm"][k].as_u64().unwrap())
+    .iter()
+    .sum::<u64>();
+    assert!(missed <= all - tracking, "{}", stats["dtm"]);
     assert!(tracking > 10, "{tracking} frames tracked: {}", stats["dtm"]);
 
     let (lines, stats) = run_mode("eq2", &["--set", "dtm.measurement=eq2"]);

@@ -27,7 +27,7 @@ use crate::dtm::DtmFrame;
 use crate::media::{self, MediaError, Timing};
 use crate::retarget::SubjectPose;
 use crate::runtime::{Item, LinkSpec, Pipeline};
-use crate::segment::Silhouette;
+use crate::segment::{Miss, Silhouette};
 
 pub use live::{
     changed_keys, ConfigWatcher, ControlWatch, Controls, LiveConfig, PreviewSlot, Reload, View,
@@ -53,6 +53,8 @@ pub struct Frame {
     pub foreground: Option<Arc<GrayImage>>,
     /// The performer's silhouette (None: nobody in view), once the background stage has run.
     pub silhouette: Option<Arc<Silhouette>>,
+    /// Why there is no silhouette, once the background stage has run.
+    pub miss: Option<Miss>,
     /// The performer's DTM, once the dtm stage has run.
     pub dtm: Option<Arc<DtmFrame>>,
     /// The subject's DTM now (None: show the still unchanged), once the retarget stage has run.

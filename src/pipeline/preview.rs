@@ -391,6 +391,7 @@ mod tests {
             image: Arc::new(RgbImage::from_pixel(64, 48, image::Rgb([200, 10, 10]))),
             foreground: None,
             silhouette: None,
+            miss: None,
             dtm: None,
             subject_pose: None,
             output: Some(Arc::new(RgbaImage::from_pixel(

@@ -14,7 +14,7 @@ use crate::media::{self, FrameSource, FrameWriter, InputConfig, MediaError, Pict
 use crate::media::{BackgroundMode, OutputConfig};
 use crate::retarget::{keep_in_frame, RetargetConfig, Retargeter, SubjectPose};
 use crate::runtime::{BoxError, Output, Sink, Source, Stage};
-use crate::segment::{BackgroundConfig, Segmenter, SilhouetteConfig};
+use crate::segment::{BackgroundConfig, Miss, Segmenter, SilhouetteConfig};
 use crate::warp::{WarpConfig, Warper};
 use image::{RgbImage, RgbaImage};
 
@@ -77,6 +77,7 @@ impl Source<Frame> for FileSource {
             image: Arc::new(img),
             foreground: None,
             silhouette: None,
+            miss: None,
             dtm: None,
             subject_pose: None,
             output: None,
@@ -100,6 +101,8 @@ pub struct BackgroundStage {
     controls: Option<ControlWatch>,
     /// Input time (s) of the last global-motion warning.
     warned_global: Option<f64>,
+    /// Input time (s) of the last warning that two people merged.
+    warned_merged: Option<f64>,
 }
 
 impl BackgroundStage {
@@ -111,6 +114,7 @@ impl BackgroundStage {
             seg: None,
             controls: None,
             warned_global: None,
+            warned_merged: None,
         }
     }
 
@@ -153,8 +157,20 @@ impl Stage<Frame> for BackgroundStage {
                 );
             }
         }
+        if seg.merged {
+            let t = f.timing.seconds();
+            if self.warned_merged.is_none_or(|w| t - w >= 10.0 || t < w) {
+                self.warned_merged = Some(t);
+                ::log::warn!(
+                    "frame {}: the performer's silhouette grew to more than {}x its size at once: two people have probably merged into one (the subject follows both); --performer-at X,Y chooses whom to follow",
+                    f.timing.index,
+                    crate::segment::MERGED_GROWTH
+                );
+            }
+        }
         f.foreground = Some(Arc::new(seg.foreground));
         f.silhouette = seg.silhouette.map(Arc::new);
+        f.miss = seg.miss;
         out.push(f);
         Ok(())
     }
@@ -176,6 +192,13 @@ pub struct TrackCounts {
     pub searching: AtomicU64,
     /// Frames with the performer lost.
     pub lost: AtomicU64,
+    /// Frames not tracked whose silhouette was missing: smaller than the smallest
+    /// silhouette (`segment::Miss::TooSmall`).
+    pub missed_too_small: AtomicU64,
+    /// See `missed_too_small`: nobody in view.
+    pub missed_out_of_view: AtomicU64,
+    /// See `missed_too_small`: only others in view.
+    pub missed_others_only: AtomicU64,
     /// Vertex measurements by path over the run (`dtm::MeasurementCounts`): by the
     /// contour patch, by Eq. 2, none (the prediction kept).
     pub patch: AtomicU64,
@@ -209,6 +232,9 @@ impl TrackCounts {
             frames_tracking: g(&self.tracking),
             frames_searching: g(&self.searching),
             frames_lost: g(&self.lost),
+            frames_missed_too_small: g(&self.missed_too_small),
+            frames_missed_out_of_view: g(&self.missed_out_of_view),
+            frames_missed_others_only: g(&self.missed_others_only),
             vertices_by_patch: g(&self.patch),
             vertices_by_eq2: g(&self.eq2),
             vertices_predicted: g(&self.predicted),
@@ -227,6 +253,13 @@ pub struct TrackSummary {
     pub frames_searching: u64,
     /// See `frames_tracking`.
     pub frames_lost: u64,
+    /// Frames not tracked for want of a silhouette, by why: one smaller than
+    /// `silhouette.min_area_fraction`.
+    pub frames_missed_too_small: u64,
+    /// See `frames_missed_too_small`: nobody in view.
+    pub frames_missed_out_of_view: u64,
+    /// See `frames_missed_too_small`: others in view, not the followed performer.
+    pub frames_missed_others_only: u64,
     /// Vertex placements by the contour patch (`dtm.measurement = "contour_patch"`).
     pub vertices_by_patch: u64,
     /// Vertex placements by Eq. 2 (the fallback, or every one with `"eq2"`).
@@ -293,6 +326,17 @@ impl Stage<Frame> for DtmStage {
             TrackState::Lost => &self.counts.lost,
         };
         counter.fetch_add(1, Ordering::Relaxed);
+        if dtm.state != TrackState::Tracking {
+            let missed = match f.miss {
+                Some(Miss::TooSmall) => Some(&self.counts.missed_too_small),
+                Some(Miss::OutOfView) => Some(&self.counts.missed_out_of_view),
+                Some(Miss::OthersOnly) => Some(&self.counts.missed_others_only),
+                None => None,
+            };
+            if let Some(c) = missed {
+                c.fetch_add(1, Ordering::Relaxed);
+            }
+        }
         self.counts.add(&dtm.measurement);
         f.dtm = Some(Arc::new(dtm.clone()));
         out.push(f);

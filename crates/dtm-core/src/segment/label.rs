@@ -243,6 +243,13 @@ pub struct FillScratch {
     stats: Vec<CompStats>,
 }
 
+impl FillScratch {
+    /// The largest component's area in the last [`chosen_filled`] call (0 when none).
+    pub fn largest_area(&self) -> u32 {
+        self.stats.iter().map(|c| c.area).max().unwrap_or(0)
+    }
+}
+
 /// A component this many times the followed silhouette's area, covering its last
 /// box, continues it wherever its centroid is (the followed one was a fragment).
 pub const GROWN_FACTOR: u32 = 3;

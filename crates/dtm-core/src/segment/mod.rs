@@ -293,7 +293,33 @@ pub struct SilhouetteScratch {
     morph: MorphScratch,
     fill: FillScratch,
     follow: Follow,
+    miss: Option<Miss>,
+    grew: bool,
 }
+
+/// Why a frame has no silhouette.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Miss {
+    /// Something is in view, but smaller than `silhouette.min_area_fraction` (at least
+    /// [`TOO_SMALL_FRACTION`] of it): a distant person, or a person partly hidden.
+    TooSmall,
+    /// Nothing person-sized in view.
+    OutOfView,
+    /// Others are in view, but not the followed performer (`silhouette.follow`).
+    OthersOnly,
+}
+
+/// A miss whose largest component reaches this fraction of the smallest silhouette is
+/// [`Miss::TooSmall`]; below it, [`Miss::OutOfView`].
+pub const TOO_SMALL_FRACTION: f64 = 0.25;
+
+/// A followed silhouette that grows to this many times its tracked area from one frame
+/// to the next has probably merged with someone else ([`Segmentation::merged`]).
+pub const MERGED_GROWTH: f64 = 1.8;
+
+/// ... once it has been followed for this many frames in a row (a person entering the
+/// picture grows as fast).
+const MERGED_AFTER_FRAMES: u32 = 10;
 
 /// How far the followed silhouette's centroid may move from one frame to the next
 /// (beyond its predicted position), as a fraction of the silhouette's larger side.
@@ -307,6 +333,8 @@ struct Follow {
     last: Option<([f64; 2], [u32; 4], [f64; 2], u32)>,
     /// Frames since it was last seen.
     lost: u32,
+    /// Frames it has been seen in a row.
+    streak: u32,
     /// Whom to take first (`silhouette.performer_at`).
     first: Option<[f64; 2]>,
     /// The frame size it follows in (another size starts over).
@@ -342,12 +370,18 @@ impl Follow {
             }
             _ => [0.0, 0.0],
         };
+        self.streak = if self.lost == 0 && self.last.is_some() {
+            self.streak.saturating_add(1)
+        } else {
+            1
+        };
         self.last = Some((region.centroid, region.bbox, v, region.area));
         self.lost = 0;
     }
 
     fn missed(&mut self) {
         self.lost = self.lost.saturating_add(1);
+        self.streak = 0;
     }
 }
 
@@ -355,6 +389,18 @@ impl SilhouetteScratch {
     /// Empty scratch (buffers grow on first use).
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// Why the last [`SilhouetteScratch::extract`] found no silhouette (`None` when it
+    /// found one).
+    pub fn miss(&self) -> Option<Miss> {
+        self.miss
+    }
+
+    /// Whether the last silhouette grew to [`MERGED_GROWTH`] times the followed one's
+    /// area at once (two people merging into one region).
+    pub fn grew(&self) -> bool {
+        self.grew
     }
 
     /// The last filled silhouette, bit-packed (clear when none was found).
@@ -400,8 +446,24 @@ impl SilhouetteScratch {
             &mut self.filled,
             &mut self.fill,
         ) else {
+            let largest = f64::from(self.fill.largest_area());
+            self.miss = Some(if largest >= f64::from(min_area) {
+                Miss::OthersOnly
+            } else if largest >= TOO_SMALL_FRACTION * f64::from(min_area) {
+                Miss::TooSmall
+            } else {
+                Miss::OutOfView
+            });
+            self.grew = false;
             self.follow.missed();
             return false;
+        };
+        self.miss = None;
+        self.grew = match self.follow.last {
+            Some((.., area)) if cfg.follow && self.follow.streak >= MERGED_AFTER_FRAMES => {
+                f64::from(region.area) >= MERGED_GROWTH * f64::from(area)
+            }
+            _ => false,
         };
         self.follow.seen(&region);
         if out.mask.width() != w || out.mask.height() != h {
@@ -471,6 +533,11 @@ pub struct Segmentation {
     /// of tiles, not most of them. The silhouette of such a frame is not to be
     /// trusted; callers should warn.
     pub global_change: bool,
+    /// Why there is no silhouette (`None` with one, and while learning).
+    pub miss: Option<Miss>,
+    /// The followed silhouette grew to [`MERGED_GROWTH`] times its area at once: it has
+    /// probably merged with another person. Callers should warn.
+    pub merged: bool,
 }
 
 /// Foreground-tile fraction above which a frame is a global change
@@ -519,6 +586,8 @@ impl Default for Segmentation {
             foreground_fraction: 0.0,
             foreground_spread: 0.0,
             global_change: false,
+            miss: None,
+            merged: false,
         }
     }
 }
@@ -619,7 +688,10 @@ impl Segmenter {
             .take()
             .or_else(|| self.spare.take())
             .unwrap_or_default();
-        if !learning && self.scratch.extract(&self.sil, &mut sil) {
+        let found = !learning && self.scratch.extract(&self.sil, &mut sil);
+        out.miss = if learning { None } else { self.scratch.miss() };
+        out.merged = found && self.scratch.grew();
+        if found {
             out.silhouette = Some(sil);
         } else {
             self.scratch.filled.resize(frame.width(), frame.height());

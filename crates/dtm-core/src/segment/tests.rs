@@ -405,3 +405,63 @@ fn a_walking_performer_is_followed_past_a_standing_one() {
         assert_eq!(*x, Some(7.5 + 2.0 * k as f64), "{xs:?}");
     }
 }
+
+/// Each frame's miss reason and merge flag through one scratch.
+fn misses(cfg: &SilhouetteConfig, frames: &[GrayImage]) -> Vec<(Option<Miss>, bool)> {
+    let mut scratch = SilhouetteScratch::new();
+    let mut out = Silhouette::default();
+    frames
+        .iter()
+        .map(|m| {
+            Silhouette::from_mask_into(m, cfg, &mut scratch, &mut out);
+            (scratch.miss(), scratch.grew())
+        })
+        .collect()
+}
+
+#[test]
+fn a_missing_silhouette_says_why() {
+    // 60×40 = 2400 px; the smallest silhouette 100 px.
+    let cfg = SilhouetteConfig {
+        min_area_fraction: 100.0 / 2400.0,
+        reacquire_after_frames: 100,
+        ..raw()
+    };
+    let person = [5, 10, 12, 30]; // 168 px
+    let small = [40, 10, 44, 19]; // 50 px: at least a quarter of 100
+    let speck = [40, 10, 43, 14]; // 20 px
+    let other = [35, 5, 50, 35];
+    let frames = [
+        boxes(&[person]),
+        boxes(&[]),
+        boxes(&[speck]),
+        boxes(&[small]),
+        boxes(&[other]), // the followed person left; another is far away
+    ];
+    let got: Vec<Option<Miss>> = misses(&cfg, &frames).into_iter().map(|m| m.0).collect();
+    assert_eq!(
+        got,
+        [
+            None,
+            Some(Miss::OutOfView),
+            Some(Miss::OutOfView),
+            Some(Miss::TooSmall),
+            Some(Miss::OthersOnly)
+        ]
+    );
+}
+
+#[test]
+fn a_followed_silhouette_that_doubles_at_once_is_flagged_as_merged() {
+    let a = [5, 10, 12, 30];
+    let joined = [1, 10, 16, 30]; // two people side by side, one region
+    let mut frames: Vec<GrayImage> = (0..12).map(|_| boxes(&[a])).collect();
+    frames.push(boxes(&[joined]));
+    frames.push(boxes(&[joined]));
+    let got: Vec<bool> = misses(&raw(), &frames).into_iter().map(|m| m.1).collect();
+    assert!(got[..12].iter().all(|g| !g), "{got:?}");
+    assert_eq!(got[12..], [true, false], "flagged once, when it grows");
+    // A person entering the picture grows as fast: not flagged in the first frames.
+    let entering = [boxes(&[[5, 10, 8, 30]]), boxes(&[a])];
+    assert!(misses(&raw(), &entering).iter().all(|m| !m.1));
+}
