@@ -9,7 +9,7 @@ set -euo pipefail
 # test under a virtual X server; linux-libc-dev: the V4L2 headers for the v4l crate;
 # build-essential: the C/C++ compilers for the linker and the fuzzer's libFuzzer.
 # curl, ca-certificates: rustup's installer. parallel: scripts/batch.sh.
-pkgs=(pkg-config clang libclang-dev libavcodec-dev libavformat-dev libavutil-dev libswscale-dev ffmpeg
+pkgs=(pkg-config clang libclang-dev libavcodec-dev libavformat-dev libavutil-dev libswresample-dev libswscale-dev ffmpeg
   linux-libc-dev xvfb libx11-6 libxcursor1 build-essential curl ca-certificates parallel)
 missing=()
 for p in "${pkgs[@]}"; do

@@ -476,7 +476,7 @@ fn error_chain(e: &dyn std::error::Error) -> String {
 fn copy_audio(performer: &Path, output: &Path) {
     use dtm_retarget::media::{add_audio, AudioOutcome};
     match add_audio(performer, output) {
-        Ok(AudioOutcome::NoAudio | AudioOutcome::Copied(_)) => {}
+        Ok(AudioOutcome::NoAudio | AudioOutcome::Copied(_) | AudioOutcome::Encoded(_)) => {}
         Err(e) => log::warn!(
             "{}: its audio could not be copied ({}); {} has the video only",
             performer.display(),
@@ -484,7 +484,7 @@ fn copy_audio(performer: &Path, output: &Path) {
             output.display()
         ),
         Ok(AudioOutcome::Unsupported(codec)) => log::warn!(
-            "{}: its audio ({codec}) cannot be stored in {}; the output has no audio (use .mkv, or --no-audio to silence this)",
+            "{}: its audio ({codec}) cannot be stored in {}, nor as AAC; the output has no audio (use .mkv, or --no-audio to silence this)",
             performer.display(),
             output.display()
         ),

@@ -421,3 +421,60 @@ fn the_performers_audio_is_carried_into_the_output_in_sync() {
     let s = streams(&d.join("silent.mp4"));
     assert!(s.iter().all(|s| s.0 == "video"), "{s:?}");
 }
+
+#[test]
+fn audio_the_output_cannot_hold_is_re_encoded_to_aac() {
+    let d = tmpdir("tc-audio-aac");
+    let clip = d.join("pcm.mov");
+    ffmpeg(
+        &[
+            "-f",
+            "lavfi",
+            "-i",
+            "testsrc=size=160x120:rate=30",
+            "-f",
+            "lavfi",
+            "-i",
+            "sine=frequency=440:sample_rate=48000",
+            "-t",
+            "2",
+            "-c:v",
+            "libx264",
+            "-pix_fmt",
+            "yuv420p",
+            "-c:a",
+            "pcm_s16le",
+            "-ac",
+            "2",
+            "-shortest",
+        ],
+        &clip,
+    );
+    let still = d.join("still.png");
+    write_subject(&still);
+    let out = d.join("out.mp4");
+    let o = transcode(&clip, &still, &out, &[]);
+    let e = stderr(&o);
+    assert!(o.status.success(), "{e}");
+    assert!(!e.contains("no audio"), "{e}");
+    let probe = std::process::Command::new("ffprobe")
+        .args([
+            "-v",
+            "error",
+            "-select_streams",
+            "a",
+            "-show_entries",
+            "stream=codec_name,channels,sample_rate,duration",
+            "-of",
+            "csv=p=0",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let line = String::from_utf8_lossy(&probe.stdout).trim().to_string();
+    let f: Vec<&str> = line.split(',').collect();
+    assert_eq!(f[..3], ["aac", "48000", "2"], "{line}");
+    let dur: f64 = f[3].parse().unwrap();
+    assert!((dur - 2.0).abs() < 0.03, "audio {dur} s: {line}");
+    assert_eq!(ffprobe(&out).0, 60, "every frame");
+}

@@ -4,6 +4,7 @@
 //! pictures with their timing ([`FrameWriter`]). A V4L2 camera plugs in as another
 //! [`FrameSource`].
 
+mod aac;
 mod clash;
 mod pattern;
 mod sequence;

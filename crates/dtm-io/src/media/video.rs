@@ -792,8 +792,11 @@ pub enum AudioOutcome {
     NoAudio,
     /// The input's audio stream was copied into the output (its codec's name).
     Copied(String),
-    /// The output's container cannot hold the input's audio codec; the output is
-    /// left without audio.
+    /// The output's container cannot hold the input's audio codec (its name): the
+    /// audio was re-encoded to AAC.
+    Encoded(String),
+    /// The output's container holds neither the input's audio codec nor AAC; the
+    /// output is left without audio.
     Unsupported(String),
 }
 
@@ -828,17 +831,31 @@ pub fn add_audio(input: &Path, video: &Path) -> Result<AudioOutcome, MediaError>
         move |source| MediaError::Ffmpeg { path, what, source }
     };
     let mut octx = ff::format::output(&staged.temp()).map_err(err("cannot create output"))?;
-    // SAFETY: the output format and the codec id are valid for the call.
-    let fits = unsafe {
-        ff::ffi::avformat_query_codec(
-            octx.format().as_ptr(),
-            a_par.id().into(),
-            ff::ffi::FF_COMPLIANCE_NORMAL,
-        )
-    } == 1;
-    if !fits {
+    let takes = |id: ff::codec::Id| {
+        // SAFETY: the output format and the codec id are valid for the call.
+        unsafe {
+            ff::ffi::avformat_query_codec(
+                octx.format().as_ptr(),
+                id.into(),
+                ff::ffi::FF_COMPLIANCE_NORMAL,
+            ) == 1
+        }
+    };
+    let encoded = if takes(a_par.id()) {
+        None
+    } else if takes(ff::codec::Id::AAC) {
+        let global = octx
+            .format()
+            .flags()
+            .contains(ff::format::Flags::GLOBAL_HEADER);
+        Some(super::aac::encode(&mut actx, a_index, input, global)?)
+    } else {
         return Ok(AudioOutcome::Unsupported(name));
-    }
+    };
+    let (a_tb, a_par) = match &encoded {
+        Some(e) => (e.time_base, e.parameters.clone()),
+        None => (a_tb, a_par),
+    };
     for par in [v_par, a_par] {
         let mut ost = octx
             .add_stream(ff::encoder::find(ff::codec::Id::None))
@@ -859,10 +876,15 @@ pub fn add_audio(input: &Path, video: &Path) -> Result<AudioOutcome, MediaError>
         .packets()
         .filter(|(s, _)| s.index() == v_index)
         .map(|(_, p)| p);
-    let mut ap = actx
-        .packets()
-        .filter(|(s, _)| s.index() == a_index)
-        .map(|(_, p)| p);
+    let is_encoded = encoded.is_some();
+    let mut ap: Box<dyn Iterator<Item = ff::Packet>> = match encoded {
+        Some(e) => Box::new(e.packets.into_iter()),
+        None => Box::new(
+            actx.packets()
+                .filter(move |(s, _)| s.index() == a_index)
+                .map(|(_, p)| p),
+        ),
+    };
     let secs = |p: &ff::Packet, tb: ff::Rational| {
         p.dts().or(p.pts()).unwrap_or(0) as f64 * f64::from(tb.numerator())
             / f64::from(tb.denominator().max(1))
@@ -921,5 +943,9 @@ pub fn add_audio(input: &Path, video: &Path) -> Result<AudioOutcome, MediaError>
         path: video.to_path_buf(),
         source,
     })?;
-    Ok(AudioOutcome::Copied(name))
+    Ok(if is_encoded {
+        AudioOutcome::Encoded(name)
+    } else {
+        AudioOutcome::Copied(name)
+    })
 }
