@@ -118,3 +118,93 @@ fn vtest_follows_one_pedestrian() {
     let tracked = c.iter().filter(|c| c.is_some()).count();
     assert!(tracked > 300, "a performer in only {tracked} of 795 frames");
 }
+
+/// The number of pixels set (> 127) in an 8-bit mask.
+fn area(m: &image::GrayImage) -> u64 {
+    m.pixels().filter(|p| p.0[0] > 127).count() as u64
+}
+
+/// The distance (px, capped at `cap`) from `(x, y)` to the nearest set pixel of `m`.
+fn distance_to_mask(m: &image::GrayImage, x: f64, y: f64, cap: i64) -> f64 {
+    let (cx, cy) = (x.round() as i64, y.round() as i64);
+    let mut best = cap as f64;
+    for dy in -cap..=cap {
+        for dx in -cap..=cap {
+            let (px, py) = (cx + dx, cy + dy);
+            if px < 0 || py < 0 || px >= i64::from(m.width()) || py >= i64::from(m.height()) {
+                continue;
+            }
+            if m.get_pixel(px as u32, py as u32).0[0] > 127 {
+                let d = ((px as f64 - x).powi(2) + (py as f64 - y).powi(2)).sqrt();
+                best = best.min(d);
+            }
+        }
+    }
+    best
+}
+
+/// Issue #15's target, not met: on vtest's small pedestrians the parts' fit turns and
+/// shifts the subject out of the still (measured: the matte under half its area in 227
+/// of 795 frames). Run with `--ignored`.
+#[test]
+#[ignore = "not met yet: the subject leaves the still on vtest (docs/RESULTS.md)"]
+fn on_vtest_the_subject_stays_whole_and_the_log_shows_what_is_drawn() {
+    let Some(clip) = footage() else { return };
+    let d = common::tmpdir("vtest-subject");
+    let still = d.join("subject.png");
+    common::write_subject(&still);
+    let still_area = image::open(&still)
+        .unwrap()
+        .to_rgba8()
+        .pixels()
+        .filter(|p| p.0[3] >= 128)
+        .count() as f64;
+    let log = d.join("dtm.jsonl");
+    let o = common::transcode(
+        &clip,
+        &still,
+        &d.join("out.mp4"),
+        &[
+            "--subject-masks",
+            common::s(&d.join("sm/%05d.png")),
+            "--dtm-log",
+            common::s(&log),
+        ],
+    );
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(&log)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 795);
+    let (mut small, mut far, mut vertices, mut posed) = (Vec::new(), 0usize, 0usize, 0usize);
+    for (i, l) in lines.iter().enumerate() {
+        let m = image::open(d.join(format!("sm/{i:05}.png")))
+            .unwrap()
+            .to_luma8();
+        let ratio = area(&m) as f64 / still_area;
+        if ratio < 0.5 {
+            small.push((i, ratio));
+        }
+        let Some(vs) = l["subject_vertices"].as_array().filter(|v| !v.is_empty()) else {
+            continue;
+        };
+        posed += 1;
+        for v in vs {
+            let (x, y) = (v["x"].as_f64().unwrap(), v["y"].as_f64().unwrap());
+            vertices += 1;
+            if distance_to_mask(&m, x, y, 4) > 2.0 {
+                far += 1;
+            }
+        }
+    }
+    assert!(posed > 300, "a subject pose in only {posed} of 795 frames");
+    assert!(
+        small.is_empty() && far == 0,
+        "the subject's matte under half its still area in {} frames ({:?} …); \
+         {far} of {vertices} logged subject vertices more than 2 px from the written matte",
+        small.len(),
+        &small[..small.len().min(5)]
+    );
+}
