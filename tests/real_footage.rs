@@ -143,11 +143,11 @@ fn distance_to_mask(m: &image::GrayImage, x: f64, y: f64, cap: i64) -> f64 {
     best
 }
 
-/// Issue #15's target, not met: on vtest's small pedestrians the parts' fit turns and
-/// shifts the subject out of the still (measured: the matte under half its area in 227
-/// of 795 frames). Run with `--ignored`.
+/// The subject stays whole in the still on vtest (a small pedestrian, a tall subject:
+/// a large size ratio), and the log's subject vertices are what is drawn. Before the
+/// parts' whole box was kept inside, the matte fell under half its area in 227 of 795
+/// frames.
 #[test]
-#[ignore = "not met yet: the subject leaves the still on vtest (docs/RESULTS.md)"]
 fn on_vtest_the_subject_stays_whole_and_the_log_shows_what_is_drawn() {
     let Some(clip) = footage() else { return };
     let d = common::tmpdir("vtest-subject");

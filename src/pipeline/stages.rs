@@ -12,7 +12,9 @@ use super::{draw_overlay, Frame, SinkContent};
 use crate::dtm::{DtmConfig, DtmTracker, TrackState};
 use crate::media::{self, FrameSource, FrameWriter, InputConfig, MediaError, Picture, StreamInfo};
 use crate::media::{BackgroundMode, OutputConfig};
-use crate::retarget::{keep_in_frame, RetargetConfig, Retargeter, SubjectPose};
+use crate::retarget::{
+    keep_in_frame, keep_parts_in_frame, RetargetConfig, Retargeter, SubjectPose,
+};
 use crate::runtime::{BoxError, Output, Sink, Source, Stage};
 use crate::segment::{BackgroundConfig, Miss, Segmenter, SilhouetteConfig};
 use crate::warp::{WarpConfig, Warper};
@@ -408,10 +410,17 @@ impl Stage<Frame> for RetargetStage {
                     let mut pose = pose.clone();
                     if self.cfg.keep_in_frame {
                         let (w, h) = self.subject.image.dimensions();
-                        let d = keep_in_frame(&mut pose.now, &pose.still, w, h);
-                        if let Some(parts) = pose.parts.as_mut() {
-                            parts.shift(d);
-                        }
+                        let d = match pose.parts.as_mut() {
+                            Some(parts) => {
+                                let d = keep_parts_in_frame(parts, w, h);
+                                parts.shift(d);
+                                for p in &mut pose.now {
+                                    *p += d;
+                                }
+                                d
+                            }
+                            None => keep_in_frame(&mut pose.now, &pose.still, w, h),
+                        };
                         if d != nalgebra::Vector2::zeros() && !self.warned_frame {
                             self.warned_frame = true;
                             ::log::warn!(

@@ -113,7 +113,7 @@ use crate::config::{Checker, Validate};
 use crate::geom::Point;
 
 pub use correspond::correspond;
-pub use keep::keep_in_frame;
+pub use keep::{keep_in_frame, keep_parts_in_frame};
 pub use motion::{Retargeter, SubjectPose};
 
 /// How the size ratio `k` (subject / performer), which scales the translation, is
