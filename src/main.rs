@@ -680,6 +680,12 @@ fn execute_with(
     opts: &RunOpts,
     mut watcher: Option<ConfigWatcher>,
 ) -> Result<(), Failure> {
+    if let Some(dir) = opts.stats_json.as_deref().and_then(Path::parent) {
+        if !dir.as_os_str().is_empty() {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("--stats-json: cannot create {}", dir.display()))?;
+        }
+    }
     let stats = opts
         .stats_json
         .iter()

@@ -154,6 +154,27 @@ fn an_unwritable_output_is_a_usage_error() {
     let o = analyze(&clip, &["--overlay", s(&d.join("new/dir/overlay.mp4"))]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(ffprobe(&d.join("new/dir/overlay.mp4")).0, 3);
+    let (masks, log, stats) = (
+        d.join("m/masks/%05d.png"),
+        d.join("l/log/dtm.jsonl"),
+        d.join("s/stats/run.json"),
+    );
+    let o = analyze(
+        &clip,
+        &[
+            "--performer-masks",
+            s(&masks),
+            "--dtm-log",
+            s(&log),
+            "--stats-json",
+            s(&stats),
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(d.join("m/masks/00002.png").exists());
+    assert!(log.exists() && stats.exists());
+    let o = analyze(&clip, &["--stats-json", "/proc/dtm-no/x/run.json"]);
+    assert_usage_error(&o, "--stats-json");
     let o = analyze(&clip, &["--performer-masks", "/proc/dtm-no/%05d.png"]);
     assert_usage_error(&o, "/proc/dtm-no");
 }
