@@ -785,6 +785,72 @@ impl Drop for VideoFileWriter {
     }
 }
 
+/// A stream of packets with its time base and the output stream's.
+type Packets<'a> = (
+    &'a mut dyn Iterator<Item = ff::Packet>,
+    ff::Rational,
+    ff::Rational,
+);
+
+/// Writes the video packets (output stream 0) and the audio packets (stream 1) in
+/// time order, up to the video's end.
+fn interleave(
+    octx: &mut ff::format::context::Output,
+    (vp, v_tb, o_vtb): Packets<'_>,
+    (ap, a_tb, o_atb): Packets<'_>,
+) -> Result<(), ff::Error> {
+    let secs = |p: &ff::Packet, tb: ff::Rational| {
+        p.dts().or(p.pts()).unwrap_or(0) as f64 * f64::from(tb.numerator())
+            / f64::from(tb.denominator().max(1))
+    };
+    let (mut nv, mut na) = (vp.next(), ap.next());
+    // Packets without a duration (the MP4 muxer leaves it out) get the gap to the next
+    // one of their stream, the last one its predecessor's: so the last frame keeps its
+    // length.
+    let mut last_dur = [0i64; 2];
+    // Audio past the video's end (a run stopped early) is left out.
+    let mut video_end = f64::NEG_INFINITY;
+    loop {
+        let video_first = match (&nv, &na) {
+            (None, None) => break,
+            (Some(_), None) => true,
+            (None, Some(a)) if secs(a, a_tb) >= video_end => break,
+            (None, Some(_)) => false,
+            (Some(v), Some(a)) => secs(v, v_tb) <= secs(a, a_tb),
+        };
+        let (mut p, stream, from, to) = if video_first {
+            (nv.take().expect("a packet"), 0usize, v_tb, o_vtb)
+        } else {
+            (na.take().expect("a packet"), 1usize, a_tb, o_atb)
+        };
+        let next = if video_first { vp.next() } else { ap.next() };
+        if p.duration() <= 0 {
+            let gap = match (&next, p.pts()) {
+                (Some(n), Some(t)) => n.pts().map(|u| u - t).filter(|d| *d > 0),
+                _ => None,
+            };
+            p.set_duration(gap.unwrap_or(last_dur[stream]));
+        }
+        last_dur[stream] = p.duration();
+        if video_first {
+            let end = p.pts().unwrap_or(0) + p.duration();
+            video_end = video_end.max(
+                end as f64 * f64::from(from.numerator()) / f64::from(from.denominator().max(1)),
+            );
+        }
+        p.rescale_ts(from, to);
+        p.set_position(-1);
+        p.set_stream(stream);
+        p.write_interleaved(octx)?;
+        if video_first {
+            nv = next;
+        } else {
+            na = next;
+        }
+    }
+    Ok(())
+}
+
 /// What [`add_audio`] did.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum AudioOutcome {
@@ -885,56 +951,8 @@ pub fn add_audio(input: &Path, video: &Path) -> Result<AudioOutcome, MediaError>
                 .map(|(_, p)| p),
         ),
     };
-    let secs = |p: &ff::Packet, tb: ff::Rational| {
-        p.dts().or(p.pts()).unwrap_or(0) as f64 * f64::from(tb.numerator())
-            / f64::from(tb.denominator().max(1))
-    };
-    let (mut nv, mut na) = (vp.next(), ap.next());
-    // Packets without a duration (the MP4 muxer leaves it out) get the gap to the next
-    // one of their stream, the last one its predecessor's: so the last frame keeps its
-    // length.
-    let mut last_dur = [0i64; 2];
-    // Audio past the video's end (a run stopped early) is left out.
-    let mut video_end = f64::NEG_INFINITY;
-    loop {
-        let video_first = match (&nv, &na) {
-            (None, None) => break,
-            (Some(_), None) => true,
-            (None, Some(a)) if secs(a, a_tb) >= video_end => break,
-            (None, Some(_)) => false,
-            (Some(v), Some(a)) => secs(v, v_tb) <= secs(a, a_tb),
-        };
-        let (mut p, stream, from, to) = if video_first {
-            (nv.take().expect("a packet"), 0usize, v_tb, o_vtb)
-        } else {
-            (na.take().expect("a packet"), 1usize, a_tb, o_atb)
-        };
-        let next = if video_first { vp.next() } else { ap.next() };
-        if p.duration() <= 0 {
-            let gap = match (&next, p.pts()) {
-                (Some(n), Some(t)) => n.pts().map(|u| u - t).filter(|d| *d > 0),
-                _ => None,
-            };
-            p.set_duration(gap.unwrap_or(last_dur[stream]));
-        }
-        last_dur[stream] = p.duration();
-        if video_first {
-            let end = p.pts().unwrap_or(0) + p.duration();
-            video_end = video_end.max(
-                end as f64 * f64::from(from.numerator()) / f64::from(from.denominator().max(1)),
-            );
-        }
-        p.rescale_ts(from, to);
-        p.set_position(-1);
-        p.set_stream(stream);
-        p.write_interleaved(&mut octx)
-            .map_err(err("cannot write a packet"))?;
-        if video_first {
-            nv = next;
-        } else {
-            na = next;
-        }
-    }
+    interleave(&mut octx, (&mut vp, v_tb, o_vtb), (&mut ap, a_tb, o_atb))
+        .map_err(err("cannot write a packet"))?;
     octx.write_trailer()
         .map_err(err("cannot write the trailer"))?;
     drop(octx);
