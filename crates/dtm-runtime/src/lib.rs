@@ -421,7 +421,7 @@ impl<T: Item + Clone> Pipeline<T> {
     ) -> (RunReport, Option<RuntimeError>) {
         let Pipeline {
             source_name,
-            mut source,
+            source,
             nodes,
             progress,
         } = self;
@@ -434,256 +434,259 @@ impl<T: Item + Clone> Pipeline<T> {
             latencies: Mutex::new(HashMap::new()),
         });
         let start = Instant::now();
-        let mut stages: Vec<Node<T>> = Vec::new();
-        let mut sinks: Vec<Node<T>> = Vec::new();
-        for n in nodes {
-            match n {
-                Node::Stage(..) if sinks.is_empty() => stages.push(n),
-                Node::Stage(name, ..) => panic!("stage {name} added after a sink"),
-                Node::Sink(..) => sinks.push(n),
-            }
-        }
-
-        // Links: source → stage0 → … → stageN → (sink links).
-        let mut stage_links = Vec::new();
-        for n in &stages {
-            if let Node::Stage(_, _, spec) = n {
-                stage_links.push(link::<T>(spec.capacity_frames, spec.policy));
-            }
-        }
-        let mut sink_links = Vec::new();
-        for n in &sinks {
-            if let Node::Sink(_, _, spec) = n {
-                sink_links.push(link::<T>(spec.capacity_frames, spec.policy));
-            }
-        }
-        let mut names = vec![source_name.clone()];
-        let mut in_stats: Vec<Option<Arc<LinkStats>>> = vec![None];
-
-        let mut senders_for_next: Vec<LinkSender<T>> = Vec::new();
-        let mut receivers: Vec<LinkReceiver<T>> = Vec::new();
-        for (tx, rx) in stage_links {
-            senders_for_next.push(tx);
-            receivers.push(rx);
-        }
-        let mut sink_txs = Vec::new();
-        let mut sink_rxs = Vec::new();
-        for (tx, rx) in sink_links {
-            sink_txs.push(tx);
-            sink_rxs.push(rx);
-        }
-        // outputs[i] = links that node i (0 = source) writes to.
+        let (stages, sinks) = split_nodes(nodes);
+        // Links: source → stage0 → … → stageN → (sink links). outputs[i]: the links
+        // node i (0 = the source) writes to.
         let mut outputs: Vec<Vec<LinkSender<T>>> = Vec::new();
-        for tx in senders_for_next {
+        let mut stage_rxs = Vec::new();
+        for (_, _, spec) in &stages {
+            let (tx, rx) = link::<T>(spec.capacity_frames, spec.policy);
             outputs.push(vec![tx]);
+            stage_rxs.push(rx);
         }
+        let (sink_txs, sink_rxs): (Vec<_>, Vec<_>) = sinks
+            .iter()
+            .map(|(_, _, spec)| link::<T>(spec.capacity_frames, spec.policy))
+            .unzip();
         outputs.push(sink_txs);
         let mut outputs = outputs.into_iter();
-
+        let mut names = vec![source_name.clone()];
+        let mut in_stats: Vec<Option<Arc<LinkStats>>> = vec![None];
         let mut handles: Vec<thread::JoinHandle<Timings>> = Vec::new();
-        let spawn_fail = |shared: &Arc<Shared>, name: &str, e: std::io::Error| {
-            shared.fail(RuntimeError::Spawn {
+        let mut spawned = |name: &str, r: std::io::Result<thread::JoinHandle<Timings>>| match r {
+            Ok(h) => handles.push(h),
+            Err(e) => shared.fail(RuntimeError::Spawn {
                 stage: name.into(),
                 source: e,
-            });
+            }),
         };
-
-        // Source thread.
-        {
-            let out_links = outputs.next().unwrap_or_default();
-            let shared2 = shared.clone();
-            let stop = stop.clone();
-            let name = source_name.clone();
-            let spawned = thread::Builder::new()
-                .name(format!("src-{name}"))
-                .spawn(move || {
-                    let mut t = Timings::default();
-                    let mut out = Output::new(&out_links);
-                    while !(stop.is_stopped() || shared2.failed.load(Ordering::SeqCst) || out.gone)
-                    {
-                        let t0 = Instant::now();
-                        let c0 = thread_cpu_ms();
-                        let Some(Some(item)) = shared2.guard(&name, || source.next()) else {
-                            break;
-                        };
-                        let busy = t0.elapsed().saturating_sub(source.waited());
-                        t.ms.push(busy.as_secs_f64() * 1e3);
-                        t.cpu.push(thread_cpu_ms() - c0);
-                        out.push(item);
-                    }
-                    t.frames_out = out.emitted;
-                    t
-                });
-            match spawned {
-                Ok(h) => handles.push(h),
-                Err(e) => spawn_fail(&shared, &source_name, e),
-            }
-        }
-
-        // Stage threads.
-        let mut receivers = receivers.into_iter();
-        for n in stages {
-            let Node::Stage(name, mut stage, _) = n else {
-                unreachable!()
-            };
-            let rx = receivers.next().expect("one link per stage");
+        let out = outputs.next().unwrap_or_default();
+        let r = spawn_source(&source_name, source, out, shared.clone(), stop.clone());
+        spawned(&source_name, r);
+        for ((name, stage, _), rx) in stages.into_iter().zip(stage_rxs) {
             in_stats.push(Some(rx.stats()));
             names.push(name.clone());
-            let out_links = outputs.next().unwrap_or_default();
-            let shared2 = shared.clone();
-            let name2 = name.clone();
-            let spawned = thread::Builder::new()
-                .name(format!("stage-{name}"))
-                .spawn(move || {
-                    let mut t = Timings::default();
-                    let mut out = Output::new(&out_links);
-                    let mut ok = true;
-                    while let Some(item) = rx.recv() {
-                        t.frames_in += 1;
-                        let t0 = Instant::now();
-                        let c0 = thread_cpu_ms();
-                        let blocked0 = out.blocked;
-                        ok = shared2
-                            .guard(&name2, || stage.process(item, &mut out))
-                            .is_some();
-                        if !ok || out.gone {
-                            break;
-                        }
-                        let busy = t0.elapsed().saturating_sub(out.blocked - blocked0);
-                        t.ms.push(busy.as_secs_f64() * 1e3);
-                        t.cpu.push(thread_cpu_ms() - c0);
-                    }
-                    drop(rx);
-                    if ok {
-                        shared2.guard(&name2, || stage.flush(&mut out));
-                    }
-                    t.frames_out = out.emitted;
-                    t
-                });
-            match spawned {
-                Ok(h) => handles.push(h),
-                Err(e) => spawn_fail(&shared, &name, e),
-            }
+            let out = outputs.next().unwrap_or_default();
+            spawned(&name, spawn_stage(&name, stage, rx, out, shared.clone()));
         }
-
-        // Sink threads.
-        for (k, (n, rx)) in sinks.into_iter().zip(sink_rxs).enumerate() {
-            let Node::Sink(name, mut sink, _) = n else {
-                unreachable!()
-            };
+        for (k, ((name, sink, _), rx)) in sinks.into_iter().zip(sink_rxs).enumerate() {
             in_stats.push(Some(rx.stats()));
             names.push(name.clone());
-            let shared2 = shared.clone();
-            let name2 = name.clone();
-            let progress2 = progress.clone();
-            let spawned = thread::Builder::new()
-                .name(format!("sink-{name}"))
-                .spawn(move || {
-                    let mut t = Timings::default();
-                    let mut lat: Vec<(u64, f64)> = Vec::new();
-                    while let Some(item) = rx.recv() {
-                        t.frames_in += 1;
-                        let t0 = Instant::now();
-                        let c0 = thread_cpu_ms();
-                        if shared2.guard(&name2, || sink.consume(&item)).is_none() {
-                            break;
-                        }
-                        t.ms.push(t0.elapsed().as_secs_f64() * 1e3);
-                        t.cpu.push(thread_cpu_ms() - c0);
-                        t.frames_out += 1;
-                        lat.push((item.seq(), item.entered().elapsed().as_secs_f64() * 1e3));
-                        if k == 0 {
-                            progress2.done.fetch_add(1, Ordering::Relaxed);
-                        }
-                    }
-                    drop(rx);
-                    // Finalise even after an upstream failure, so that files stay playable.
-                    shared2.guard(&name2, || {
-                        if shared2.failed.load(Ordering::SeqCst) {
-                            sink.abandon()
-                        } else {
-                            sink.finish()
-                        }
-                    });
-                    let mut g = shared2.latencies.lock().unwrap_or_else(|p| p.into_inner());
-                    for (seq, ms) in lat {
-                        let e = g.entry(seq).or_insert(0.0);
-                        *e = e.max(ms);
-                    }
-                    t
-                });
-            match spawned {
-                Ok(h) => handles.push(h),
-                Err(e) => spawn_fail(&shared, &name, e),
-            }
+            // The first sink's frames are the run's progress.
+            let counts = (k == 0).then(|| progress.clone());
+            spawned(&name, spawn_sink(&name, sink, rx, counts, shared.clone()));
         }
-
         // Wait, ticking the observer.
         while handles.iter().any(|h| !h.is_finished()) {
             tick(&progress);
             thread::sleep(Duration::from_millis(10));
         }
         tick(&progress);
-        let mut stats = Vec::new();
-        for (i, h) in handles.into_iter().enumerate() {
-            let t = match h.join() {
-                Ok(t) => t,
-                Err(p) => {
-                    shared.fail(RuntimeError::Panic {
-                        stage: names[i].clone(),
-                        message: panic_message(p),
-                    });
-                    Timings::default()
-                }
-            };
-            let s = Summary::of(&t.ms);
-            let cpu = Summary::of(&t.cpu);
-            let link = in_stats.get(i).cloned().flatten();
-            stats.push(StageStats {
-                stage: names[i].clone(),
-                frames_in: t.frames_in,
-                frames_out: t.frames_out,
-                dropped: link.as_ref().map_or(0, |l| l.dropped()),
-                mean_ms: s.mean,
-                p50_ms: s.p50,
-                p95_ms: s.p95,
-                max_ms: s.max,
-                cpu_mean_ms: cpu.mean,
-                cpu_p95_ms: cpu.p95,
-                queue_high_water: link.as_ref().map_or(0, |l| l.high_water()),
-                drop_reasons: link.as_ref().map(|l| l.drop_reasons()).unwrap_or_default(),
-            });
-        }
-        let wall_s = start.elapsed().as_secs_f64();
-        let frames = stats.first().map_or(0, |s| s.frames_out);
-        let lat: Vec<f64> = shared
-            .latencies
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .values()
-            .copied()
-            .collect();
-        let l = Summary::of(&lat);
-        let report = RunReport {
-            stages: stats,
-            frames,
-            wall_s,
-            fps: if wall_s > 0.0 {
-                frames as f64 / wall_s
-            } else {
-                0.0
-            },
-            latency_ms: Latency {
-                p50: l.p50,
-                p95: l.p95,
-                max: l.max,
-            },
-        };
+        let report = collect_report(handles, &names, &in_stats, &shared, start);
         let err = shared
             .first_error
             .lock()
             .unwrap_or_else(|p| p.into_inner())
             .take();
         (report, err)
+    }
+}
+
+/// A stage or a sink as the pipeline holds it.
+type Named<N> = (String, N, LinkSpec);
+
+/// The nodes as stages then sinks (a stage after a sink is a programming error).
+#[allow(clippy::type_complexity)]
+fn split_nodes<T>(
+    nodes: Vec<Node<T>>,
+) -> (Vec<Named<Box<dyn Stage<T>>>>, Vec<Named<Box<dyn Sink<T>>>>) {
+    let (mut stages, mut sinks) = (Vec::new(), Vec::new());
+    for n in nodes {
+        match n {
+            Node::Stage(name, stage, spec) if sinks.is_empty() => stages.push((name, stage, spec)),
+            Node::Stage(name, ..) => panic!("stage {name} added after a sink"),
+            Node::Sink(name, sink, spec) => sinks.push((name, sink, spec)),
+        }
+    }
+    (stages, sinks)
+}
+
+/// The source's thread: items out until the source ends, a stop, a failure, or nobody
+/// downstream.
+fn spawn_source<T: Item + Clone>(
+    name: &str,
+    mut source: Box<dyn Source<T>>,
+    out_links: Vec<LinkSender<T>>,
+    shared: Arc<Shared>,
+    stop: StopToken,
+) -> std::io::Result<thread::JoinHandle<Timings>> {
+    let name = name.to_string();
+    thread::Builder::new()
+        .name(format!("src-{name}"))
+        .spawn(move || {
+            let mut t = Timings::default();
+            let mut out = Output::new(&out_links);
+            while !(stop.is_stopped() || shared.failed.load(Ordering::SeqCst) || out.gone) {
+                let t0 = Instant::now();
+                let c0 = thread_cpu_ms();
+                let Some(Some(item)) = shared.guard(&name, || source.next()) else {
+                    break;
+                };
+                let busy = t0.elapsed().saturating_sub(source.waited());
+                t.ms.push(busy.as_secs_f64() * 1e3);
+                t.cpu.push(thread_cpu_ms() - c0);
+                out.push(item);
+            }
+            t.frames_out = out.emitted;
+            t
+        })
+}
+
+/// A stage's thread: each item in, processed, out; flushed at the end of its input.
+fn spawn_stage<T: Item + Clone>(
+    name: &str,
+    mut stage: Box<dyn Stage<T>>,
+    rx: LinkReceiver<T>,
+    out_links: Vec<LinkSender<T>>,
+    shared: Arc<Shared>,
+) -> std::io::Result<thread::JoinHandle<Timings>> {
+    let name = name.to_string();
+    thread::Builder::new()
+        .name(format!("stage-{name}"))
+        .spawn(move || {
+            let mut t = Timings::default();
+            let mut out = Output::new(&out_links);
+            let mut ok = true;
+            while let Some(item) = rx.recv() {
+                t.frames_in += 1;
+                let t0 = Instant::now();
+                let c0 = thread_cpu_ms();
+                let blocked0 = out.blocked;
+                ok = shared
+                    .guard(&name, || stage.process(item, &mut out))
+                    .is_some();
+                if !ok || out.gone {
+                    break;
+                }
+                let busy = t0.elapsed().saturating_sub(out.blocked - blocked0);
+                t.ms.push(busy.as_secs_f64() * 1e3);
+                t.cpu.push(thread_cpu_ms() - c0);
+            }
+            drop(rx);
+            if ok {
+                shared.guard(&name, || stage.flush(&mut out));
+            }
+            t.frames_out = out.emitted;
+            t
+        })
+}
+
+/// A sink's thread: each item consumed (counted in `progress` when given), its latency
+/// kept; finished at the end — abandoned after a failure upstream, but finalised
+/// either way, so that files stay playable.
+fn spawn_sink<T: Item + Clone>(
+    name: &str,
+    mut sink: Box<dyn Sink<T>>,
+    rx: LinkReceiver<T>,
+    progress: Option<Progress>,
+    shared: Arc<Shared>,
+) -> std::io::Result<thread::JoinHandle<Timings>> {
+    let name = name.to_string();
+    thread::Builder::new()
+        .name(format!("sink-{name}"))
+        .spawn(move || {
+            let mut t = Timings::default();
+            let mut lat: Vec<(u64, f64)> = Vec::new();
+            while let Some(item) = rx.recv() {
+                t.frames_in += 1;
+                let t0 = Instant::now();
+                let c0 = thread_cpu_ms();
+                if shared.guard(&name, || sink.consume(&item)).is_none() {
+                    break;
+                }
+                t.ms.push(t0.elapsed().as_secs_f64() * 1e3);
+                t.cpu.push(thread_cpu_ms() - c0);
+                t.frames_out += 1;
+                lat.push((item.seq(), item.entered().elapsed().as_secs_f64() * 1e3));
+                if let Some(p) = &progress {
+                    p.done.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+            drop(rx);
+            shared.guard(&name, || {
+                if shared.failed.load(Ordering::SeqCst) {
+                    sink.abandon()
+                } else {
+                    sink.finish()
+                }
+            });
+            let mut g = shared.latencies.lock().unwrap_or_else(|p| p.into_inner());
+            for (seq, ms) in lat {
+                let e = g.entry(seq).or_insert(0.0);
+                *e = e.max(ms);
+            }
+            t
+        })
+}
+
+/// Joins the threads (a panic becomes the run's failure) and sums up the run.
+fn collect_report(
+    handles: Vec<thread::JoinHandle<Timings>>,
+    names: &[String],
+    in_stats: &[Option<Arc<LinkStats>>],
+    shared: &Shared,
+    start: Instant,
+) -> RunReport {
+    let mut stats = Vec::new();
+    for (i, h) in handles.into_iter().enumerate() {
+        let t = h.join().unwrap_or_else(|p| {
+            shared.fail(RuntimeError::Panic {
+                stage: names[i].clone(),
+                message: panic_message(p),
+            });
+            Timings::default()
+        });
+        let s = Summary::of(&t.ms);
+        let cpu = Summary::of(&t.cpu);
+        let link = in_stats.get(i).cloned().flatten();
+        stats.push(StageStats {
+            stage: names[i].clone(),
+            frames_in: t.frames_in,
+            frames_out: t.frames_out,
+            dropped: link.as_ref().map_or(0, |l| l.dropped()),
+            mean_ms: s.mean,
+            p50_ms: s.p50,
+            p95_ms: s.p95,
+            max_ms: s.max,
+            cpu_mean_ms: cpu.mean,
+            cpu_p95_ms: cpu.p95,
+            queue_high_water: link.as_ref().map_or(0, |l| l.high_water()),
+            drop_reasons: link.as_ref().map(|l| l.drop_reasons()).unwrap_or_default(),
+        });
+    }
+    let wall_s = start.elapsed().as_secs_f64();
+    let frames = stats.first().map_or(0, |s| s.frames_out);
+    let lat: Vec<f64> = shared
+        .latencies
+        .lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .values()
+        .copied()
+        .collect();
+    let l = Summary::of(&lat);
+    RunReport {
+        stages: stats,
+        frames,
+        wall_s,
+        fps: if wall_s > 0.0 {
+            frames as f64 / wall_s
+        } else {
+            0.0
+        },
+        latency_ms: Latency {
+            p50: l.p50,
+            p95: l.p95,
+            max: l.max,
+        },
     }
 }
