@@ -317,8 +317,8 @@ pub const TOO_SMALL_FRACTION: f64 = 0.25;
 /// to the next has probably merged with someone else ([`Segmentation::merged`]).
 pub const MERGED_GROWTH: f64 = 1.8;
 
-/// ... once it has been followed for this many frames in a row (a person entering the
-/// picture grows as fast).
+/// The merge check ([`MERGED_GROWTH`]) applies once a silhouette has been followed for
+/// this many frames in a row (a person entering the picture grows as fast).
 const MERGED_AFTER_FRAMES: u32 = 10;
 
 /// How far the followed silhouette's centroid may move from one frame to the next
