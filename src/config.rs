@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-pub use dtm_core::config::{Checker, ConfigIssue, Validate};
+pub use dtm_core::config::{Checker, ConfigIssue, Documented, ParamValue, Validate};
 
 /// The built-in defaults: every tunable parameter, with its unit and range.
 pub const DEFAULT_TOML: &str = include_str!("../config/default.toml");
@@ -46,48 +46,82 @@ pub enum ConfigError {
     Invalid(Vec<ConfigIssue>),
 }
 
-/// The whole effective configuration.
-#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct Config {
-    /// Input decoding and image sequences.
-    pub input: crate::media::InputConfig,
-    /// Links between stages.
-    pub links: crate::runtime::LinksConfig,
-    /// The per-pixel background model (paper 2.1).
-    pub background: crate::segment::BackgroundConfig,
-    /// Mask clean-up and the silhouette's contour.
-    pub silhouette: crate::segment::SilhouetteConfig,
-    /// Critical points, the DTM, tracking and update (paper 2.2–3.2).
-    pub dtm: crate::dtm::DtmConfig,
-    /// Correspondence and motion retargeting (paper 4.1).
-    pub retarget: crate::retarget::RetargetConfig,
-    /// Backward RBF texture mapping (paper 4.2).
-    pub warp: crate::warp::WarpConfig,
-    /// Video encoding of outputs.
-    pub encoder: crate::media::EncoderConfig,
-    /// Output composition options.
-    pub output: crate::media::OutputConfig,
-    /// Camera capture (`live --device /dev/videoN`).
-    pub camera: crate::camera::CameraConfig,
-    /// Live runs: links, preview, virtual camera, config watching.
-    pub live: crate::pipeline::LiveConfig,
+/// The first lines of `config/default.toml`; the rest is written by the sections.
+const DEFAULT_TOML_HEADER: &str = "\
+# dtm-retarget — every tunable parameter, with its unit and valid range.
+# Override with `--config FILE` (repeatable, later wins) and `--set section.key=value`.
+# `dtm-retarget config` prints the effective configuration.
+# This file is written from the parameters' declarations (`params!` in each section's
+# module): change those, then `DTM_BLESS=1 cargo test --lib default_toml` rewrites it.
+";
+
+/// The sections, each listed once: the struct of the whole configuration, its
+/// validation, its deserialisation section by section, and `config/default.toml`.
+macro_rules! sections {
+    ($($(#[doc = $doc:literal])* $name:ident: $ty:ty,)*) => {
+        /// The whole effective configuration.
+        #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+        #[serde(deny_unknown_fields)]
+        pub struct Config {
+            $($(#[doc = $doc])* pub $name: $ty,)*
+        }
+
+        impl Validate for Config {
+            fn validate(&self, _section: &str, c: &mut Checker) {
+                $(self.$name.validate(stringify!($name), c);)*
+            }
+        }
+
+        impl Config {
+            /// `config/default.toml` as the parameters' declarations write it.
+            pub fn default_toml() -> String {
+                let mut out = String::from(DEFAULT_TOML_HEADER);
+                $(
+                    out.push('\n');
+                    <$ty as Documented>::write_toml(stringify!($name), &mut out);
+                )*
+                out
+            }
+        }
+
+        impl ConfigLoader {
+            /// Deserialises the merged layers section by section into `cfg`, so that a
+            /// bad value in one section does not hide the problems of the others.
+            fn read_sections(&self, cfg: &mut Config, issues: &mut Vec<ConfigIssue>) {
+                $(
+                    if let Some(v) = self.merged.get(stringify!($name)) {
+                        let defaults = self.defaults.get(stringify!($name));
+                        section_into(&mut cfg.$name, stringify!($name), v, defaults, issues);
+                    }
+                )*
+            }
+        }
+    };
 }
 
-impl Validate for Config {
-    fn validate(&self, _section: &str, c: &mut Checker) {
-        self.input.validate("input", c);
-        self.links.validate("links", c);
-        self.background.validate("background", c);
-        self.silhouette.validate("silhouette", c);
-        self.dtm.validate("dtm", c);
-        self.retarget.validate("retarget", c);
-        self.warp.validate("warp", c);
-        self.encoder.validate("encoder", c);
-        self.output.validate("output", c);
-        self.camera.validate("camera", c);
-        self.live.validate("live", c);
-    }
+sections! {
+    /// Input decoding and image sequences.
+    input: crate::media::InputConfig,
+    /// Links between stages.
+    links: crate::runtime::LinksConfig,
+    /// The per-pixel background model (paper 2.1).
+    background: crate::segment::BackgroundConfig,
+    /// Mask clean-up and the silhouette's contour.
+    silhouette: crate::segment::SilhouetteConfig,
+    /// Critical points, the DTM, tracking and update (paper 2.2–3.2).
+    dtm: crate::dtm::DtmConfig,
+    /// Correspondence and motion retargeting (paper 4.1).
+    retarget: crate::retarget::RetargetConfig,
+    /// Backward RBF texture mapping (paper 4.2).
+    warp: crate::warp::WarpConfig,
+    /// Video encoding of outputs.
+    encoder: crate::media::EncoderConfig,
+    /// Output composition options.
+    output: crate::media::OutputConfig,
+    /// Camera capture (`live --device /dev/videoN`).
+    camera: crate::camera::CameraConfig,
+    /// Live runs: links, preview, virtual camera, config watching.
+    live: crate::pipeline::LiveConfig,
 }
 
 /// Builds a [`Config`] from layers.
@@ -181,33 +215,7 @@ impl ConfigLoader {
     pub fn build(&self) -> Result<Config, ConfigError> {
         let mut issues = self.issues.clone();
         let mut cfg = Config::default();
-        // Deserialise section by section, so that a bad value in one section does not
-        // hide the problems of the others; within a failing section, key by key, so
-        // that one bad value does not hide the next.
-        macro_rules! section {
-            ($name:ident) => {
-                if let Some(v) = self.merged.get(stringify!($name)) {
-                    section_into(
-                        &mut cfg.$name,
-                        stringify!($name),
-                        v,
-                        self.defaults.get(stringify!($name)),
-                        &mut issues,
-                    );
-                }
-            };
-        }
-        section!(input);
-        section!(links);
-        section!(background);
-        section!(silhouette);
-        section!(dtm);
-        section!(retarget);
-        section!(warp);
-        section!(encoder);
-        section!(output);
-        section!(camera);
-        section!(live);
+        self.read_sections(&mut cfg, &mut issues);
         let mut c = Checker::new();
         cfg.validate("", &mut c);
         issues.extend(c.into_issues());
@@ -480,6 +488,55 @@ fn plain_words(message: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `config/default.toml` is what the declarations write; `DTM_BLESS=1` rewrites it.
+    #[test]
+    fn default_toml_is_generated_from_the_declarations() {
+        let generated = Config::default_toml();
+        if std::env::var_os("DTM_BLESS").is_some() {
+            let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/default.toml");
+            std::fs::write(path, &generated).expect("write config/default.toml");
+            return;
+        }
+        if generated != DEFAULT_TOML {
+            let line = generated
+                .lines()
+                .zip(DEFAULT_TOML.lines())
+                .position(|(a, b)| a != b)
+                .unwrap_or(generated.lines().count().min(DEFAULT_TOML.lines().count()));
+            panic!(
+                "config/default.toml differs from the declarations at line {}; \
+                 run `DTM_BLESS=1 cargo test --lib default_toml` to rewrite it",
+                line + 1
+            );
+        }
+    }
+
+    /// Every word an enumeration parameter lists reads back (serde) as the variant that
+    /// writes it, so the names declared by `param_choices!` are serde's.
+    #[test]
+    fn every_choice_reads_back_as_itself() {
+        fn check<T: ParamValue + serde::de::DeserializeOwned>() {
+            assert!(!T::choices().is_empty());
+            for w in T::choices() {
+                let v = T::deserialize(toml::Value::String(w.to_string()))
+                    .unwrap_or_else(|e| panic!("{w}: {e}"));
+                assert_eq!(v.to_toml(), format!("{w:?}"));
+            }
+        }
+        check::<crate::runtime::LinkPolicy>();
+        check::<crate::dtm::Measurement>();
+        check::<crate::retarget::Transfer>();
+        check::<crate::retarget::MotionModel>();
+        check::<crate::retarget::SizeMeasure>();
+        check::<crate::retarget::Smoothing>();
+        check::<crate::warp::WarpMethod>();
+        check::<crate::warp::RbfKernel>();
+        check::<crate::warp::Outside>();
+        check::<crate::media::MkvCodec>();
+        check::<crate::media::BackgroundMode>();
+        check::<crate::camera::VirtualFormat>();
+    }
 
     #[test]
     fn defaults_parse_and_match_the_rust_defaults() {

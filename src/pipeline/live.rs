@@ -7,62 +7,29 @@ use std::sync::atomic::{AtomicU64, AtomicU8, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::SystemTime;
 
-use serde::{Deserialize, Serialize};
-
 use super::Frame;
 use crate::camera::{VirtualCamera, VirtualFormat};
-use crate::config::{Checker, Config, ConfigError, ConfigLoader, Validate};
+use crate::config::{Config, ConfigError, ConfigLoader};
 use crate::runtime::{BoxError, LinkPolicy, LinkSpec, Sink};
 
-/// Live-run parameters (`[live]`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct LiveConfig {
-    /// Capacity of the links between stages and to the window / virtual camera.
-    /// Unit: frames. Range: [1, 64].
-    pub link_capacity_frames: usize,
-    /// Policy of those links (default `drop_oldest`: latency stays bounded).
-    pub link_policy: LinkPolicy,
-    /// Capacity of the link to a recording (`--output`). Unit: frames. Range: [1, 1024].
-    pub recording_link_capacity_frames: usize,
-    /// How often `--watch-config` looks at the config files. Unit: ms. Range: [20, 10000].
-    pub watch_interval_ms: u64,
-    /// Pixel format written to a virtual camera.
-    pub virtual_camera_format: VirtualFormat,
-}
-
-impl Default for LiveConfig {
-    fn default() -> Self {
-        Self {
-            link_capacity_frames: 2,
-            link_policy: LinkPolicy::DropOldest,
-            recording_link_capacity_frames: 8,
-            watch_interval_ms: 250,
-            virtual_camera_format: VirtualFormat::Yuyv,
-        }
-    }
-}
-
-impl Validate for LiveConfig {
-    fn validate(&self, s: &str, c: &mut Checker) {
-        c.range(
-            &format!("{s}.link_capacity_frames"),
-            self.link_capacity_frames,
-            1,
-            64,
-        );
-        c.range(
-            &format!("{s}.recording_link_capacity_frames"),
-            self.recording_link_capacity_frames,
-            1,
-            crate::runtime::MAX_LINK_CAPACITY_FRAMES,
-        );
-        c.range(
-            &format!("{s}.watch_interval_ms"),
-            self.watch_interval_ms,
-            20,
-            10000,
-        );
+dtm_core::params! {
+    /// Live runs: links, preview, virtual camera, config watching. Links of a live
+    /// pipeline drop the oldest frame when full, so that latency stays bounded when a
+    /// stage is slower than the camera.
+    pub struct LiveConfig {
+        /// Capacity of each link between stages and of the window and virtual-camera
+        /// links.
+        link_capacity_frames: usize = 2; "frames"; (range 1, 64);
+        /// Policy of those links.
+        link_policy: LinkPolicy = LinkPolicy::DropOldest; ""; (choice);
+        /// Capacity of the link to a recording (`--output`); it drops the oldest frame
+        /// too when the encoder falls behind.
+        recording_link_capacity_frames: usize = 8; "frames";
+            (range 1, crate::runtime::MAX_LINK_CAPACITY_FRAMES);
+        /// How often `--watch-config` looks at the config files.
+        watch_interval_ms: u64 = 250; "milliseconds"; (range 20, 10000);
+        /// Pixel format written to a virtual camera.
+        virtual_camera_format: VirtualFormat = VirtualFormat::Yuyv; ""; (choice);
     }
 }
 

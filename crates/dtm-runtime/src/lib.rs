@@ -177,22 +177,16 @@ pub enum LinkPolicy {
     DropOldest,
 }
 
-/// Default link parameters (`[links]`).
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct LinksConfig {
-    /// Capacity of each link, in frames.
-    pub capacity_frames: usize,
-    /// Policy when a link is full.
-    pub policy: LinkPolicy,
-}
+dtm_core::param_choices!(LinkPolicy { Block => "block", DropOldest => "drop_oldest" });
 
-impl Default for LinksConfig {
-    fn default() -> Self {
-        Self {
-            capacity_frames: 4,
-            policy: LinkPolicy::Block,
-        }
+dtm_core::params! {
+    /// Links between stages.
+    pub struct LinksConfig {
+        /// Capacity of each link between stages.
+        capacity_frames: usize = 4; "frames"; (range 1, MAX_LINK_CAPACITY_FRAMES);
+        /// When a link is full: "block" (backpressure, nothing lost) or "drop_oldest"
+        /// (discard the oldest queued frame, counted).
+        policy: LinkPolicy = LinkPolicy::Block; ""; (choice);
     }
 }
 
@@ -217,12 +211,6 @@ impl Validate for LinkSpec {
             1,
             MAX_LINK_CAPACITY_FRAMES,
         );
-    }
-}
-
-impl Validate for LinksConfig {
-    fn validate(&self, section: &str, c: &mut Checker) {
-        self.spec().validate(section, c);
     }
 }
 

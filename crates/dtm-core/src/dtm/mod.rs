@@ -20,8 +20,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{Checker, Validate};
 use crate::geom::{Affine, Point};
+use crate::param_choices;
 
 mod critical;
 mod graph;
@@ -67,123 +67,57 @@ pub struct MeasurementCounts {
     pub reacquired: bool,
 }
 
-/// Parameters of the DTM stage (`[dtm]` in `config/default.toml`).
-///
-/// "size" below is `sqrt(silhouette area)` in pixels, so that one setting works at any
-/// resolution and distance from the camera.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct DtmConfig {
-    /// σ of the Gaussian smoothing of ρ(i) and θ(i) along the contour, in contour
-    /// samples (≈ pixels). 0 disables smoothing.
-    pub smoothing_sigma_px: f64,
-    /// Critical-value threshold of the decimation, as a fraction of the silhouette's
-    /// area: a candidate survives while the triangle it forms with its neighbours is
-    /// larger than `critical_value_frac_area × area`.
-    pub critical_value_frac_area: f64,
-    /// Radius of the search window around a predicted vertex, as a fraction of size.
-    pub search_radius_frac_size: f64,
-    /// λ of Eq. 2. The error of a candidate is `d · (1 + λ / Ĩ)` with `d` the distance
-    /// to the prediction and `Ĩ` its critical value in units of the threshold; λ = 0
-    /// is plain nearest neighbour, large λ is Eq. 2 itself (`λ·d/I`).
-    pub lambda: f64,
-    /// An unclaimed critical point is added to the DTM (born) only if its critical
-    /// value exceeds `birth_factor ×` the threshold (hysteresis against flicker).
-    pub birth_factor: f64,
-    /// A tracked vertex is removed (dies) when its critical value, recomputed over
-    /// the tracked vertices and the new candidates, falls below `death_factor ×` the
-    /// threshold.
-    pub death_factor: f64,
-    /// Smallest silhouette that counts as a performer, as a fraction of the frame's
-    /// area.
-    pub min_area_frac_frame: f64,
-    /// Number of consecutive frames the silhouette must stay stable before the
-    /// reference frame is taken.
-    pub stable_frames: u32,
-    /// Two consecutive silhouettes are "stable" when the IoU of their bounding boxes
-    /// is at least this.
-    pub stable_bbox_iou: f64,
-    /// Search radius used when re-acquiring a lost performer, as a fraction of size.
-    pub reacquire_radius_frac_size: f64,
-    /// Hysteresis of the stick figure's root: the previous root is kept while it
-    /// still has the maximum degree and its area is within this fraction of the
-    /// largest such triangle.
-    pub root_area_margin: f64,
-    /// Upper bound on the number of DTM vertices (the weakest are dropped first).
-    pub max_vertices: usize,
-    /// Vertices are placed this far outside the boundary pixels' centres, along the
-    /// contour's outward normal, in pixels: a boundary pixel's centre lies half a
-    /// pixel inside the silhouette's edge.
-    pub boundary_offset_px: f64,
-    /// A DTM edge may cut at most this far into the background where the contour is
-    /// concave; beyond it the contour's farthest point becomes a critical point
-    /// (0 disables the rule). Pixels.
-    pub max_concave_px: f64,
-    /// How vertices are measured: `contour_patch` (the default: patch ICP with Eq. 2
-    /// as fallback, limb-end anchoring, slide correction, rigid snap) or `eq2` (the
-    /// paper's Eq. 2 alone).
-    pub measurement: Measurement,
-}
+param_choices!(Measurement { ContourPatch => "contour_patch", Eq2 => "eq2" });
 
-impl Default for DtmConfig {
-    fn default() -> Self {
-        Self {
-            smoothing_sigma_px: 1.5,
-            critical_value_frac_area: 0.0015,
-            search_radius_frac_size: 0.12,
-            lambda: 1.0,
-            birth_factor: 2.0,
-            death_factor: 0.5,
-            min_area_frac_frame: 0.002,
-            stable_frames: 3,
-            stable_bbox_iou: 0.8,
-            reacquire_radius_frac_size: 0.3,
-            root_area_margin: 0.25,
-            max_vertices: 256,
-            boundary_offset_px: 0.5,
-            max_concave_px: 0.0,
-            measurement: Measurement::ContourPatch,
-        }
-    }
-}
-
-impl Validate for DtmConfig {
-    fn validate(&self, section: &str, c: &mut Checker) {
-        let k = |name: &str| format!("{section}.{name}");
-        c.range(&k("smoothing_sigma_px"), self.smoothing_sigma_px, 0.0, 50.0);
-        c.range(
-            &k("critical_value_frac_area"),
-            self.critical_value_frac_area,
-            1e-6,
-            0.25,
-        );
-        c.range(
-            &k("search_radius_frac_size"),
-            self.search_radius_frac_size,
-            0.001,
-            2.0,
-        );
-        c.range(&k("lambda"), self.lambda, 0.0, 1e6);
-        c.range(&k("birth_factor"), self.birth_factor, 1.0, 100.0);
-        c.range(&k("death_factor"), self.death_factor, 0.0, 1.0);
-        c.range(
-            &k("min_area_frac_frame"),
-            self.min_area_frac_frame,
-            0.0,
-            1.0,
-        );
-        c.range(&k("stable_frames"), self.stable_frames, 1, 10_000);
-        c.range(&k("stable_bbox_iou"), self.stable_bbox_iou, 0.0, 1.0);
-        c.range(
-            &k("reacquire_radius_frac_size"),
-            self.reacquire_radius_frac_size,
-            0.001,
-            4.0,
-        );
-        c.range(&k("root_area_margin"), self.root_area_margin, 0.0, 1.0);
-        c.range(&k("max_vertices"), self.max_vertices, 3, 100_000);
-        c.range(&k("boundary_offset_px"), self.boundary_offset_px, -2.0, 2.0);
-        c.range(&k("max_concave_px"), self.max_concave_px, 0.0, 100.0);
+crate::params! {
+    /// Critical points, the Delaunay Triangles Model, tracking and update (paper
+    /// 2.2–3.2). "size" = sqrt(silhouette area) in px, so one setting works at any
+    /// resolution and distance from the camera.
+    pub struct DtmConfig {
+        /// Gaussian smoothing of rho(i), theta(i) along the contour; 0 = none.
+        smoothing_sigma_px: f64 = 1.5; "contour samples (~px)"; (range 0.0, 50.0);
+        /// Critical-value threshold of the decimation (paper 2.2 / 3.2): a candidate
+        /// survives while the triangle it forms with its neighbours is larger than this
+        /// × the silhouette's area.
+        critical_value_frac_area: f64 = 0.0015; "fraction of area"; (range 1e-6, 0.25);
+        /// Search window radius around a predicted vertex (paper 3.1).
+        search_radius_frac_size: f64 = 0.12; "fraction of size"; (range 0.001, 2.0);
+        /// lambda of Eq. 2: error = d * (1 + lambda / I~), d the distance to the
+        /// prediction, I~ = critical value / threshold. 0 = nearest neighbour; large
+        /// values are Eq. 2 itself (lambda·d/I).
+        lambda: f64 = 1.0; "none"; (range 0.0, 1e6);
+        /// A new critical point is born when its critical value > birth_factor *
+        /// threshold (hysteresis against flicker).
+        birth_factor: f64 = 2.0; "multiple of the threshold"; (range 1.0, 100.0);
+        /// A tracked vertex dies when its critical value, recomputed over the tracked
+        /// vertices and the new candidates, < death_factor * threshold.
+        death_factor: f64 = 0.5; "multiple of the threshold"; (range 0.0, 1.0);
+        /// Smallest silhouette that counts as a performer.
+        min_area_frac_frame: f64 = 0.002; "fraction of the frame's area"; (range 0.0, 1.0);
+        /// Frames the silhouette must stay stable before the reference is taken.
+        stable_frames: u32 = 3; "frames"; (range 1, 10_000);
+        /// Consecutive silhouettes are stable when their bounding boxes' IoU >= this.
+        stable_bbox_iou: f64 = 0.8; "IoU"; (range 0.0, 1.0);
+        /// Search window when re-acquiring a lost performer.
+        reacquire_radius_frac_size: f64 = 0.3; "fraction of size"; (range 0.001, 4.0);
+        /// Stick-figure root hysteresis: keep the previous root while it still has the
+        /// maximum degree and its area is within this fraction of the best such
+        /// triangle.
+        root_area_margin: f64 = 0.25; "fraction"; (range 0.0, 1.0);
+        /// Upper bound on the number of DTM vertices (the weakest are dropped first).
+        max_vertices: usize = 256; "vertices"; (range 3, 100_000);
+        /// Vertices sit this far outside the boundary pixels' centres, along the
+        /// outward normal (a boundary pixel's centre is half a pixel inside the edge).
+        boundary_offset_px: f64 = 0.5; "px"; (range -2.0, 2.0);
+        /// A DTM edge may cut at most this far into the background at a concavity;
+        /// beyond it the contour's farthest point becomes critical. 0 = off.
+        max_concave_px: f64 = 0.0; "px"; (range 0.0, 100.0);
+        /// How vertices are measured in a new frame: "contour_patch" (beyond the paper:
+        /// each vertex's contour neighbourhood laid onto the new contour, limb ends
+        /// re-anchored to the reference, slide correction, rigid snap; Eq. 2 for what
+        /// the patches cannot place and to re-acquire) or "eq2" (the paper's 3.1: Eq. 2
+        /// alone). docs/PAPER.md compares them.
+        measurement: Measurement = Measurement::ContourPatch; ""; (choice);
     }
 }
 

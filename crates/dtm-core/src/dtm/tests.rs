@@ -6,6 +6,7 @@ use image::{GrayImage, Luma};
 use proptest::prelude::*;
 
 use super::*;
+use crate::config::Validate;
 use crate::geom::{cross, pt, Point};
 use crate::segment::{Silhouette, SilhouetteConfig};
 

@@ -109,8 +109,8 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{Checker, Validate};
 use crate::geom::Point;
+use crate::param_choices;
 
 pub use correspond::correspond;
 pub use keep::{keep_in_frame, keep_parts_in_frame};
@@ -182,173 +182,131 @@ pub enum Smoothing {
     OneEuro,
 }
 
-/// Parameters of correspondence and retargeting (`[retarget]` in
-/// `config/default.toml`, where each key's meaning, unit and range are given).
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct RetargetConfig {
-    /// Samples per contour for the alignment (both contours).
-    pub samples: usize,
-    /// Sakoe–Chiba band of the alignment: `|i − j| ≤ band_frac × samples`.
-    pub band_frac: f64,
-    /// Cyclic start offsets tried around each anchor, as a fraction of the samples.
-    pub start_search_frac: f64,
-    /// Reversed tangents cost as much as a position mismatch of this many body heights.
-    pub tangent_equiv_frac_height: f64,
-    /// Half-window of the tangent estimate, as a fraction of the body height.
-    pub tangent_window_frac_height: f64,
-    /// Warn when the aligned contours differ by more than this on average (body
-    /// heights, after normalisation).
-    pub max_shape_distance_frac_height: f64,
-    /// A subject triangle is degenerate when its area is below this fraction of the
-    /// corresponding performer triangle's area × k² (flipped: negative).
-    pub min_area_ratio: f64,
-    /// Rounds of the repair of flipped / degenerate subject triangles (0 = no repair).
-    pub repair_rounds: u32,
-    /// How the size ratio is measured.
-    pub size_measure: SizeMeasure,
-    /// How the motion is carried onto the subject: `least_squares` (the default) or
-    /// `decomposition` (the paper's 4.1 alone).
-    pub transfer: Transfer,
-    /// What the texture moves as: `rigid_parts` (the default) or `mesh`.
-    pub motion: MotionModel,
-    /// Temporal smoothing of the decomposed parameters.
-    pub smoothing: Smoothing,
-    /// One-euro minimum cut-off frequency, in cycles per frame (Nyquist = 0.5).
-    pub smoothing_min_cutoff_per_frame: f64,
-    /// One-euro speed coefficient: the cut-off grows by this × the parameter's speed
-    /// (per frame; translations in body heights, angles in radians, scales as logs).
-    pub smoothing_beta: f64,
-    /// One-euro cut-off of the speed estimate, in cycles per frame.
-    pub smoothing_derivative_cutoff_per_frame: f64,
-    /// Weight of the whole-body prior in the motion transfer, relative to a vertex's
-    /// mean edge weight (0 = off): each subject vertex also follows the body's robust
-    /// affine motion plus its own deviation from it × k.
-    pub whole_body_prior: f64,
-    /// A vertex's prior weight falls as `1 / (1 + (r/s)²)` with `r` its distance from
-    /// the whole-body motion; `s` is this fraction of the performer's size (as
-    /// `size_measure` measures it: the silhouette's height by default).
-    pub whole_body_prior_scale_frac_size: f64,
-    /// The lower limbs (branches of the DTM attached below the root node) turn about
-    /// their hips: each of their vertices is placed by the rotation and scale of its
-    /// vector to the hip, blended with the least-squares position by this weight
-    /// (0 = off, 1 = fully). Off while `smoothing` is on (it works on the unsmoothed
-    /// positions).
-    pub lower_limb_pivot: f64,
-    /// A vertex born during tracking moves towards the image of its performer position
-    /// now under the affine map that carries its nearest reference vertices along the
-    /// DTM's ring from their performer to their subject positions now, by this weight
-    /// (0 = its least-squares position, 1 = fully; docs/RETARGET.md). Off while
-    /// `smoothing` is on.
-    pub born_vertex_blend: f64,
-    /// A reference vertex moves towards its ring neighbours' motion (their subject
-    /// motion at its still position plus its own deviation from their performer
-    /// motion) by this weight (0 = off; exact for whole-body affine motions). Off while
-    /// `smoothing` is on.
-    pub ring_blend: f64,
-    /// Last, the subject's body parts move as similarities: each branch of the DTM (a
-    /// limb, the head) split at half its length into two parts, the rest the torso;
-    /// each vertex moves towards the mean of its parts' least-squares similarities by
-    /// this weight (0 = off, 1 = rigid parts; exact for whole-body similarities).
-    pub part_rigidity: f64,
-    /// Last of all, folded subject triangles (flipped or degenerate now, proper in the
-    /// still) are unfolded: their vertices move towards the still positions carried by
-    /// the similarity of their surroundings, by the smallest blend that unfolds them,
-    /// the region growing by one ring of triangles at a time up to this many times
-    /// (0 = off; unfolded meshes are left exactly as they are). Off by default: it
-    /// removes most folds of the zoo's motions, but the dev half scores it a little
-    /// worse (more jitter where a fold comes and goes).
-    pub unfold_rounds: u32,
-    /// The subject is held inside its still: when the still's bounding box of the
-    /// subject, moved by the pose's whole-body translation, would leave the picture,
-    /// the pose is shifted back (the smallest shift), and a warning says so once.
-    /// Limbs may still reach out; sides where the still's subject is cut by the
-    /// picture's edge stay open.
-    pub keep_in_frame: bool,
-}
+param_choices!(SizeMeasure {
+    Height => "height",
+    SqrtArea => "sqrt_area",
+    BelowShoulders => "below_shoulders",
+    HeightHeadChecked => "height_head_checked",
+});
+param_choices!(Transfer { LeastSquares => "least_squares", Decomposition => "decomposition" });
+param_choices!(MotionModel { Mesh => "mesh", RigidParts => "rigid_parts" });
+param_choices!(Smoothing { None => "none", OneEuro => "one_euro" });
 
-impl Default for RetargetConfig {
-    fn default() -> Self {
-        Self {
-            samples: 512,
-            band_frac: 0.15,
-            start_search_frac: 0.04,
-            tangent_equiv_frac_height: 0.1,
-            tangent_window_frac_height: 0.015,
-            max_shape_distance_frac_height: 0.06,
-            min_area_ratio: 0.1,
-            repair_rounds: 8,
-            size_measure: SizeMeasure::HeightHeadChecked,
-            transfer: Transfer::LeastSquares,
-            motion: MotionModel::RigidParts,
-            smoothing: Smoothing::None,
-            smoothing_min_cutoff_per_frame: 0.1,
-            smoothing_beta: 20.0,
-            smoothing_derivative_cutoff_per_frame: 0.1,
-            whole_body_prior: 0.2,
-            whole_body_prior_scale_frac_size: 0.03,
-            lower_limb_pivot: 1.0,
-            born_vertex_blend: 0.75,
-            ring_blend: 0.25,
-            part_rigidity: 0.0,
-            unfold_rounds: 0,
-            keep_in_frame: true,
-        }
-    }
-}
-
-impl Validate for RetargetConfig {
-    fn validate(&self, section: &str, c: &mut Checker) {
-        let k = |key: &str| format!("{section}.{key}");
-        c.range(&k("samples"), self.samples, 32, 2048);
-        c.range(&k("band_frac"), self.band_frac, 0.01, 0.5);
-        c.range(&k("start_search_frac"), self.start_search_frac, 0.0, 0.5);
-        c.range(
-            &k("tangent_equiv_frac_height"),
-            self.tangent_equiv_frac_height,
-            0.0,
-            1.0,
-        );
-        c.range(
-            &k("tangent_window_frac_height"),
-            self.tangent_window_frac_height,
-            0.001,
-            0.2,
-        );
-        c.range(
-            &k("max_shape_distance_frac_height"),
-            self.max_shape_distance_frac_height,
-            0.0,
-            1.0,
-        );
-        c.range(&k("min_area_ratio"), self.min_area_ratio, 0.0, 1.0);
-        c.range(&k("repair_rounds"), self.repair_rounds, 0, 100);
-        c.range(
-            &k("smoothing_min_cutoff_per_frame"),
-            self.smoothing_min_cutoff_per_frame,
-            0.0001,
-            0.5,
-        );
-        c.range(&k("smoothing_beta"), self.smoothing_beta, 0.0, 1e4);
-        c.range(
-            &k("smoothing_derivative_cutoff_per_frame"),
-            self.smoothing_derivative_cutoff_per_frame,
-            0.0001,
-            0.5,
-        );
-        c.range(&k("whole_body_prior"), self.whole_body_prior, 0.0, 10.0);
-        c.range(
-            &k("whole_body_prior_scale_frac_size"),
-            self.whole_body_prior_scale_frac_size,
-            0.001,
-            1.0,
-        );
-        c.range(&k("lower_limb_pivot"), self.lower_limb_pivot, 0.0, 1.0);
-        c.range(&k("born_vertex_blend"), self.born_vertex_blend, 0.0, 1.0);
-        c.range(&k("ring_blend"), self.ring_blend, 0.0, 1.0);
-        c.range(&k("part_rigidity"), self.part_rigidity, 0.0, 1.0);
-        c.range(&k("unfold_rounds"), self.unfold_rounds, 0, 1000);
-        // `size_measure`, `transfer`, `motion` and `smoothing` are enums: serde rejects anything else.
+crate::params! {
+    /// Correspondence (the performer's reference DTM carried onto the subject's contour
+    /// in the still) and motion retargeting (paper 4.1). "body height" = the
+    /// silhouette's bounding-box height.
+    pub struct RetargetConfig {
+        /// How the performer's motion is carried onto the subject: "least_squares"
+        /// (every subject triangle edge follows its performer triangle's linear motion
+        /// in one sparse solve, the root held at k·T, with the whole-body prior, the hip
+        /// pivot and the ring pass below) or "decomposition" (the paper's 4.1 alone:
+        /// translation from the root, each node's rotation and scale about the root,
+        /// each triangle's local affine; shared vertices take the mean; the keys of
+        /// those additions are then unused). docs/PAPER.md compares them.
+        transfer: Transfer = Transfer::LeastSquares; ""; (choice);
+        /// What the subject's texture moves as: "rigid_parts" (the still cut into the
+        /// torso with the head, upper and lower limbs; each turns rigidly about its
+        /// joint by the rotation that best fits the performer's part to the performer's
+        /// silhouette now, and the parts are drawn in layers; "transfer" and the [warp]
+        /// method and kernel are then unused) or "mesh" (the paper's: the subject's DTM
+        /// vertices move by the transfer and the warp interpolates the still between
+        /// them). docs/PAPER.md and docs/RESULTS.md compare them.
+        motion: MotionModel = MotionModel::RigidParts; ""; (choice);
+        /// Samples per contour for the order-preserving alignment of the two contours.
+        samples: usize = 512; "samples"; (range 32, 2048);
+        /// Sakoe-Chiba band of the alignment: sample i of one contour may only match
+        /// samples within band_frac * samples of i.
+        band_frac: f64 = 0.15; "fraction of the samples"; (range 0.01, 0.5);
+        /// Cyclic start offsets tried around each anchor (topmost point; point above
+        /// the centroid).
+        start_search_frac: f64 = 0.04; "fraction of the samples"; (range 0.0, 0.5);
+        /// Weight of the tangent direction in the alignment: reversed tangents cost as
+        /// much as a position mismatch of this many body heights (0 = positions only).
+        tangent_equiv_frac_height: f64 = 0.1; "body heights"; (range 0.0, 1.0);
+        /// Half-window of the tangent estimate along the contour.
+        tangent_window_frac_height: f64 = 0.015; "body heights"; (range 0.001, 0.2);
+        /// Warn when the aligned, normalised contours differ by more than this on
+        /// average (the poses are too different).
+        max_shape_distance_frac_height: f64 = 0.06; "body heights"; (range 0.0, 1.0);
+        /// A subject triangle is degenerate when its area is below this fraction of the
+        /// performer's triangle area x (size ratio)^2; flipped ones have negative area.
+        min_area_ratio: f64 = 0.1; "ratio"; (range 0.0, 1.0);
+        /// Rounds of repair of flipped/degenerate subject triangles by sliding vertices
+        /// along the contour; 0 = no repair.
+        repair_rounds: u32 = 8; "rounds"; (range 0, 100);
+        /// Size ratio subject/performer that scales the body's translation: "height"
+        /// (bounding-box heights, the paper's), "sqrt_area", "below_shoulders" (from the
+        /// shoulder line down: hair and a lost head do not count) or
+        /// "height_head_checked" (the heights, unless one silhouette has lost its head:
+        /// its part above the shoulder line is under half the other's; then both below
+        /// the shoulders; a body cut by the bottom edge is measured by its height).
+        size_measure: SizeMeasure = SizeMeasure::HeightHeadChecked; ""; (choice);
+        /// Causal temporal smoothing of the decomposed motion parameters (translation,
+        /// rotations, log scales, local affines): "none" or "one_euro" (Casiez et al.
+        /// 2012).
+        smoothing: Smoothing = Smoothing::None; ""; (choice);
+        /// One-euro minimum cut-off frequency (Nyquist = 0.5).
+        smoothing_min_cutoff_per_frame: f64 = 0.1; "cycles/frame"; (range 0.0001, 0.5);
+        /// One-euro speed coefficient: the cut-off rises by this x the parameter's
+        /// speed (translations in body heights/frame, angles in rad/frame, log scales
+        /// per frame).
+        smoothing_beta: f64 = 20.0; "cycles per unit of parameter"; (range 0.0, 1e4);
+        /// One-euro cut-off of the speed estimate.
+        smoothing_derivative_cutoff_per_frame: f64 = 0.1; "cycles/frame"; (range 0.0001, 0.5);
+        /// Whole-body prior of the motion transfer (0 = off): besides following its
+        /// triangles' local motions, each subject vertex follows the body's robust
+        /// affine motion plus its own deviation from it x the size ratio, with this
+        /// weight relative to its mean edge weight. It keeps limbs from shrinking when
+        /// the tracker's vertices slide along straight stretches of the outline
+        /// (docs/RETARGET.md).
+        whole_body_prior: f64 = 0.2; "ratio"; (range 0.0, 10.0);
+        /// The prior's weight of a vertex falls as 1/(1 + (r/s)^2), r = its distance
+        /// from the whole-body motion, s = this x the performer's size (as size_measure
+        /// measures it: the silhouette's height by default), so that limbs moving on
+        /// their own follow their triangles only.
+        whole_body_prior_scale_frac_size: f64 = 0.03; "performer sizes"; (range 0.001, 1.0);
+        /// The lower limbs (chains of DTM triangles attached below the root node: the
+        /// legs) turn about their hips: each of their vertices follows the rotation and
+        /// scale of its vector to the hip (the chain's attaching edge's midpoint),
+        /// blended with the least-squares transfer by this weight. 0 = off, 1 = fully.
+        /// Off while smoothing is on.
+        lower_limb_pivot: f64 = 1.0; "weight"; (range 0.0, 1.0);
+        /// A vertex born during tracking moves towards the image of its performer
+        /// position now under the affine map that carries its 8 nearest reference
+        /// vertices along the DTM's boundary ring from their performer to their subject
+        /// positions now, by this weight (0 = its least-squares position, 1 = fully):
+        /// its least-squares position rests on a reference position pulled back through
+        /// its neighbours' motion, which at a joint mixes two body parts
+        /// (docs/RETARGET.md). Off while smoothing is on.
+        born_vertex_blend: f64 = 0.75; "weight"; (range 0.0, 1.0);
+        /// A reference vertex moves towards what its 8 nearest reference vertices along
+        /// the ring say (their subject motion at its still position, plus its own
+        /// deviation from their performer motion), by this weight. 0 = off. Exact for
+        /// whole-body affine motions. Off while smoothing is on.
+        ring_blend: f64 = 0.25; "weight"; (range 0.0, 1.0);
+        /// Last, the subject's body parts move as similarities (rotation, uniform scale,
+        /// translation): the DTM's branches (limbs, head) each split at half their
+        /// length into two parts, the rest the torso; each vertex moves towards the mean
+        /// of its parts' least-squares similarities by this weight. 0 = off, 1 = rigid
+        /// parts. Exact for whole-body similarities.
+        part_rigidity: f64 = 0.0; "weight"; (range 0.0, 1.0);
+        /// Last of all, folded subject triangles (flipped or degenerate now, proper in
+        /// the still) are unfolded: their vertices move towards the still positions
+        /// carried by the similarity of their surroundings, by the smallest blend (1/4,
+        /// 1/2, 3/4, 1) that unfolds them; when none does, the region grows by one ring
+        /// of triangles, up to this many times (never past a quarter of the vertices).
+        /// 0 = off. An unfolded mesh is left exactly as it is. Off: it removes most
+        /// folds, but the dev half scores it a little worse (more jitter where a fold
+        /// comes and goes).
+        unfold_rounds: u32 = 0; "rounds"; (range 0, 1000);
+        /// The subject is held inside its still: when its box in the still, moved by
+        /// the whole-body translation (the performer's, scaled by the size ratio subject
+        /// height / performer height), would leave the picture, the pose is shifted back
+        /// by the smallest shift, with a warning once. Limbs may still reach out; sides
+        /// where the still's subject is cut by the picture's edge (a portrait cut at the
+        /// hips) are left open.
+        keep_in_frame: bool = true; ""; (any);
     }
 }
 

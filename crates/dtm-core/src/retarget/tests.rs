@@ -6,6 +6,7 @@ use proptest::prelude::*;
 
 use super::*;
 use crate::config::Checker;
+use crate::config::Validate;
 use crate::dtm::{DtmConfig, DtmFrame, DtmTracker, TrackState, Vertex};
 use crate::geom::{cross, pt, Affine};
 use crate::segment::{Silhouette, SilhouetteConfig};

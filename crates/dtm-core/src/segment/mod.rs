@@ -36,208 +36,112 @@ pub mod contour;
 pub mod label;
 
 use image::{GrayImage, RgbImage};
-use serde::{Deserialize, Serialize};
 
-use crate::config::{Checker, Validate};
+use crate::config::Checker;
 
 pub use background::{BackgroundModel, BackgroundStats};
 use cleanup::{BitMask, MorphScratch};
 use label::FillScratch;
 
-/// Parameters of the background model (`[background]`). See `config/default.toml` for
-/// the meaning, unit and valid range of each key.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct BackgroundConfig {
-    /// Frames used to learn the empty scene before anything is reported.
-    pub learn_frames: u32,
-    /// Online learning rate per frame (1 / history).
-    pub learning_rate: f64,
-    /// Factor on the learning rate for pixels under the previous frame's silhouette.
-    pub silhouette_learning_factor: f64,
-    /// Gaussian components per pixel.
-    pub components: u32,
-    /// Squared Mahalanobis distance under which a colour is background.
-    pub var_threshold_sigma2: f64,
-    /// Squared Mahalanobis distance under which a colour updates a component.
-    pub var_threshold_gen_sigma2: f64,
-    /// Cumulative weight of the components that make up the background.
-    pub background_ratio: f64,
-    /// Variance of a new component, in (grey levels)².
-    pub var_init_levels2: f64,
-    /// Smallest variance, in (grey levels)².
-    pub var_min_levels2: f64,
-    /// Largest variance, in (grey levels)².
-    pub var_max_levels2: f64,
-    /// Shadow test: smallest brightness ratio of a shadow to its background (1 = off).
-    pub shadow_min_brightness: f64,
-    /// Shadow test: largest squared colour distortion, in variances.
-    pub shadow_distortion_sigma2: f64,
-    /// Largest global gain change compensated, as a ratio (1 = no compensation).
-    pub gain_max_ratio: f64,
-    /// Sampling step of the gain estimate, in pixels (both directions).
-    pub gain_sample_step_px: u32,
-}
-
-impl Default for BackgroundConfig {
-    fn default() -> Self {
-        Self {
-            learn_frames: 30,
-            learning_rate: 0.002,
-            silhouette_learning_factor: 0.05,
-            components: 3,
-            var_threshold_sigma2: 16.0,
-            var_threshold_gen_sigma2: 9.0,
-            background_ratio: 0.9,
-            var_init_levels2: 15.0,
-            var_min_levels2: 4.0,
-            var_max_levels2: 75.0,
-            shadow_min_brightness: 0.5,
-            shadow_distortion_sigma2: 4.0,
-            gain_max_ratio: 1.5,
-            gain_sample_step_px: 4,
-        }
+crate::params! {
+    /// The background model (paper 2.1): a per-pixel adaptive mixture of Gaussians in
+    /// RGB (OpenCV MOG2 family).
+    pub struct BackgroundConfig {
+        /// Frames learnt as the empty scene before anything is segmented (about one
+        /// second).
+        learn_frames: u32 = 30; "frames"; (range 1, 100_000);
+        /// Online learning rate: the weight given to each new frame (1 / history).
+        learning_rate: f64 = 0.002; "1/frames"; (range 0.0001, 0.5);
+        /// Factor on learning_rate for pixels under the previous frame's silhouette, so
+        /// that a performer standing still is not absorbed (0 = never learnt).
+        silhouette_learning_factor: f64 = 0.05; "ratio"; (range 0.0, 1.0);
+        /// Gaussian components per pixel, kept sorted by weight.
+        components: u32 = 3; "components"; (range 2, background::MAX_COMPONENTS as u32);
+        /// A colour is background when its squared distance to a background component
+        /// is below this many variances (MOG2 varThreshold).
+        var_threshold_sigma2: f64 = 16.0; "sigma²"; (range 1.0, 100.0);
+        /// A colour updates a component when its squared distance is below this many
+        /// variances (MOG2 varThresholdGen); otherwise it starts a new one.
+        var_threshold_gen_sigma2: f64 = 9.0; "sigma²"; (range 1.0, 100.0);
+        /// Cumulative weight of the heaviest components that make up the background
+        /// (MOG2 backgroundRatio).
+        background_ratio: f64 = 0.9; "ratio"; (range 0.5, 1.0);
+        /// Variance of a new component, between var_min_levels2 and var_max_levels2.
+        var_init_levels2: f64 = 15.0; "(grey levels)²"; (range 1.0, 250.0);
+        /// Smallest variance of a component.
+        var_min_levels2: f64 = 4.0; "(grey levels)²"; (range 0.5, 250.0);
+        /// Largest variance of a component.
+        var_max_levels2: f64 = 75.0; "(grey levels)²"; (range 1.0, 250.0);
+        /// Shadow test: a darker copy of the background down to this brightness ratio
+        /// is a shadow, not foreground (MOG2 tau); 1 disables shadow detection.
+        shadow_min_brightness: f64 = 0.5; "ratio"; (range 0.05, 1.0);
+        /// Shadow test: a shadow's colour may differ from a darkened copy of the
+        /// background by at most this many variances (squared distance).
+        shadow_distortion_sigma2: f64 = 4.0; "sigma²"; (range 0.1, 100.0);
+        /// Largest global per-channel gain change (auto-exposure, brightness drift)
+        /// compensated per frame; 1 disables gain compensation.
+        gain_max_ratio: f64 = 1.5; "ratio"; (range 1.0, 4.0);
+        /// Grid step of the pixels sampled to estimate the gain.
+        gain_sample_step_px: u32 = 4; "pixels"; (range 1, 64);
     }
+    also check_variances;
 }
 
-impl Validate for BackgroundConfig {
-    fn validate(&self, section: &str, c: &mut Checker) {
-        let k = |key: &str| format!("{section}.{key}");
-        c.range(&k("learn_frames"), self.learn_frames, 1, 100_000);
-        c.range(&k("learning_rate"), self.learning_rate, 0.0001, 0.5);
-        c.range(
-            &k("silhouette_learning_factor"),
-            self.silhouette_learning_factor,
-            0.0,
-            1.0,
-        );
-        c.range(
-            &k("components"),
-            self.components,
-            2,
-            background::MAX_COMPONENTS as u32,
-        );
-        c.range(
-            &k("var_threshold_sigma2"),
-            self.var_threshold_sigma2,
-            1.0,
-            100.0,
-        );
-        c.range(
-            &k("var_threshold_gen_sigma2"),
-            self.var_threshold_gen_sigma2,
-            1.0,
-            100.0,
-        );
-        c.range(&k("background_ratio"), self.background_ratio, 0.5, 1.0);
-        c.range(&k("var_init_levels2"), self.var_init_levels2, 1.0, 250.0);
-        c.range(&k("var_min_levels2"), self.var_min_levels2, 0.5, 250.0);
-        c.range(&k("var_max_levels2"), self.var_max_levels2, 1.0, 250.0);
-        c.range(
-            &k("shadow_min_brightness"),
-            self.shadow_min_brightness,
-            0.05,
-            1.0,
-        );
-        c.range(
-            &k("shadow_distortion_sigma2"),
-            self.shadow_distortion_sigma2,
-            0.1,
-            100.0,
-        );
-        c.range(&k("gain_max_ratio"), self.gain_max_ratio, 1.0, 4.0);
-        c.range(&k("gain_sample_step_px"), self.gain_sample_step_px, 1, 64);
-        if !(self.var_min_levels2 <= self.var_init_levels2
-            && self.var_init_levels2 <= self.var_max_levels2)
-        {
-            c.issue(
-                &k("var_init_levels2"),
-                self.var_init_levels2,
-                format!(
-                    "var_min_levels2 ({}) <= var_init_levels2 <= var_max_levels2 ({})",
-                    self.var_min_levels2, self.var_max_levels2
-                ),
-            );
-        }
-    }
-}
-
-/// Parameters of mask clean-up and contour extraction (`[silhouette]`).
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct SilhouetteConfig {
-    /// Radius of the square opening (removes specks), in pixels; 0 = none.
-    pub open_radius_px: u32,
-    /// Radius of the square closing (fills gaps), in pixels; 0 = none.
-    pub close_radius_px: u32,
-    /// Smallest silhouette, as a fraction of the frame's area. The default takes a
-    /// person about a seventh of the frame high (≈ 0.005 of its area) with half of
-    /// them missing; specks of noise are removed before (`open_radius_px`).
-    pub min_area_fraction: f64,
-    /// Follow one performer: each frame takes the component that continues the
-    /// previous frame's silhouette (the most overlap of the bounding boxes, else the
-    /// nearest centroid within half the silhouette's size), not the largest; when it
-    /// leaves, nobody is taken for `reacquire_after_frames`, then the person nearest to
-    /// where it left. `false`: the largest component every frame.
-    pub follow: bool,
-    /// Frames without the followed performer before anybody else may be taken.
-    pub reacquire_after_frames: u32,
-    /// Whom to follow first: the component nearest to this point `[x, y]` (pixels of
-    /// the input frame; `--performer-at X,Y`). Empty: the largest.
-    pub performer_at: Vec<f64>,
-}
-
-impl Default for SilhouetteConfig {
-    fn default() -> Self {
-        Self {
-            open_radius_px: 1,
-            close_radius_px: 2,
-            min_area_fraction: 0.003,
-            follow: true,
-            reacquire_after_frames: 15,
-            performer_at: Vec::new(),
-        }
-    }
-}
-
-impl Validate for SilhouetteConfig {
-    fn validate(&self, section: &str, c: &mut Checker) {
-        c.range(
-            &format!("{section}.open_radius_px"),
-            self.open_radius_px,
-            0,
-            16,
-        );
-        c.range(
-            &format!("{section}.close_radius_px"),
-            self.close_radius_px,
-            0,
-            16,
-        );
-        c.range(
-            &format!("{section}.min_area_fraction"),
-            self.min_area_fraction,
-            0.0,
-            1.0,
-        );
-        c.range(
-            &format!("{section}.reacquire_after_frames"),
-            self.reacquire_after_frames,
-            0,
-            100_000,
-        );
-        match self.performer_at[..] {
-            [] => {}
-            [x, y] => {
-                c.range(&format!("{section}.performer_at[0]"), x, 0.0, 1e6);
-                c.range(&format!("{section}.performer_at[1]"), y, 0.0, 1e6);
-            }
-            _ => c.issue(
-                &format!("{section}.performer_at"),
-                format!("{:?}", self.performer_at),
-                "[] or [x, y] in pixels",
+/// `var_init_levels2` lies between the smallest and the largest variance.
+fn check_variances(b: &BackgroundConfig, section: &str, c: &mut Checker) {
+    if !(b.var_min_levels2 <= b.var_init_levels2 && b.var_init_levels2 <= b.var_max_levels2) {
+        c.issue(
+            &format!("{section}.var_init_levels2"),
+            b.var_init_levels2,
+            format!(
+                "var_min_levels2 ({}) <= var_init_levels2 <= var_max_levels2 ({})",
+                b.var_min_levels2, b.var_max_levels2
             ),
+        );
+    }
+}
+
+crate::params! {
+    /// Mask clean-up and the silhouette's contour.
+    pub struct SilhouetteConfig {
+        /// Radius of the square opening that removes specks of noise; 0 = none.
+        open_radius_px: u32 = 1; "pixels"; (range 0, 16);
+        /// Radius of the square closing that bridges small gaps; 0 = none.
+        close_radius_px: u32 = 2; "pixels"; (range 0, 16);
+        /// Smallest silhouette; smaller regions mean "no performer". The default takes
+        /// a person about a seventh of the frame high (about 0.005 of its area) with
+        /// half of them missing; raise it when noise blobs are taken for a performer,
+        /// lower it for people further away.
+        min_area_fraction: f64 = 0.003; "fraction of the frame's area"; (range 0.0, 1.0);
+        /// Follow one performer: each frame takes the component that continues the
+        /// previous frame's silhouette (the most overlap of the bounding boxes, else the
+        /// nearest centroid within half the silhouette's size), not the largest one; a
+        /// second person entering does not take over. When the followed person leaves,
+        /// nobody is taken (state lost) for reacquire_after_frames, then the person
+        /// nearest to where it left. false: the largest component every frame.
+        follow: bool = true; ""; (any);
+        /// Frames without the followed performer before anybody else may be taken.
+        reacquire_after_frames: u32 = 15; "frames"; (range 0, 100_000);
+        /// Whom to follow first: the person nearest to this point [x, y] of the input
+        /// frame (--performer-at X,Y); [] = the largest.
+        performer_at: Vec<f64> = Vec::new(); "pixels"; (any);
+    }
+    also check_performer_at;
+}
+
+/// `performer_at` is empty or one point inside a plausible frame.
+fn check_performer_at(s: &SilhouetteConfig, section: &str, c: &mut Checker) {
+    match s.performer_at[..] {
+        [] => {}
+        [x, y] => {
+            c.range(&format!("{section}.performer_at[0]"), x, 0.0, 1e6);
+            c.range(&format!("{section}.performer_at[1]"), y, 0.0, 1e6);
         }
+        _ => c.issue(
+            &format!("{section}.performer_at"),
+            format!("{:?}", s.performer_at),
+            "[] or [x, y] in pixels",
+        ),
     }
 }
 

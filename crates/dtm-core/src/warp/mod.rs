@@ -50,8 +50,8 @@ mod tests;
 use image::RgbaImage;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{Checker, Validate};
 use crate::geom::{finite, pt, Point};
+use crate::param_choices;
 
 pub use layered::{render_parts, PartLayout, PartMotion, PartSpec, RigidParts, NO_PART};
 pub use matte::{is_binary_matte, sharpen_matte, soften_matte};
@@ -90,120 +90,70 @@ pub enum RbfKernel {
     Multiquadric,
 }
 
-/// Parameters of the warp (`[warp]` in `config/default.toml`).
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct WarpConfig {
-    /// Texture-mapping method.
-    pub method: WarpMethod,
-    /// The spline's radial basis function.
-    pub rbf_kernel: RbfKernel,
-    /// Shape parameter ε of the `gaussian` and `multiquadric` kernels, as a fraction of
-    /// the control points' extent (the larger side of their bounding box: about the
-    /// output's larger side, as anchors sit on its border). Unused by `thin_plate`.
-    pub rbf_shape_frac_size: f64,
-    /// Spacing of the grid on which the spline is evaluated exactly, in output pixels
-    /// (the map is interpolated bilinearly in between). 1 = exact at every pixel.
-    pub grid_step_px: u32,
-    /// Regularisation λ added to the kernel's diagonal, in normalised coordinates (the
-    /// control points' bounding box has side 1). 0 = exact interpolation.
-    pub regularization: f64,
-    /// Anchors per side of the output frame's boundary (4 × this in all, corners
-    /// included); 0 = none.
-    pub border_anchors_per_side: u32,
-    /// Anchors on a rectangle around the subject (the union of its output and still
-    /// positions, in output coordinates), each held at its own place; 0 = none. Those
-    /// falling outside the frame are dropped.
-    pub ring_anchors: u32,
-    /// Gap between the subject's bounding box and the ring, as a fraction of the box's
-    /// larger side (at least 2 px).
-    pub ring_margin_fraction: f64,
-    /// What output pixels whose source lies outside the still get.
-    pub outside: Outside,
-    /// The matte (output alpha) is kept only within this distance of the subject's
-    /// current DTM triangles, as a fraction of the DTM's size (√ of its area; at least
-    /// 1 px); negative = no limit (the still's alpha wherever the map lands). Outside
-    /// the triangles the map is the background's spline, and where a limb has moved
-    /// away it lands on the limb's old place in the still: without the limit that
-    /// "ghost" counts as subject. The margin must span the gap between the DTM polygon
-    /// and the subject's outline, or a still performer would lose its edges.
-    pub matte_margin_frac_size: f64,
-    /// A binary still alpha is smoothed by a Gaussian of this σ before warping and the
-    /// warped alpha sharpened again ([`soften_matte`], [`sharpen_matte`]), so that the
-    /// matte's edge follows the map by fractions of a pixel; pixels. 0 = off. A soft
-    /// still alpha is used as it is.
-    pub matte_soften_px: f64,
-}
+param_choices!(WarpMethod { Tps => "tps", PiecewiseAffine => "piecewise_affine" });
+param_choices!(RbfKernel {
+    ThinPlate => "thin_plate",
+    Gaussian => "gaussian",
+    Multiquadric => "multiquadric",
+});
+param_choices!(Outside { Clamp => "clamp", Transparent => "transparent" });
 
-impl Default for WarpConfig {
-    fn default() -> Self {
-        Self {
-            method: WarpMethod::PiecewiseAffine,
-            rbf_kernel: RbfKernel::ThinPlate,
-            rbf_shape_frac_size: 0.03,
-            grid_step_px: 8,
-            regularization: 1e-6,
-            border_anchors_per_side: 4,
-            ring_anchors: 16,
-            ring_margin_fraction: 0.25,
-            outside: Outside::Clamp,
-            matte_margin_frac_size: 0.05,
-            matte_soften_px: 1.0,
-        }
-    }
-}
-
-impl Validate for WarpConfig {
-    fn validate(&self, section: &str, c: &mut Checker) {
-        c.range(
-            &format!("{section}.rbf_shape_frac_size"),
-            self.rbf_shape_frac_size,
-            0.001,
-            10.0,
-        );
-        c.range(
-            &format!("{section}.grid_step_px"),
-            self.grid_step_px,
-            1,
-            256,
-        );
-        c.range(
-            &format!("{section}.regularization"),
-            self.regularization,
-            0.0,
-            1.0,
-        );
-        c.range(
-            &format!("{section}.border_anchors_per_side"),
-            self.border_anchors_per_side,
-            0,
-            64,
-        );
-        c.range(
-            &format!("{section}.ring_anchors"),
-            self.ring_anchors,
-            0,
-            256,
-        );
-        c.range(
-            &format!("{section}.ring_margin_fraction"),
-            self.ring_margin_fraction,
-            0.0,
-            4.0,
-        );
-        c.range(
-            &format!("{section}.matte_margin_frac_size"),
-            self.matte_margin_frac_size,
-            -1.0,
-            10.0,
-        );
-        c.range(
-            &format!("{section}.matte_soften_px"),
-            self.matte_soften_px,
-            0.0,
-            8.0,
-        );
-        // `method` and `outside` are enums: serde already rejects anything else.
+crate::params! {
+    /// Texture mapping (paper 4.2). With retarget.motion = "rigid_parts" (the default)
+    /// the parts are drawn rigidly and of this section only matte_soften_px applies;
+    /// the other keys are the mesh's warp.
+    pub struct WarpConfig {
+        /// Texture mapping: "tps" (one thin-plate spline for the whole frame) or
+        /// "piecewise_affine" (each DTM triangle by its own affine map, the spline
+        /// outside the triangles). Default piecewise_affine: on the scene zoo's dev half
+        /// it scores IoU 0.853 / 20.15 dB against tps's 0.851 / 19.60 dB, ahead on 10 of
+        /// 12 scenes (docs/RESULTS.md; the paper's choice is tps, docs/PAPER.md).
+        method: WarpMethod = WarpMethod::PiecewiseAffine; ""; (choice);
+        /// The spline's radial basis function (paper 4.2), each with the affine term:
+        /// "thin_plate" (r² log r), "gaussian" (exp(−r²/ε²)) or "multiquadric"
+        /// (√(r² + ε²)). Default thin_plate (the paper names all three and uses none in
+        /// particular).
+        rbf_kernel: RbfKernel = RbfKernel::ThinPlate; ""; (choice);
+        /// ε of the gaussian and multiquadric kernels, as a fraction of the control
+        /// points' extent (the larger side of their bounding box: about the output's
+        /// larger side, as anchors sit on its border). Unused by thin_plate. Chosen on
+        /// the zoo's dev half with warp.method = "tps" among 0.03, 0.1, 0.3 and 1 (the
+        /// paper gives no value): 0.03 is best for multiquadric and within 0.01 IoU of
+        /// the best for gaussian (docs/PAPER.md).
+        rbf_shape_frac_size: f64 = 0.03; "fraction"; (range 0.001, 10.0);
+        /// Spacing of the grid of pixel centres where the spline is evaluated exactly;
+        /// the map is interpolated bilinearly in between (1 = exact at every pixel).
+        grid_step_px: u32 = 8; "px"; (range 1, 256);
+        /// Regularisation λ added to the spline's kernel diagonal, in normalised
+        /// coordinates (the control points' bounding box has side 1); 0 = exact
+        /// interpolation.
+        regularization: f64 = 1e-6; "none"; (range 0.0, 1.0);
+        /// Anchors per side of the output frame's boundary, mapped to the still's
+        /// boundary so that the background stays in place (4 × this in all); 0 = none.
+        border_anchors_per_side: u32 = 4; "points"; (range 0, 64);
+        /// Anchors on a rectangle around the subject (its output and still positions),
+        /// each held at its own place; those outside the frame are dropped; 0 = none.
+        ring_anchors: u32 = 16; "points"; (range 0, 256);
+        /// Gap between the subject's bounding box and that ring, as a fraction of the
+        /// box's larger side (at least 2 px).
+        ring_margin_fraction: f64 = 0.25; "fraction"; (range 0.0, 4.0);
+        /// Output pixels whose source lies outside the still: "clamp" (nearest edge
+        /// pixel) or "transparent" (RGBA 0, 0, 0, 0).
+        outside: Outside = Outside::Clamp; ""; (choice);
+        /// The matte (output alpha) is kept only within this distance of the subject's
+        /// current DTM triangles; outside them the map is the background's spline, which
+        /// lands on a moved limb's old place in the still (a "ghost" that would count as
+        /// subject). It must span the gap between the DTM polygon and the subject's
+        /// outline (else a still performer loses its edges). Negative = no limit.
+        matte_margin_frac_size: f64 = 0.05;
+            "fraction of the DTM's size (sqrt of its area), at least 1 px"; (range -1.0, 10.0);
+        /// A binary still alpha (a mask, or a hard alpha channel) is smoothed by a
+        /// Gaussian of this sigma before warping and the warped alpha sharpened again,
+        /// so that the matte's edge follows the motion by fractions of a pixel instead
+        /// of jumping by whole pixels (an identity warp still gives the binary matte
+        /// back exactly). A soft alpha is used as it is. 0 = off. Default 1: matte IoU
+        /// +0.002 to +0.005 (docs/WARP.md).
+        matte_soften_px: f64 = 1.0; "px"; (range 0.0, 8.0);
     }
 }
 
@@ -388,7 +338,7 @@ pub struct Warper {
 
 impl Warper {
     /// A warper for `out_width × out_height` outputs (0 is allowed: nothing to draw).
-    /// The configuration is taken as is (validate it with [`Validate`] first); a
+    /// The configuration is taken as is (validate it with [`Validate`](crate::config::Validate) first); a
     /// `grid_step_px` of 0 is treated as 1.
     pub fn new(cfg: &WarpConfig, out_width: u32, out_height: u32) -> Self {
         Warper {

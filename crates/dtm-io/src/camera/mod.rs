@@ -16,60 +16,30 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use image::RgbImage;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use crate::media::{FrameSource, MediaError, Rational, StreamInfo, Timing};
-use dtm_core::config::{Checker, Validate};
 
 pub use paced::PacedSource;
 pub use vcam::{VirtualCamera, VirtualFormat};
 
-/// Camera parameters (`[camera]`): what to ask the driver for. The driver decides;
-/// what it returns is used.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct CameraConfig {
-    /// Requested frame width. Unit: pixels. Range: [16, 7680].
-    pub width_px: u32,
-    /// Requested frame height. Unit: pixels. Range: [16, 4320].
-    pub height_px: u32,
-    /// Requested frame rate. Unit: frames/s. Range: [1, 240].
-    pub fps: f64,
-    /// Pixel format: "auto" (MJPEG for 640×480 and larger at 30 fps and more, else
-    /// YUYV), "mjpeg" or "yuyv".
-    pub format: String,
-    /// Driver buffers. Unit: buffers. Range: [2, 32].
-    pub buffers: u32,
-    /// A camera that delivers no frame for this long is treated as gone (unplugged).
-    /// Unit: milliseconds. Range: [100, 60000].
-    pub timeout_ms: u32,
-}
-
-impl Default for CameraConfig {
-    fn default() -> Self {
-        Self {
-            width_px: 640,
-            height_px: 480,
-            fps: 30.0,
-            format: "auto".into(),
-            buffers: 4,
-            timeout_ms: 2000,
-        }
-    }
-}
-
-impl Validate for CameraConfig {
-    fn validate(&self, s: &str, c: &mut Checker) {
-        c.range(&format!("{s}.width_px"), self.width_px, 16, 7680);
-        c.range(&format!("{s}.height_px"), self.height_px, 16, 4320);
-        c.range(&format!("{s}.fps"), self.fps, 1.0, 240.0);
-        c.one_of(
-            &format!("{s}.format"),
-            &self.format,
-            &["auto", "mjpeg", "yuyv"],
-        );
-        c.range(&format!("{s}.buffers"), self.buffers, 2, 32);
-        c.range(&format!("{s}.timeout_ms"), self.timeout_ms, 100, 60000);
+dtm_core::params! {
+    /// Camera capture (`live --device /dev/videoN`): what to ask a V4L2 camera for; the
+    /// driver decides and what it returns is used.
+    pub struct CameraConfig {
+        /// Requested width.
+        width_px: u32 = 640; "pixels"; (range 16, 7680);
+        /// Requested height.
+        height_px: u32 = 480; "pixels"; (range 16, 4320);
+        /// Requested frame rate.
+        fps: f64 = 30.0; "frames/s"; (range 1.0, 240.0);
+        /// Pixel format: "auto" (MJPEG for 640×480 and larger at 30 fps or more, else
+        /// YUYV), "mjpeg" or "yuyv".
+        format: String = "auto".into(); ""; (one_of "auto", "mjpeg", "yuyv");
+        /// Driver buffers.
+        buffers: u32 = 4; "buffers"; (range 2, 32);
+        /// No frame for this long means the camera is gone (unplugged).
+        timeout_ms: u32 = 2000; "milliseconds"; (range 100, 60000);
     }
 }
 

@@ -20,6 +20,8 @@ pub enum VirtualFormat {
     Yu12,
 }
 
+dtm_core::param_choices!(VirtualFormat { Yuyv => "yuyv", Yu12 => "yu12" });
+
 impl VirtualFormat {
     /// The V4L2 four-character code.
     pub fn fourcc(self) -> [u8; 4] {

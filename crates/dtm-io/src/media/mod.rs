@@ -266,31 +266,15 @@ pub fn open_writer(
     }
 }
 
-use dtm_core::config::{Checker, Validate};
+use dtm_core::param_choices;
 
-/// Input parameters (`[input]`).
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct InputConfig {
-    /// Frame rate given to image sequences, frames per second.
-    pub sequence_fps: f64,
-    /// Decoder threads; 0 lets FFmpeg choose.
-    pub decoder_threads: u32,
-}
-
-impl Default for InputConfig {
-    fn default() -> Self {
-        Self {
-            sequence_fps: 30.0,
-            decoder_threads: 0,
-        }
-    }
-}
-
-impl Validate for InputConfig {
-    fn validate(&self, s: &str, c: &mut Checker) {
-        c.range(&format!("{s}.sequence_fps"), self.sequence_fps, 0.1, 1000.0);
-        c.range(&format!("{s}.decoder_threads"), self.decoder_threads, 0, 64);
+dtm_core::params! {
+    /// Input decoding and image sequences.
+    pub struct InputConfig {
+        /// Frame rate given to image-sequence inputs.
+        sequence_fps: f64 = 30.0; "frames/s"; (range 0.1, 1000.0);
+        /// Decoder threads; 0 = let FFmpeg choose.
+        decoder_threads: u32 = 0; "threads"; (range 0, 64);
     }
 }
 
@@ -319,54 +303,25 @@ pub const X264_PRESETS: &[&str] = &[
     "placebo",
 ];
 
-/// Encoder parameters (`[encoder]`).
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct EncoderConfig {
-    /// x264 constant rate factor (quality; lower is better).
-    pub crf: u32,
-    /// x264 preset.
-    pub preset: String,
-    /// x264 tune (`""` for none, or e.g. `"zerolatency"`).
-    pub tune: String,
-    /// Codec for `.mkv` outputs.
-    pub mkv_codec: MkvCodec,
-    /// Encoder threads; 0 lets the encoder choose.
-    pub threads: u32,
-}
-
-impl Default for EncoderConfig {
-    fn default() -> Self {
-        Self {
-            crf: 18,
-            preset: "veryfast".into(),
-            tune: String::new(),
-            mkv_codec: MkvCodec::H264,
-            threads: 0,
-        }
+dtm_core::params! {
+    /// Video encoding of outputs.
+    pub struct EncoderConfig {
+        /// x264 constant rate factor: lower is better quality.
+        crf: u32 = 18; "CRF"; (range 0, 51);
+        /// x264 preset.
+        preset: String = "veryfast".into(); ""; (one_of_list X264_PRESETS);
+        /// x264 tune; "" for none.
+        tune: String = String::new(); "";
+            (one_of "", "film", "animation", "grain", "stillimage", "fastdecode", "zerolatency");
+        /// Codec of .mkv outputs: "h264" (libx264) or "ffv1" (lossless).
+        mkv_codec: MkvCodec = MkvCodec::H264; ""; (choice);
+        /// Encoder threads; 0 = let the encoder choose.
+        threads: u32 = 0; "threads"; (range 0, 64);
     }
 }
 
-impl Validate for EncoderConfig {
-    fn validate(&self, s: &str, c: &mut Checker) {
-        c.range(&format!("{s}.crf"), self.crf, 0, 51);
-        c.one_of(&format!("{s}.preset"), &self.preset, X264_PRESETS);
-        c.one_of(
-            &format!("{s}.tune"),
-            &self.tune,
-            &[
-                "",
-                "film",
-                "animation",
-                "grain",
-                "stillimage",
-                "fastdecode",
-                "zerolatency",
-            ],
-        );
-        c.range(&format!("{s}.threads"), self.threads, 0, 64);
-    }
-}
+param_choices!(MkvCodec { H264 => "h264", Ffv1 => "ffv1" });
+param_choices!(BackgroundMode { Still => "still", Color => "color" });
 
 /// What the animated subject is shown over.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
@@ -381,28 +336,17 @@ pub enum BackgroundMode {
     Color,
 }
 
-/// Output composition (`[output]`).
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct OutputConfig {
-    /// PNG-sequence outputs carry the subject's matte as alpha.
-    pub alpha: bool,
-    /// What the subject is shown over (a `--background` plate image overrides this).
-    pub background: BackgroundMode,
-    /// The colour for `background = "color"`, RGB 0–255.
-    pub background_rgb: [u8; 3],
-}
-
-impl Default for OutputConfig {
-    fn default() -> Self {
-        Self {
-            alpha: false,
-            background: BackgroundMode::Still,
-            background_rgb: [0, 177, 64],
-        }
+dtm_core::params! {
+    /// Output composition.
+    pub struct OutputConfig {
+        /// PNG-sequence outputs carry the subject's matte as alpha.
+        alpha: bool = false; ""; (any);
+        /// What the animated subject is shown over: "still" (the still's own
+        /// background, in place; where the subject no longer is, a smooth fill from the
+        /// surrounding background) or "color" (background_rgb). A --background IMAGE
+        /// plate overrides both.
+        background: BackgroundMode = BackgroundMode::Still; ""; (choice);
+        /// The colour for background = "color", 0–255 each.
+        background_rgb: [u8; 3] = [0, 177, 64]; "RGB"; (any);
     }
-}
-
-impl Validate for OutputConfig {
-    fn validate(&self, _s: &str, _c: &mut Checker) {}
 }
