@@ -155,6 +155,32 @@ pub(crate) struct PartModel {
     groups: Vec<Vec<usize>>,
     /// Pixels of the silhouette now already explained by a placed part.
     claimed: GrayImage,
+    /// The pixels a candidate proximal part covers, while its child is searched.
+    cover: Cover,
+}
+
+/// The pixels one candidate part covers, stamped with a generation number so that
+/// nothing needs clearing between candidates.
+#[derive(Clone, Debug, Default)]
+struct Cover {
+    stamps: GrayImage,
+    generation: u8,
+}
+
+impl Cover {
+    /// A new generation for a `width × height` silhouette: no pixel is covered.
+    fn next(&mut self, width: u32, height: u32) -> u8 {
+        if self.stamps.dimensions() != (width, height) {
+            self.stamps = GrayImage::new(width, height);
+            self.generation = 0;
+        }
+        if self.generation == u8::MAX {
+            self.stamps.as_mut().fill(0);
+            self.generation = 0;
+        }
+        self.generation += 1;
+        self.generation
+    }
 }
 
 /// The centroid and height of a mask's pixels, or `None` when empty.
@@ -533,6 +559,7 @@ impl PartModel {
             joints_ref,
             parents,
             claimed: GrayImage::new(0, 0),
+            cover: Cover::default(),
             pivot_now: performer.pivot,
             pivot_dtm: performer.pivot,
             layout: Arc::new(layout_of(&limbs, n_parts, &subject)),
@@ -631,12 +658,22 @@ fn templates_of(labels: &GrayImage, n_parts: usize, step: u32) -> Vec<Vec<Point>
 }
 
 /// How well `template` moved by `m` explains `mask`: +1 per pixel on the silhouette
-/// not yet claimed, −1 per pixel off it, 0 on claimed pixels and outside the picture
-/// (a body cut by the picture's edge goes on beyond it).
-fn score(template: &[Point], m: &PartMotion, mask: &GrayImage, claimed: &GrayImage) -> f64 {
+/// not yet claimed (nor stamped with `cover`'s generation), −1 per pixel off it, 0 on
+/// claimed or covered pixels and outside the picture (a body cut by the picture's edge
+/// goes on beyond it).
+fn score(
+    template: &[Point],
+    m: &PartMotion,
+    mask: &GrayImage,
+    claimed: &GrayImage,
+    cover: Option<(&GrayImage, u8)>,
+) -> f64 {
     let (w, h) = (i64::from(mask.width()), i64::from(mask.height()));
-    let (mask, claimed) = (mask.as_raw(), claimed.as_raw());
-    if claimed.len() != mask.len() {
+    // Without a cover, the mask itself stands in with a generation no silhouette
+    // pixel has (0): nothing counts as covered.
+    let (stamps, generation) = cover.unwrap_or((mask, 0));
+    let (mask, claimed, stamps) = (mask.as_raw(), claimed.as_raw(), stamps.as_raw());
+    if claimed.len() != mask.len() || stamps.len() != mask.len() {
         return f64::NEG_INFINITY;
     }
     // q = pivot_now + R (p − pivot_still), as one affine map, + 0.5 for rounding.
@@ -653,7 +690,7 @@ fn score(template: &[Point], m: &PartMotion, mask: &GrayImage, claimed: &GrayIma
         let i = (y * w + x) as usize;
         if mask[i] == 0 {
             sum -= 1;
-        } else if claimed[i] == 0 {
+        } else if claimed[i] == 0 && stamps[i] != generation {
             sum += 1;
         }
     }
@@ -671,6 +708,12 @@ fn floor(v: f64) -> i64 {
 /// Marks the pixels of `template` moved by `m` (and their 4-neighbours, the
 /// template's gaps) as claimed.
 fn claim(template: &[Point], m: &PartMotion, step: u32, claimed: &mut GrayImage) {
+    mark(template, m, step, claimed, 255);
+}
+
+/// Sets the pixels of `template` moved by `m`, and the square of half the template's
+/// `step` around each (its gaps), to `value`.
+fn mark(template: &[Point], m: &PartMotion, step: u32, claimed: &mut GrayImage, value: u8) {
     let (w, h) = (i64::from(claimed.width()), i64::from(claimed.height()));
     let r = i64::from(step / 2);
     for p in template {
@@ -682,7 +725,7 @@ fn claim(template: &[Point], m: &PartMotion, step: u32, claimed: &mut GrayImage)
         for y in cy - r..=cy + r {
             for x in cx - r..=cx + r {
                 if x >= 0 && y >= 0 && x < w && y < h {
-                    claimed.put_pixel(x as u32, y as u32, image::Luma([255]));
+                    claimed.put_pixel(x as u32, y as u32, image::Luma([value]));
                 }
             }
         }
@@ -729,7 +772,9 @@ impl PartModel {
         for part in (1..self.angles.len().saturating_sub(1)).step_by(2) {
             let d = part + 1;
             let parent = placed[self.parents[part].unwrap_or(0)];
-            let (a, b) = self.fit_chain(mask, (part, d), &parent, last);
+            let mut cover = std::mem::take(&mut self.cover);
+            let (a, b) = self.fit_chain(mask, (part, d), &parent, last, &mut cover);
+            self.cover = cover;
             self.angles[part] = wrap(a);
             placed[part] = self.performer_motion(part, self.angles[part], &parent);
             self.angles[d] = wrap(b);
@@ -743,13 +788,15 @@ impl PartModel {
     /// The rotations of a proximal part and its distal child together: a coarse grid
     /// (every [`CHAIN_STEP_DEG`]) around their last rotations — the child's carried by
     /// the parent's turn — and around the DTM's measurement, then refined by single
-    /// degrees around the best.
+    /// degrees around the best. The child scores only the pixels its parent does not
+    /// cover, so that a child folded back onto its parent explains nothing new.
     fn fit_chain(
         &self,
         mask: &GrayImage,
         (p, d): (usize, usize),
         parent: &PartMotion,
         last: &[f64],
+        cover: &mut Cover,
     ) -> (f64, f64) {
         let (tp, td) = (&self.templates[p], &self.templates[d]);
         let n = (tp.len() + td.len()).max(1) as f64;
@@ -757,12 +804,15 @@ impl PartModel {
             TURN_COST_PER_DEG * (wrap(a - last[p]).abs() + wrap(b - last[d]).abs()).to_degrees()
         };
         // The parent part's motion and score for `a`, then the child's for each `b`.
-        let row = |a: f64, bs: &mut dyn Iterator<Item = f64>, best: &mut (f64, f64, f64)| {
+        let mut row = |a: f64, bs: &mut dyn Iterator<Item = f64>, best: &mut (f64, f64, f64)| {
             let mp = self.performer_motion(p, a, parent);
-            let sp = score(tp, &mp, mask, &self.claimed);
+            let sp = score(tp, &mp, mask, &self.claimed, None);
+            let g = cover.next(mask.width(), mask.height());
+            mark(tp, &mp, self.step, &mut cover.stamps, g);
             for b in bs {
                 let md = self.performer_motion(d, b, &mp);
-                let v = (sp + score(td, &md, mask, &self.claimed)) / n - cost(a, b);
+                let sd = score(td, &md, mask, &self.claimed, Some((&cover.stamps, g)));
+                let v = (sp + sd) / n - cost(a, b);
                 if v > best.0 {
                     *best = (v, a, b);
                 }
@@ -836,7 +886,7 @@ impl PartModel {
         // Nothing is claimed yet.
         let none = &self.claimed;
         let n0 = self.templates[0].len().max(1) as f64;
-        let sc = |m: &PartMotion| score(&self.templates[0], m, mask, none) / n0;
+        let sc = |m: &PartMotion| score(&self.templates[0], m, mask, none, None) / n0;
         let from = |p: Point| PartMotion {
             angle_rad: last,
             pivot_now: p,
