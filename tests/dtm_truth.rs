@@ -467,9 +467,8 @@ fn dump() {
 /// straight stretches of the outline (the legs' and the torso's sides) must not slide
 /// along them (the slide correction, docs/DTM.md). Error of the reference vertices
 /// alive at the end against their reference position + the true displacement:
-/// measured mean 4.7 px, max 11.2 px (without the correction 8.1 / 24.0). What is left
-/// is mostly the slow vertical part (0.2 px/frame), which snapped contour positions
-/// cannot follow along the legs' sides.
+/// measured mean 0.35 px, max 0.35 px (the rigid snap; the slide correction alone left
+/// 4.7 / 11.2 px, docs/notes/dtm-history.md).
 #[test]
 fn translation_does_not_slide_vertices() {
     let motion = Motion::Translate {

@@ -631,7 +631,7 @@ fn articulated_perfect_tracking(
 /// hips) — on Dance above the real tracker's 0.901, so the transfer and the warp reach
 /// the target when the tracking is exact; on Wave below the tracker's 0.928: with the
 /// reference triangles kept, the triangles around a shoulder shear without bound as the
-/// arm rises, where the tracker re-triangulates (docs/RETARGET.md).
+/// arm rises, where the tracker re-triangulates (docs/notes/retarget-history.md).
 #[test]
 fn wave_and_dance_with_perfect_tracking() {
     for (name, motion, min) in [

@@ -68,7 +68,7 @@ fn median(v: &mut [f64]) -> f64 {
 /// A patch-measured vertex keeps its sub-pixel position while within this of its
 /// contour pixel's boundary point, pixels. 0 = off (snapped to the contour pixel): at
 /// 0.75 the translation clip gained 0.02 IoU but Wave lost 0.01 and fewer ids survived
-/// on rectilinear shapes (docs/DTM.md).
+/// on rectilinear shapes (docs/notes/dtm-history.md).
 const SUBPIXEL_MAX_PX: f64 = 0.0;
 
 /// The centroid correction of the predictions is fully trusted while the predicted
@@ -117,7 +117,7 @@ const PATCH_ITERATIONS: usize = 6;
 
 /// A limb's vertex on a curved stretch is re-anchored to the reference when its
 /// reference patch, moved rigidly, fits the current outline within this RMS, pixels
-/// (docs/DTM.md: 1.2 of 0.5–2 measured).
+/// (docs/notes/dtm-history.md: 1.2 of 0.5–2 measured).
 const ANCHOR_MAX_RMS_PX: f64 = 1.2;
 /// Rigid ICP iterations of the re-anchoring.
 const ANCHOR_ITERATIONS: usize = 8;

@@ -577,7 +577,7 @@ proptest! {
 
     /// The subject's DTM of a scaled and shifted copy is the scaled and shifted DTM
     /// (scales up to 1.6×; near 2× the error on this synthetic shape reaches ~3 px at
-    /// vertices next to pixel corners — see docs/RETARGET.md).
+    /// vertices next to pixel corners).
     #[test]
     fn scaled_copies_correspond(scale in 0.8f64..1.6, dx in -20.0f64..20.0, dy in -20.0f64..20.0) {
         let a = sil(&cross_mask(200, 200, 90.0, 80.0, 5.0));
