@@ -200,6 +200,19 @@ impl LinksConfig {
     }
 }
 
+/// The name prefixes of the threads a pipeline spawns for its source, stages and sinks.
+const SOURCE_THREAD: &str = "src-";
+const STAGE_THREAD: &str = "stage-";
+const SINK_THREAD: &str = "sink-";
+
+/// Whether a thread named `name` was spawned by a pipeline: its panics are caught and
+/// reported as its stage's error (a panic hook may stay quiet about them).
+pub fn is_pipeline_thread(name: &str) -> bool {
+    [SOURCE_THREAD, STAGE_THREAD, SINK_THREAD]
+        .iter()
+        .any(|p| name.starts_with(p))
+}
+
 /// The largest capacity a link may have, in items.
 pub const MAX_LINK_CAPACITY_FRAMES: usize = 1024;
 
@@ -510,7 +523,7 @@ fn spawn_source<T: Item + Clone>(
 ) -> std::io::Result<thread::JoinHandle<Timings>> {
     let name = name.to_string();
     thread::Builder::new()
-        .name(format!("src-{name}"))
+        .name(format!("{SOURCE_THREAD}{name}"))
         .spawn(move || {
             let mut t = Timings::default();
             let mut out = Output::new(&out_links);
@@ -540,7 +553,7 @@ fn spawn_stage<T: Item + Clone>(
 ) -> std::io::Result<thread::JoinHandle<Timings>> {
     let name = name.to_string();
     thread::Builder::new()
-        .name(format!("stage-{name}"))
+        .name(format!("{STAGE_THREAD}{name}"))
         .spawn(move || {
             let mut t = Timings::default();
             let mut out = Output::new(&out_links);
@@ -581,7 +594,7 @@ fn spawn_sink<T: Item + Clone>(
 ) -> std::io::Result<thread::JoinHandle<Timings>> {
     let name = name.to_string();
     thread::Builder::new()
-        .name(format!("sink-{name}"))
+        .name(format!("{SINK_THREAD}{name}"))
         .spawn(move || {
             let mut t = Timings::default();
             let mut lat: Vec<(u64, f64)> = Vec::new();
