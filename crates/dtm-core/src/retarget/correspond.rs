@@ -388,7 +388,62 @@ pub(crate) fn correspond_full(
     subject: &Silhouette,
     cfg: &RetargetConfig,
 ) -> Result<Correspondence, RetargetError> {
-    // --- Inputs.
+    let tris = reference_triangles(reference)?;
+    let pc = curve_of(performer, "performer")?;
+    let sc = curve_of(subject, "subject")?;
+    let (size_p, size_s) = sizes_of((&pc, performer), (&sc, subject), cfg.size_measure);
+    let k = size_s / size_p;
+    let al = align(&pc, &sc, cfg);
+    let boundary_offset = boundary_offset_of(reference, &pc);
+    let mut out_arcs = vertex_arcs(reference, &pc, &sc, &al, boundary_offset);
+    let mut pos: Vec<Point> = out_arcs
+        .iter()
+        .map(|&a| sc.point(a, boundary_offset))
+        .collect();
+
+    // Flipped / degenerate triangles: slide vertices along the contour.
+    let expected: Vec<f64> = tris
+        .iter()
+        .map(|t| {
+            let p = t.map(|i| reference.vertices[i].pos);
+            k * k * cross(&p[0], &p[1], &p[2])
+        })
+        .collect();
+    let movable = vec![true; reference.vertices.len()];
+    let rep = Repair {
+        curve: &sc,
+        offset: boundary_offset,
+        tris: &tris,
+        expected: &expected,
+        min_ratio: cfg.min_area_ratio,
+    };
+    let bad = rep.run(&mut out_arcs, &mut pos, &movable, cfg.repair_rounds);
+
+    let warnings = warnings_of(reference, (performer, subject), cfg, &al, &bad, k);
+    let mut dtm = SubjectDtm {
+        positions: BTreeMap::new(),
+        triangles: reference.triangles.iter().map(|t| t.v).collect(),
+        warnings,
+        contour_arc: BTreeMap::new(),
+        size_ratio: k,
+        shape_distance: al.shape_distance,
+        boundary_offset_px: boundary_offset,
+        bad_triangles: bad,
+    };
+    for (i, v) in reference.vertices.iter().enumerate() {
+        dtm.positions.insert(v.id, pos[i]);
+        dtm.contour_arc.insert(v.id, sc.wrap(out_arcs[i]));
+    }
+    Ok(Correspondence {
+        dtm,
+        subject: sc,
+        performer_size: size_p,
+    })
+}
+
+/// The reference DTM's triangles as vertex indices; an error for an empty DTM, a
+/// non-finite vertex or a triangle naming a missing vertex.
+fn reference_triangles(reference: &DtmFrame) -> Result<Vec<[usize; 3]>, RetargetError> {
     let m = reference.vertices.len();
     if m < 3 || reference.triangles.is_empty() {
         return Err(RetargetError::EmptyDtm {
@@ -411,20 +466,34 @@ pub(crate) fn correspond_full(
         }
         tris.push(k);
     }
-    let pc = curve_of(performer, "performer")?;
-    let sc = curve_of(subject, "subject")?;
-    let (size_p, size_s) = sizes_of((&pc, performer), (&sc, subject), cfg.size_measure);
-    let k = size_s / size_p;
+    Ok(tris)
+}
 
-    // --- Alignment of the two contours.
+/// The two contours aligned: the performer's arc → the subject's, how far apart the
+/// aligned, normalised contours are, and the scales the refinement needs.
+struct Alignment {
+    amap: ArcMap,
+    shape_distance: f64,
+    /// The subject's sample spacing along its contour, pixels.
+    step_s: f64,
+    /// Half-windows of the tangent estimates (performer, subject), pixels.
+    hp: f64,
+    hs: f64,
+    /// Weight of the tangent term.
+    wt: f64,
+}
+
+/// The order-preserving alignment of the two contours: cyclic DTW in a band, the
+/// cyclic start searched around two anchors.
+fn align(pc: &Curve, sc: &Curve, cfg: &RetargetConfig) -> Alignment {
     let n = cfg
         .samples
         .clamp(32, 2048)
         .min(pc.len().max(sc.len()).max(32) * 2);
     let hp = (cfg.tangent_window_frac_height * pc.height).max(1.0);
     let hs = (cfg.tangent_window_frac_height * sc.height).max(1.0);
-    let fp = features(&pc, n, hp);
-    let fs = features(&sc, n, hs);
+    let fp = features(pc, n, hp);
+    let fs = features(sc, n, hs);
     let wt = cfg.tangent_equiv_frac_height * cfg.tangent_equiv_frac_height;
     let mut cost_m = vec![0f32; n * n];
     for i in 0..n {
@@ -463,9 +532,19 @@ pub(crate) fn correspond_full(
         .map(|&(i, j)| (fp.q[i] - fs.q[(j + offset) % n]).norm())
         .sum::<f64>()
         / path.len().max(1) as f64;
-    let amap = ArcMap::new(&path, n, offset, fp.step, fs.step);
+    Alignment {
+        amap: ArcMap::new(&path, n, offset, fp.step, fs.step),
+        shape_distance,
+        step_s: fs.step,
+        hp,
+        hs,
+        wt,
+    }
+}
 
-    // --- Boundary offset of the performer's vertices.
+/// The median outward offset of the performer's vertices from its contour pixels,
+/// within ±2 px.
+fn boundary_offset_of(reference: &DtmFrame, pc: &Curve) -> f64 {
     let mut offs: Vec<f64> = reference
         .vertices
         .iter()
@@ -475,9 +554,20 @@ pub(crate) fn correspond_full(
         })
         .filter(|o| o.is_finite())
         .collect();
-    let boundary_offset = median(&mut offs).clamp(-2.0, 2.0);
+    median(&mut offs).clamp(-2.0, 2.0)
+}
 
-    // --- Each vertex: performer arc → subject arc (DP), refined locally.
+/// Each vertex's arc on the subject's contour: its performer arc carried by the
+/// alignment, refined locally, then made strictly increasing along the ring
+/// (cyclically, from vertex 0).
+fn vertex_arcs(
+    reference: &DtmFrame,
+    pc: &Curve,
+    sc: &Curve,
+    al: &Alignment,
+    boundary_offset: f64,
+) -> Vec<f64> {
+    let m = reference.vertices.len();
     let mut dp_arcs = Vec::with_capacity(m);
     let mut arcs = Vec::with_capacity(m);
     for v in &reference.vertices {
@@ -490,17 +580,17 @@ pub(crate) fn correspond_full(
         }
         let sp = pc.cum[bi.1];
         let qv = (pc.pts[bi.1] - pc.centroid) / pc.height;
-        let tv = pc.tangent(sp, hp);
-        let guess = amap.map(sp);
+        let tv = pc.tangent(sp, al.hp);
+        let guess = al.amap.map(sp);
         dp_arcs.push(guess);
         // Local refinement within a few sample spacings.
-        let w = REFINE_SAMPLES * fs.step;
+        let w = REFINE_SAMPLES * al.step_s;
         let steps = ((2.0 * w / 0.25).ceil() as usize).clamp(4, 4096);
         let mut br = (f64::INFINITY, guess);
         for s in 0..=steps {
             let a = guess - w + 2.0 * w * s as f64 / steps as f64;
             let q = (sc.at(a) - sc.centroid) / sc.height;
-            let c = cost(&qv, &tv, &q, &sc.tangent(a, hs), REFINE_TANGENT * wt)
+            let c = cost(&qv, &tv, &q, &sc.tangent(a, al.hs), REFINE_TANGENT * al.wt)
                 + 1e-9 * (a - guess).abs();
             if c < br.0 {
                 br = (c, a);
@@ -508,7 +598,6 @@ pub(crate) fn correspond_full(
         }
         arcs.push(br.1);
     }
-    // Strictly increasing along the ring (cyclically), starting from vertex 0.
     let total = sc.total;
     let gap = (0.25f64).min(total / (4.0 * m as f64));
     let a0 = sc.wrap(arcs[0]);
@@ -524,40 +613,25 @@ pub(crate) fn correspond_full(
         }
         out_arcs[i] = a;
     }
-    let mut pos: Vec<Point> = out_arcs
-        .iter()
-        .map(|&a| sc.point(a, boundary_offset))
-        .collect();
+    out_arcs
+}
 
-    // --- Flipped / degenerate triangles: slide vertices along the contour.
-    let expected: Vec<f64> = tris
-        .iter()
-        .map(|t| {
-            let p = [
-                reference.vertices[t[0]].pos,
-                reference.vertices[t[1]].pos,
-                reference.vertices[t[2]].pos,
-            ];
-            k * k * cross(&p[0], &p[1], &p[2])
-        })
-        .collect();
-    let movable = vec![true; m];
-    let rep = Repair {
-        curve: &sc,
-        offset: boundary_offset,
-        tris: &tris,
-        expected: &expected,
-        min_ratio: cfg.min_area_ratio,
-    };
-    let bad = rep.run(&mut out_arcs, &mut pos, &movable, cfg.repair_rounds);
-
-    // --- Warnings.
+/// The correspondence's warnings: shapes too different, triangles left bad, an extreme
+/// size ratio `k`, a silhouette touching its image's border.
+fn warnings_of(
+    reference: &DtmFrame,
+    (performer, subject): (&Silhouette, &Silhouette),
+    cfg: &RetargetConfig,
+    al: &Alignment,
+    bad: &[usize],
+    k: f64,
+) -> Vec<String> {
     let mut warnings = Vec::new();
-    if shape_distance > cfg.max_shape_distance_frac_height {
+    if al.shape_distance > cfg.max_shape_distance_frac_height {
         warnings.push(format!(
             "correspondence: the subject's outline differs from the performer's by {:.3} body heights on average \
              (limit retarget.max_shape_distance_frac_height = {:.3}); the two poses may be too different",
-            shape_distance, cfg.max_shape_distance_frac_height
+            al.shape_distance, cfg.max_shape_distance_frac_height
         ));
     }
     if !bad.is_empty() {
@@ -570,7 +644,7 @@ pub(crate) fn correspond_full(
             "correspondence: {} of {} subject triangle(s) stay flipped or degenerate after repair (vertex ids {}{}); \
              the shapes are too different there",
             bad.len(),
-            tris.len(),
+            reference.triangles.len(),
             list.join(", "),
             if bad.len() > 8 { ", …" } else { "" }
         ));
@@ -591,26 +665,7 @@ pub(crate) fn correspond_full(
             ));
         }
     }
-
-    let mut dtm = SubjectDtm {
-        positions: BTreeMap::new(),
-        triangles: reference.triangles.iter().map(|t| t.v).collect(),
-        warnings,
-        contour_arc: BTreeMap::new(),
-        size_ratio: k,
-        shape_distance,
-        boundary_offset_px: boundary_offset,
-        bad_triangles: bad,
-    };
-    for (i, v) in reference.vertices.iter().enumerate() {
-        dtm.positions.insert(v.id, pos[i]);
-        dtm.contour_arc.insert(v.id, sc.wrap(out_arcs[i]));
-    }
-    Ok(Correspondence {
-        dtm,
-        subject: sc,
-        performer_size: size_p,
-    })
+    warnings
 }
 
 /// Repair of flipped / degenerate triangles whose vertices lie on a contour, in ring
