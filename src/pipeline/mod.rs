@@ -619,49 +619,8 @@ pub fn build_with(
     if !clashes.is_empty() {
         return Err(BuildError::Clash(clashes));
     }
-    let live = spec.source.is_live();
-    let subject = match &spec.subject {
-        Some(sub)
-            if spec
-                .stages
-                .iter()
-                .any(|s| matches!(s.kind, StageKind::Retarget | StageKind::Warp)) =>
-        {
-            let s = load_subject(
-                std::path::Path::new(&sub.image),
-                sub.mask.as_deref().map(std::path::Path::new),
-                &cfg.silhouette,
-            )
-            .map_err(BuildError::Subject)?;
-            for w in &s.warnings {
-                ::log::warn!("{w}");
-            }
-            Some(Arc::new(s))
-        }
-        _ => None,
-    };
-    let plate = match spec.subject.as_ref().and_then(|s| s.background.as_ref()) {
-        Some(path) => {
-            let img = image::open(path)
-                .map_err(|source| BuildError::Background {
-                    path: path.clone(),
-                    source,
-                })?
-                .into_rgb8();
-            Some(match subject.as_ref().map(|s| s.image.dimensions()) {
-                Some((w, h)) if img.dimensions() != (w, h) => {
-                    ::log::warn!(
-                    "{path}: the background is {}×{} but the still is {w}×{h}; it is scaled to cover the still (aspect kept, centred)",
-                        img.width(),
-                        img.height()
-                    );
-                    crate::warp::cover(&img, w, h)
-                }
-                _ => img,
-            })
-        }
-        None => None,
-    };
+    let subject = subject_of(spec, cfg)?;
+    let plate = plate_of(spec, subject.as_deref())?;
     let output_size = spec
         .stages
         .iter()
@@ -670,26 +629,125 @@ pub fn build_with(
         .flatten();
     // Outputs that are devices are opened before the source, so that a camera is not
     // started for nothing.
-    let mut vcams = Vec::new();
-    for s in spec
-        .sinks
+    let vcams = open_virtual_cameras(spec, cfg, output_size)?;
+    let source = open_source(spec, cfg, opts.source)?;
+    let info = source.info().clone();
+    let controls = Controls::new(cfg);
+    let mut built = BuildInfo {
+        stream: info.clone(),
+        track: Arc::default(),
+        skipped: source.skipped_counter(),
+        resized: source.resized_counter(),
+        controls: controls.clone(),
+        preview: None,
+        output_size,
+    };
+    let aids = StageAids {
+        slow: opts
+            .slow_stage
+            .or_else(|| stage_aid_from_env("DTM_TEST_SLOW_STAGE")),
+        failing: opts
+            .fail_stage
+            .or_else(|| stage_aid_from_env("DTM_TEST_FAIL_STAGE")),
+    };
+    let mut p = Pipeline::new("decode", Box::new(source));
+    let default_link = if spec.source.is_live() {
+        cfg.live.link()
+    } else {
+        cfg.links.spec()
+    };
+    for st in &spec.stages {
+        let stage = stage_of(st.kind, cfg, &controls, &built, (&subject, &plate));
+        let stage = aids.wrap(st.kind.name(), stage);
+        p.stage(st.kind.name(), stage, st.link.unwrap_or(default_link));
+    }
+    add_sinks(&mut p, spec, cfg, (&info, default_link), vcams, &mut built)?;
+    Ok((p, built))
+}
+
+/// The subject still, loaded when a retarget or warp stage needs it (its warnings
+/// logged).
+fn subject_of(spec: &PipelineSpec, cfg: &Config) -> Result<Option<Arc<Subject>>, BuildError> {
+    let needed = spec
+        .stages
+        .iter()
+        .any(|s| matches!(s.kind, StageKind::Retarget | StageKind::Warp));
+    let Some(sub) = spec.subject.as_ref().filter(|_| needed) else {
+        return Ok(None);
+    };
+    let s = load_subject(
+        std::path::Path::new(&sub.image),
+        sub.mask.as_deref().map(std::path::Path::new),
+        &cfg.silhouette,
+    )
+    .map_err(BuildError::Subject)?;
+    for w in &s.warnings {
+        ::log::warn!("{w}");
+    }
+    Ok(Some(Arc::new(s)))
+}
+
+/// The `--background` plate, scaled to cover the still when its size differs (with a
+/// warning).
+fn plate_of(
+    spec: &PipelineSpec,
+    subject: Option<&Subject>,
+) -> Result<Option<RgbImage>, BuildError> {
+    let Some(path) = spec.subject.as_ref().and_then(|s| s.background.as_ref()) else {
+        return Ok(None);
+    };
+    let img = image::open(path)
+        .map_err(|source| BuildError::Background {
+            path: path.clone(),
+            source,
+        })?
+        .into_rgb8();
+    Ok(Some(match subject.map(|s| s.image.dimensions()) {
+        Some((w, h)) if img.dimensions() != (w, h) => {
+            ::log::warn!(
+                "{path}: the background is {}×{} but the still is {w}×{h}; it is scaled to cover the still (aspect kept, centred)",
+                img.width(),
+                img.height()
+            );
+            crate::warp::cover(&img, w, h)
+        }
+        _ => img,
+    }))
+}
+
+/// The virtual cameras of the spec's sinks, opened at the output size, in sink order.
+fn open_virtual_cameras(
+    spec: &PipelineSpec,
+    cfg: &Config,
+    output_size: Option<(u32, u32)>,
+) -> Result<Vec<crate::camera::VirtualCamera>, BuildError> {
+    let (w, h) = output_size.unwrap_or((640, 480));
+    spec.sinks
         .iter()
         .filter(|s| s.target == SinkTarget::VirtualCamera)
-    {
-        let (w, h) = output_size.unwrap_or((640, 480));
-        let cam = crate::camera::VirtualCamera::open(
-            std::path::Path::new(&s.path),
-            cfg.live.virtual_camera_format,
-            w,
-            h,
-        )
-        .map_err(|e| BuildError::Sink {
-            sink: s.path.clone(),
-            source: MediaError::Camera(e),
-        })?;
-        vcams.push(Some(cam));
-    }
-    let source = match (opts.source, &spec.source.device) {
+        .map(|s| {
+            crate::camera::VirtualCamera::open(
+                std::path::Path::new(&s.path),
+                cfg.live.virtual_camera_format,
+                w,
+                h,
+            )
+            .map_err(|e| BuildError::Sink {
+                sink: s.path.clone(),
+                source: MediaError::Camera(e),
+            })
+        })
+        .collect()
+}
+
+/// The frame source: the one given (a fake camera in tests), the spec's camera or its
+/// file.
+fn open_source(
+    spec: &PipelineSpec,
+    cfg: &Config,
+    given: Option<Box<dyn media::FrameSource>>,
+) -> Result<FileSource, BuildError> {
+    Ok(match (given, &spec.source.device) {
         (Some(src), _) => FileSource::from_source(src),
         (None, Some(dev)) => FileSource::from_source(
             crate::camera::open_live_source(
@@ -704,115 +762,114 @@ pub fn build_with(
         (None, None) => {
             FileSource::open(&spec.source.path, &cfg.input).map_err(BuildError::Source)?
         }
-    };
-    let info = source.info().clone();
-    let controls = Controls::new(cfg);
-    let mut built = BuildInfo {
-        stream: info.clone(),
-        track: Arc::default(),
-        skipped: source.skipped_counter(),
-        resized: source.resized_counter(),
-        controls: controls.clone(),
-        preview: None,
-        output_size,
-    };
-    let slow = opts
-        .slow_stage
-        .or_else(|| stage_aid_from_env("DTM_TEST_SLOW_STAGE"));
-    let failing = opts
-        .fail_stage
-        .or_else(|| stage_aid_from_env("DTM_TEST_FAIL_STAGE"));
-    let mut p = Pipeline::new("decode", Box::new(source));
-    let default_link = if live {
-        cfg.live.link()
-    } else {
-        cfg.links.spec()
-    };
-    for st in &spec.stages {
-        let link = st.link.unwrap_or(default_link);
-        let stage: Box<dyn crate::runtime::Stage<Frame>> = match st.kind {
-            StageKind::Background => Box::new(
-                BackgroundStage::new(&cfg.background, &cfg.silhouette)
+    })
+}
+
+/// One processing stage of `kind`, on the run's controls.
+fn stage_of(
+    kind: StageKind,
+    cfg: &Config,
+    controls: &Arc<Controls>,
+    built: &BuildInfo,
+    (subject, plate): (&Option<Arc<Subject>>, &Option<RgbImage>),
+) -> Box<dyn crate::runtime::Stage<Frame>> {
+    match kind {
+        StageKind::Background => Box::new(
+            BackgroundStage::new(&cfg.background, &cfg.silhouette).with_controls(controls.watch()),
+        ),
+        StageKind::Dtm => Box::new(
+            DtmStage::new(&cfg.dtm)
+                .with_controls(controls.watch())
+                .with_counts(built.track.clone()),
+        ),
+        StageKind::Retarget => {
+            let sub = subject.clone().expect("checked: a subject");
+            Box::new(RetargetStage::new(&cfg.retarget, sub).with_controls(controls.watch()))
+        }
+        StageKind::Warp => {
+            let sub = subject.clone().expect("checked: a subject");
+            Box::new(
+                WarpStage::new(&cfg.warp, &cfg.output, sub, plate.clone())
                     .with_controls(controls.watch()),
-            ),
-            StageKind::Dtm => Box::new(
-                DtmStage::new(&cfg.dtm)
-                    .with_controls(controls.watch())
-                    .with_counts(built.track.clone()),
-            ),
-            StageKind::Retarget => {
-                let sub = subject.clone().expect("checked: a subject");
-                Box::new(RetargetStage::new(&cfg.retarget, sub).with_controls(controls.watch()))
-            }
-            StageKind::Warp => {
-                let sub = subject.clone().expect("checked: a subject");
-                Box::new(
-                    WarpStage::new(&cfg.warp, &cfg.output, sub, plate.clone())
-                        .with_controls(controls.watch()),
-                )
-            }
-        };
-        let stage = match &slow {
-            Some((name, ms)) if name == st.kind.name() => {
-                Box::new(stages::SlowStage::new(stage, *ms))
-                    as Box<dyn crate::runtime::Stage<Frame>>
-            }
-            _ => stage,
-        };
-        let stage = match &failing {
-            Some((name, n)) if name == st.kind.name() => {
-                Box::new(stages::FailingStage::new(stage, *n))
-                    as Box<dyn crate::runtime::Stage<Frame>>
-            }
-            _ => stage,
-        };
-        p.stage(st.kind.name(), stage, link);
+            )
+        }
     }
+}
+
+/// The test aids that slow a stage down or make it fail (`BuildOptions`).
+struct StageAids {
+    slow: Option<(String, u64)>,
+    failing: Option<(String, u64)>,
+}
+
+impl StageAids {
+    /// `stage`, wrapped by the aids that name it.
+    fn wrap(
+        &self,
+        name: &str,
+        stage: Box<dyn crate::runtime::Stage<Frame>>,
+    ) -> Box<dyn crate::runtime::Stage<Frame>> {
+        let stage = match &self.slow {
+            Some((n, ms)) if n == name => Box::new(stages::SlowStage::new(stage, *ms)) as _,
+            _ => stage,
+        };
+        match &self.failing {
+            Some((n, k)) if n == name => Box::new(stages::FailingStage::new(stage, *k)) as _,
+            _ => stage,
+        }
+    }
+}
+
+/// The spec's sinks: the window, the virtual cameras (opened before), the DTM log and
+/// the file writers (a live recording on its own, longer link).
+fn add_sinks(
+    p: &mut Pipeline<Frame>,
+    spec: &PipelineSpec,
+    cfg: &Config,
+    (info, default_link): (&media::StreamInfo, LinkSpec),
+    vcams: Vec<crate::camera::VirtualCamera>,
+    built: &mut BuildInfo,
+) -> Result<(), BuildError> {
+    let live = spec.source.is_live();
     let mut used = std::collections::HashMap::<&str, u32>::new();
     let mut vcams = vcams.into_iter();
     for s in &spec.sinks {
+        let link = s.link.unwrap_or(default_link);
         match s.target {
             SinkTarget::Window => {
                 let slot = PreviewSlot::new();
                 built.preview = Some(slot.clone());
-                p.sink(
-                    "window",
-                    Box::new(WindowSink::new(slot)),
-                    s.link.unwrap_or(default_link),
-                );
+                p.sink("window", Box::new(WindowSink::new(slot)), link);
                 continue;
             }
             SinkTarget::VirtualCamera => {
-                let cam = vcams.next().flatten().expect("opened above");
+                let cam = vcams.next().expect("opened above");
                 p.sink(
                     "virtual_camera",
                     Box::new(VirtualCameraSink::new(cam)),
-                    s.link.unwrap_or(default_link),
+                    link,
                 );
                 continue;
             }
             SinkTarget::File => {}
         }
-        // A live recording has its own, longer link: it drops only when the encoder
-        // falls behind for a while.
+        // A live recording drops only when the encoder falls behind for a while.
         let file_link = s.link.unwrap_or(if live {
             cfg.live.recording_link()
         } else {
             default_link
         });
+        let sink_error = |source| BuildError::Sink {
+            sink: s.path.clone(),
+            source,
+        };
         if s.content == SinkContent::DtmLog {
-            let sink = DtmLogSink::create(&s.path).map_err(|source| BuildError::Sink {
-                sink: s.path.clone(),
-                source,
-            })?;
+            let sink = DtmLogSink::create(&s.path).map_err(sink_error)?;
             p.sink(s.content.name(), Box::new(sink), file_link);
             continue;
         }
         let writer = media::open_writer(&s.path, &cfg.encoder, info.frame_rate, info.time_base)
-            .map_err(|source| BuildError::Sink {
-                sink: s.path.clone(),
-                source,
-            })?;
+            .map_err(sink_error)?;
         let base = s.content.name();
         let n = used.entry(base).or_insert(0);
         *n += 1;
@@ -828,7 +885,7 @@ pub fn build_with(
             file_link,
         );
     }
-    Ok((p, built))
+    Ok(())
 }
 
 /// The pipeline of `dtm-retarget analyze`.
