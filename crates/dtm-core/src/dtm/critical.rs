@@ -170,7 +170,22 @@ pub fn critical_points_into(
         return;
     }
 
-    // 1. Polar decomposition around the centroid.
+    polar_decomposition(contour, s);
+    pseudo_critical(contour, cfg, s, out);
+    decimate(cfg, s, out);
+    refine(contour, cfg, s, out);
+    final_critical_values(out);
+    // Step 5: positions on the silhouette's outer edge.
+    if cfg.boundary_offset_px != 0.0 {
+        for c in out.pseudo.iter_mut() {
+            c.pos = boundary_point(contour, c.contour_index, cfg.boundary_offset_px);
+        }
+    }
+}
+
+/// Step 1: ρ(i) and the periodic θ(i+1) − θ(i) around the centroid, into `s`.
+fn polar_decomposition(contour: &[[i32; 2]], s: &mut CriticalScratch) {
+    let n = contour.len();
     let g = centroid(contour);
     s.rho.clear();
     s.dtheta.clear();
@@ -189,8 +204,18 @@ pub fn critical_points_into(
         s.dtheta.push(d); // θ(i+1) − θ(i), periodic even though θ is unwrapped
         prev_angle = next_angle;
     }
+}
 
-    // 2. Smoothing, extrema.
+/// Step 2: ρ and θ smoothed; their extrema are the pseudo critical points (three
+/// evenly spaced points for a shape without enough of them, a disc).
+fn pseudo_critical(
+    contour: &[[i32; 2]],
+    cfg: &DtmConfig,
+    s: &mut CriticalScratch,
+    out: &mut CriticalPoints,
+) {
+    let n = contour.len();
+    let at = |i: usize| pt(contour[i][0] as f64, contour[i][1] as f64);
     build_kernel(cfg.smoothing_sigma_px, n, &mut s.kernel);
     smooth_circular(&mut s.rho, &s.kernel, &mut s.tmp);
     smooth_circular(&mut s.dtheta, &s.kernel, &mut s.tmp);
@@ -202,15 +227,12 @@ pub fn critical_points_into(
     }
     mark_extrema(&s.diff, 1e-9, &mut s.flag);
     mark_extrema(&s.dtheta, 1e-12, &mut s.flag);
-    let mut count = s.flag.iter().filter(|&&f| f).count();
-    if count < 3 {
+    if s.flag.iter().filter(|&&f| f).count() < 3 {
         // A shape without enough extrema (a disc): add evenly spaced points.
         for k in 0..3 {
             s.flag[k * n / 3] = true;
         }
-        count = s.flag.iter().filter(|&&f| f).count();
     }
-    let _ = count;
     for i in 0..n {
         if s.flag[i] {
             out.pseudo.push(Candidate {
@@ -220,8 +242,10 @@ pub fn critical_points_into(
             });
         }
     }
+}
 
-    // 3. Decimation by critical value.
+/// Step 3: decimation by critical value; the survivors are critical.
+fn decimate(cfg: &DtmConfig, s: &mut CriticalScratch, out: &mut CriticalPoints) {
     s.pts.clear();
     s.pts.extend(out.pseudo.iter().map(|c| c.pos));
     s.thr.clear();
@@ -235,11 +259,19 @@ pub fn critical_points_into(
             out.critical.push(k);
         }
     }
+}
 
-    // 4. Refinement: a span of the contour between two consecutive critical points
-    //    whose farthest point forms a triangle above the threshold with them gets that
-    //    point as a critical point too (ρ/θ extrema miss the corners of smooth or
-    //    radially monotone features, e.g. a bent elbow or the top of the head).
+/// Step 4: a span of the contour between two consecutive critical points whose
+/// farthest point forms a triangle above the threshold with them gets that point as a
+/// critical point too (ρ/θ extrema miss the corners of smooth or radially monotone
+/// features, e.g. a bent elbow or the top of the head).
+fn refine(
+    contour: &[[i32; 2]],
+    cfg: &DtmConfig,
+    s: &mut CriticalScratch,
+    out: &mut CriticalPoints,
+) {
+    let at = |i: usize| pt(contour[i][0] as f64, contour[i][1] as f64);
     s.ring.clear();
     s.ring
         .extend(out.critical.iter().map(|&k| out.pseudo[k].contour_index));
@@ -309,7 +341,11 @@ pub fn critical_points_into(
             }
         }
     }
-    // Final critical values: the triangle with the neighbouring critical points.
+}
+
+/// The final critical values: each critical point's triangle with its neighbouring
+/// critical points.
+fn final_critical_values(out: &mut CriticalPoints) {
     let m = out.critical.len();
     if m >= 3 {
         for j in 0..m {
@@ -317,12 +353,6 @@ pub fn critical_points_into(
             let b = out.pseudo[out.critical[j]].pos;
             let c = out.pseudo[out.critical[(j + 1) % m]].pos;
             out.pseudo[out.critical[j]].critical_value = 0.5 * cross(&a, &b, &c).abs();
-        }
-    }
-    // 5. Positions on the silhouette's outer edge.
-    if cfg.boundary_offset_px != 0.0 {
-        for c in out.pseudo.iter_mut() {
-            c.pos = boundary_point(contour, c.contour_index, cfg.boundary_offset_px);
         }
     }
 }
