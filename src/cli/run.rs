@@ -73,38 +73,8 @@ pub(crate) fn execute_with(
     opts: &RunOpts,
     mut watcher: Option<ConfigWatcher>,
 ) -> Result<(), Failure> {
-    if let Some(dir) = opts.stats_json.as_deref().and_then(Path::parent) {
-        if !dir.as_os_str().is_empty() {
-            std::fs::create_dir_all(dir)
-                .with_context(|| format!("--stats-json: cannot create {}", dir.display()))
-                .map_err(Failure::usage)?;
-        }
-    }
-    let stats = opts
-        .stats_json
-        .iter()
-        .map(|p| dtm_retarget::media::Endpoint::new("--stats-json", p.to_string_lossy()));
-    let build = pipeline::BuildOptions {
-        extra_outputs: stats.collect(),
-        ..Default::default()
-    };
-    let (p, info) = pipeline::build_with(spec, cfg, build)?;
-    let mut preview = match &info.preview {
-        Some(slot) => {
-            let (w, h) = info.output_size.unwrap_or((640, 480));
-            Some(
-                Preview::open(
-                    &format!("dtm-retarget — {}", spec.source.name()),
-                    w,
-                    h,
-                    slot.clone(),
-                    info.controls.clone(),
-                )
-                .map_err(|e| Failure::Usage(e.into()))?,
-            )
-        }
-        None => None,
-    };
+    let (p, info) = build(spec, cfg, opts)?;
+    let mut preview = open_preview(spec, &info)?;
     let reload = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let signals = spec
         .source
@@ -119,28 +89,7 @@ pub(crate) fn execute_with(
         // A second handler cannot be installed (tests call several commands); ignore that.
         let _ = ctrlc::set_handler(move || stop.stop());
     }
-    let bar = (!opts.quiet && std::io::stderr().is_terminal()).then(|| {
-        let b = indicatif::ProgressBar::new(0);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{spinner} {pos}/{len} frames, {fps} fps, {elapsed} elapsed, ETA {eta} {wide_bar}",
-            )
-            .map(|s| {
-                s.with_key(
-                    "fps",
-                    |st: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
-                        let _ = write!(w, "{:.0}", st.per_sec());
-                    },
-                )
-            })
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        b.enable_steady_tick(Duration::from_millis(200));
-        if let Ok(mut g) = BAR.lock() {
-            *g = Some(b.clone());
-        }
-        b
-    });
+    let bar = (!opts.quiet && std::io::stderr().is_terminal()).then(progress_bar);
     let controls = info.controls.clone();
     let (report, err) = p.run_report(&stop, |pr| {
         if let Some(b) = &bar {
@@ -179,6 +128,94 @@ pub(crate) fn execute_with(
         .any(|s| s.kind == pipeline::StageKind::Dtm)
         .then(|| info.track.snapshot());
     write_stats(&report, dtm, opts).map_err(Failure::Runtime)?;
+    report_end(spec, &info, &report, opts, err.is_none(), stop.is_stopped());
+    match err {
+        Some(e) => Err(Failure::Runtime(e.into())),
+        None => Ok(()),
+    }
+}
+
+/// The pipeline of `spec`, with `--stats-json` checked among its outputs (its folder
+/// created first).
+fn build(
+    spec: &PipelineSpec,
+    cfg: &Config,
+    opts: &RunOpts,
+) -> Result<
+    (
+        dtm_retarget::runtime::Pipeline<pipeline::Frame>,
+        pipeline::BuildInfo,
+    ),
+    Failure,
+> {
+    if let Some(dir) = opts.stats_json.as_deref().and_then(Path::parent) {
+        if !dir.as_os_str().is_empty() {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("--stats-json: cannot create {}", dir.display()))
+                .map_err(Failure::usage)?;
+        }
+    }
+    let stats = opts
+        .stats_json
+        .iter()
+        .map(|p| dtm_retarget::media::Endpoint::new("--stats-json", p.to_string_lossy()));
+    let build = pipeline::BuildOptions {
+        extra_outputs: stats.collect(),
+        ..Default::default()
+    };
+    Ok(pipeline::build_with(spec, cfg, build)?)
+}
+
+/// The preview window, when the pipeline has a window sink.
+fn open_preview(
+    spec: &PipelineSpec,
+    info: &pipeline::BuildInfo,
+) -> Result<Option<Preview>, Failure> {
+    let Some(slot) = &info.preview else {
+        return Ok(None);
+    };
+    let (w, h) = info.output_size.unwrap_or((640, 480));
+    let title = format!("dtm-retarget — {}", spec.source.name());
+    Preview::open(&title, w, h, slot.clone(), info.controls.clone())
+        .map(Some)
+        .map_err(Failure::usage)
+}
+
+/// The progress bar (frames, integer fps, elapsed time, ETA), registered so that
+/// warnings print above it.
+fn progress_bar() -> indicatif::ProgressBar {
+    let b = indicatif::ProgressBar::new(0);
+    b.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} {pos}/{len} frames, {fps} fps, {elapsed} elapsed, ETA {eta} {wide_bar}",
+        )
+        .map(|s| {
+            s.with_key(
+                "fps",
+                |st: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+                    let _ = write!(w, "{:.0}", st.per_sec());
+                },
+            )
+        })
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    b.enable_steady_tick(Duration::from_millis(200));
+    if let Ok(mut g) = BAR.lock() {
+        *g = Some(b.clone());
+    }
+    b
+}
+
+/// The lines after a run: skipped packets, a frame size that changed, the summary
+/// line (when the run succeeded), an interruption.
+fn report_end(
+    spec: &PipelineSpec,
+    info: &pipeline::BuildInfo,
+    report: &RunReport,
+    opts: &RunOpts,
+    succeeded: bool,
+    interrupted: bool,
+) {
     let skipped = info.skipped.load(std::sync::atomic::Ordering::Relaxed);
     if skipped > 0 {
         eprintln!(
@@ -196,18 +233,14 @@ pub(crate) fn execute_with(
             info.stream.height
         );
     }
-    if err.is_none() && !opts.quiet {
-        eprintln!("{}", summary(spec, &info, &report));
+    if succeeded && !opts.quiet {
+        eprintln!("{}", summary(spec, info, report));
     }
-    if stop.is_stopped() && !opts.quiet {
+    if interrupted && !opts.quiet {
         eprintln!(
             "interrupted: stopped after {} frames; outputs finalised",
             report.frames
         );
-    }
-    match err {
-        Some(e) => Err(Failure::Runtime(e.into())),
-        None => Ok(()),
     }
 }
 

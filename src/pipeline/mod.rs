@@ -411,6 +411,16 @@ impl PipelineSpec {
 
     fn check_keys(&self) -> Vec<ConfigIssue> {
         let mut v = Vec::new();
+        self.check_source(&mut v);
+        self.check_stages(&mut v);
+        for (i, s) in self.sinks.iter().enumerate() {
+            self.check_sink(i, s, &mut v);
+        }
+        v
+    }
+
+    /// `source`: a path or a device, not both; realtime and loop only for a device.
+    fn check_source(&self, v: &mut Vec<ConfigIssue>) {
         match (&self.source.device, self.source.path.trim().is_empty()) {
             (None, true) => v.push(issue(
                 "source.path",
@@ -436,6 +446,11 @@ impl PipelineSpec {
                 "source.realtime and source.loop only with source.device",
             ));
         }
+    }
+
+    /// One window at most, a subject for the retarget and warp stages, the stages in
+    /// order with what each needs before it, and their links.
+    fn check_stages(&self, v: &mut Vec<ConfigIssue>) {
         let windows = self
             .sinks
             .iter()
@@ -480,76 +495,77 @@ impl PipelineSpec {
                 ));
             }
         }
-        for (i, s) in self.sinks.iter().enumerate() {
-            if let Some(need) = s.content.needs() {
-                if !self.stages.iter().any(|st| st.kind == need) {
-                    v.push(issue(
-                        &format!("sinks[{i}].content"),
-                        s.content.name(),
-                        &format!("a pipeline with the `{}` stage", need.name()),
-                    ));
-                }
+        for (i, s) in self.stages.iter().enumerate() {
+            for link in s.link.iter() {
+                link_issues(link, &format!("stages[{i}].link"), v);
             }
-            let lower = s.path.to_ascii_lowercase();
-            if s.target != SinkTarget::File {
-                if s.content != SinkContent::Output {
-                    v.push(issue(
-                        &format!("sinks[{i}].content"),
-                        s.content.name(),
-                        "\"output\" for a window or virtual-camera sink",
-                    ));
-                }
-                if !self.source.is_live() {
-                    v.push(issue(
-                        &format!("sinks[{i}].target"),
-                        format!("{:?}", s.target).to_lowercase(),
-                        "a live pipeline (source.device) for a window or virtual camera",
-                    ));
-                }
-                if s.target == SinkTarget::VirtualCamera && s.path.trim().is_empty() {
-                    v.push(issue(
-                        &format!("sinks[{i}].path"),
-                        "\"\"",
-                        "the virtual camera's device, e.g. /dev/video10",
-                    ));
-                }
-            } else if s.content == SinkContent::DtmLog {
-                if !(lower.ends_with(".jsonl") || lower.ends_with(".json")) {
-                    v.push(issue(
-                        &format!("sinks[{i}].path"),
-                        &s.path,
-                        "a .jsonl file for the DTM log",
-                    ));
-                }
-            } else if lower.ends_with(".png") {
-                if media::Pattern::parse(&s.path).is_err() {
-                    v.push(issue(
-                        &format!("sinks[{i}].path"),
-                        &s.path,
-                        "a PNG pattern with a frame number, e.g. dir/%05d.png",
-                    ));
-                }
-            } else if !(lower.ends_with(".mp4")
-                || lower.ends_with(".mov")
-                || lower.ends_with(".m4v")
-                || lower.ends_with(".mkv"))
-            {
+        }
+    }
+
+    /// Sink `i`: its content's stage, its target and path, its link.
+    fn check_sink(&self, i: usize, s: &SinkSpec, v: &mut Vec<ConfigIssue>) {
+        if let Some(need) = s.content.needs() {
+            if !self.stages.iter().any(|st| st.kind == need) {
+                v.push(issue(
+                    &format!("sinks[{i}].content"),
+                    s.content.name(),
+                    &format!("a pipeline with the `{}` stage", need.name()),
+                ));
+            }
+        }
+        let lower = s.path.to_ascii_lowercase();
+        if s.target != SinkTarget::File {
+            if s.content != SinkContent::Output {
+                v.push(issue(
+                    &format!("sinks[{i}].content"),
+                    s.content.name(),
+                    "\"output\" for a window or virtual-camera sink",
+                ));
+            }
+            if !self.source.is_live() {
+                v.push(issue(
+                    &format!("sinks[{i}].target"),
+                    format!("{:?}", s.target).to_lowercase(),
+                    "a live pipeline (source.device) for a window or virtual camera",
+                ));
+            }
+            if s.target == SinkTarget::VirtualCamera && s.path.trim().is_empty() {
+                v.push(issue(
+                    &format!("sinks[{i}].path"),
+                    "\"\"",
+                    "the virtual camera's device, e.g. /dev/video10",
+                ));
+            }
+        } else if s.content == SinkContent::DtmLog {
+            if !(lower.ends_with(".jsonl") || lower.ends_with(".json")) {
                 v.push(issue(
                     &format!("sinks[{i}].path"),
                     &s.path,
-                    "a .mp4, .mov or .mkv file, or a PNG pattern",
+                    "a .jsonl file for the DTM log",
                 ));
             }
-            for link in s.link.iter() {
-                link_issues(link, &format!("sinks[{i}].link"), &mut v);
+        } else if lower.ends_with(".png") {
+            if media::Pattern::parse(&s.path).is_err() {
+                v.push(issue(
+                    &format!("sinks[{i}].path"),
+                    &s.path,
+                    "a PNG pattern with a frame number, e.g. dir/%05d.png",
+                ));
             }
+        } else if !(lower.ends_with(".mp4")
+            || lower.ends_with(".mov")
+            || lower.ends_with(".m4v")
+            || lower.ends_with(".mkv"))
+        {
+            v.push(issue(
+                &format!("sinks[{i}].path"),
+                &s.path,
+                "a .mp4, .mov or .mkv file, or a PNG pattern",
+            ));
         }
-        for (i, s) in self.stages.iter().enumerate() {
-            for link in s.link.iter() {
-                link_issues(link, &format!("stages[{i}].link"), &mut v);
-            }
+        for link in s.link.iter() {
+            link_issues(link, &format!("sinks[{i}].link"), v);
         }
-        v
     }
 }
 
