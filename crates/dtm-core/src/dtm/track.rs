@@ -1195,7 +1195,16 @@ impl DtmTracker {
         thr: f64,
         reacquire: bool,
     ) -> bool {
-        let m = self.ring.len();
+        self.decimate_with_candidates(contour, thr);
+        let changed = self.survivors_and_births(reacquire);
+        self.birth_missed_features(contour, thr, reacquire) || changed
+    }
+
+    /// The tracked vertices and the unclaimed critical points, in contour order, through
+    /// one decimation: first only the new candidates can go (a candidate next to a
+    /// tracked vertex is the same feature, not a new one), then everything, with
+    /// hysteresis (births above `birth_factor × thr`, deaths below `death_factor × thr`).
+    fn decimate_with_candidates(&mut self, contour: &[[i32; 2]], thr: f64) {
         self.entries.clear();
         for (i, v) in self.ring.iter().enumerate() {
             if v.alive {
@@ -1221,8 +1230,6 @@ impl DtmTracker {
                 self.dthr.push(self.cfg.birth_factor * thr);
             }
         }
-        // Phase 1: only the new candidates can go (a candidate next to a tracked vertex
-        // is the same feature, not a new one); phase 2: everything, with hysteresis.
         let death = (self.cfg.death_factor * thr).max(1e-12);
         for (t, e) in self.dthr.iter_mut().zip(&self.entries) {
             if e.2 {
@@ -1252,11 +1259,17 @@ impl DtmTracker {
         }
         self.dec
             .resume(&self.dpts, &self.dthr, self.cfg.max_vertices.max(3));
+    }
+
+    /// `new_ring` (and `remap`) from the decimation's survivors: tracked vertices that
+    /// stay, candidates that are born; the others die. Whether anything was born or died.
+    fn survivors_and_births(&mut self, reacquire: bool) -> bool {
         let mut changed = false;
         self.remap.clear();
-        self.remap.resize(m, NONE);
+        self.remap.resize(self.ring.len(), NONE);
         self.new_ring.clear();
-        for (e, &(cidx, k, old)) in self.entries.iter().enumerate() {
+        for e in 0..self.entries.len() {
+            let (cidx, k, old) = self.entries[e];
             let alive = self.dec.alive.get(e).copied().unwrap_or(true);
             if old {
                 if alive {
@@ -1267,23 +1280,10 @@ impl DtmTracker {
                 }
             } else if alive {
                 let c = self.cp.pseudo[k];
-                let (prev, refp) = self.pull_back(&c.pos);
-                let id = self.next_id;
-                self.next_id = self.next_id.wrapping_add(1);
-                self.frame.born.push(id);
+                let value = self.dec.value.get(e).copied().unwrap_or(c.critical_value);
+                let v = self.born(c.pos, cidx, (k, value), reacquire);
+                self.new_ring.push(v);
                 changed = true;
-                self.new_ring.push(TVert {
-                    id,
-                    pos: c.pos,
-                    prev: if reacquire { c.pos } else { prev },
-                    refp,
-                    value: self.dec.value.get(e).copied().unwrap_or(c.critical_value),
-                    measured: true,
-                    cidx,
-                    alive: true,
-                    pred: c.pos,
-                    claim: k,
-                });
             }
         }
         for (i, v) in self.ring.iter().enumerate() {
@@ -1292,8 +1292,13 @@ impl DtmTracker {
                 changed = true;
             }
         }
-        // Features the pseudo critical points missed: the farthest contour point of a
-        // DTM edge's span whose triangle exceeds the birth threshold is born too.
+        changed
+    }
+
+    /// Features the pseudo critical points missed: the farthest contour point of a DTM
+    /// edge's span whose triangle exceeds the birth threshold is born too (the ring's
+    /// critical values then recomputed). Whether any was.
+    fn birth_missed_features(&mut self, contour: &[[i32; 2]], thr: f64, reacquire: bool) -> bool {
         self.keys.clear();
         self.keys.extend(self.new_ring.iter().map(|v| v.cidx));
         refine_spans(
@@ -1305,39 +1310,52 @@ impl DtmTracker {
             &mut self.tails,
             &mut self.spans,
         );
-        if !self.tails.is_empty() {
-            for j in 0..self.tails.len() {
-                let cidx = self.tails[j];
-                let pos = boundary_point(contour, cidx, self.cfg.boundary_offset_px);
-                let (prev, refp) = self.pull_back(&pos);
-                let id = self.next_id;
-                self.next_id = self.next_id.wrapping_add(1);
-                self.frame.born.push(id);
-                self.new_ring.push(TVert {
-                    id,
-                    pos,
-                    prev: if reacquire { pos } else { prev },
-                    refp,
-                    value: 0.0,
-                    measured: true,
-                    cidx,
-                    alive: true,
-                    pred: pos,
-                    claim: NONE,
-                });
-            }
-            self.new_ring.sort_by_key(|v| v.cidx);
-            let k = self.new_ring.len();
-            for j in 0..k {
-                let a = self.new_ring[(j + k - 1) % k].pos;
-                let c = self.new_ring[(j + 1) % k].pos;
-                let b = &mut self.new_ring[j];
-                b.value = 0.5 * cross(&a, &b.pos, &c).abs();
-            }
-            changed = true;
+        if self.tails.is_empty() {
+            return false;
         }
+        for j in 0..self.tails.len() {
+            let cidx = self.tails[j];
+            let pos = boundary_point(contour, cidx, self.cfg.boundary_offset_px);
+            let v = self.born(pos, cidx, (NONE, 0.0), reacquire);
+            self.new_ring.push(v);
+        }
+        self.new_ring.sort_by_key(|v| v.cidx);
+        let k = self.new_ring.len();
+        for j in 0..k {
+            let a = self.new_ring[(j + k - 1) % k].pos;
+            let c = self.new_ring[(j + 1) % k].pos;
+            let b = &mut self.new_ring[j];
+            b.value = 0.5 * cross(&a, &b.pos, &c).abs();
+        }
+        true
+    }
 
-        changed
+    /// A vertex born at `pos` (contour index `cidx`), claiming candidate `claim` with
+    /// critical value `value`: a new id, recorded in the frame's births, its reference
+    /// position pulled back through its neighbours' motion.
+    fn born(
+        &mut self,
+        pos: Point,
+        cidx: usize,
+        (claim, value): (usize, f64),
+        reacquire: bool,
+    ) -> TVert {
+        let (prev, refp) = self.pull_back(&pos);
+        let id = self.next_id;
+        self.next_id = self.next_id.wrapping_add(1);
+        self.frame.born.push(id);
+        TVert {
+            id,
+            pos,
+            prev: if reacquire { pos } else { prev },
+            refp,
+            value,
+            measured: true,
+            cidx,
+            alive: true,
+            pred: pos,
+            claim,
+        }
     }
 
     /// Step 5 of [`track`](Self::track): `new_ring` (with `remap` from the old ring)
