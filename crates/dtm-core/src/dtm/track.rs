@@ -963,135 +963,156 @@ impl DtmTracker {
         let np = self.prev_contour.len();
         let patches = self.cfg.measurement == Measurement::ContourPatch;
         if patches && !reacquire && np > 2 * PATCH_HALF && n > 2 * PATCH_HALF {
-            let max_ms = PATCH_MAX_RMS_PX * PATCH_MAX_RMS_PX;
             // Pass 1 from the prediction; pass 2 from the median of the pass-1
             // translations of the vertex's nearest neighbours (itself included), so
             // that a patch on a straight stretch (whose along-contour translation the
             // patch cannot tell) moves with the curved ones around it.
-            self.deltas.clear();
-            self.hints.clear();
-            self.sub.clear();
-            self.sub.resize(m, nalgebra::Vector2::zeros());
-            // The silhouette's centroid moves by sub-pixel amounts even when few
-            // contour pixels change: it replaces the predictions' mean translation
-            // (whatever the patches cannot observe, e.g. the along-edge motion of
-            // straight stretches, then follows the whole body).
-            let mean_pred = self
-                .ring
-                .iter()
-                .fold(nalgebra::Vector2::zeros(), |a, v| a + (v.pred - v.pos))
-                / m as f64;
-            let global = match self.prev_centroid {
-                Some(g) => {
-                    let d = centroid(contour) - g;
-                    if d.x.is_finite() && d.y.is_finite() && d.norm() <= radius {
-                        d - mean_pred
-                    } else {
-                        nalgebra::Vector2::zeros()
-                    }
-                }
-                None => nalgebra::Vector2::zeros(),
-            };
-            // Trusted only while the body moves (nearly) as a whole: with articulated
-            // motion the centroid also follows the limbs.
-            let spread = (self
-                .ring
-                .iter()
-                .map(|v| (v.pred - v.pos - mean_pred).norm_squared())
-                .sum::<f64>()
-                / m as f64)
-                .sqrt();
-            let trust = ((GLOBAL_SPREAD_MAX_PX - spread)
-                / (GLOBAL_SPREAD_MAX_PX - GLOBAL_SPREAD_FULL_PX))
-                .clamp(0.0, 1.0);
-            let global = global * trust;
-            let global = if global.x.is_finite() && global.y.is_finite() {
-                global
-            } else {
-                nalgebra::Vector2::zeros()
-            };
-            for v in &self.ring {
-                let shift = v.pred - v.pos + global;
-                let ok = v.cidx < np && shift.x.is_finite() && shift.y.is_finite();
-                let (j, d) = if ok {
-                    let (j, _, d) = match_patch(
-                        &self.prev_contour,
-                        v.cidx,
-                        contour,
-                        shift,
-                        None,
-                        &mut self.patch,
-                    );
-                    (j, d)
-                } else {
-                    (NONE, shift)
-                };
-                self.hints.push(j);
-                self.deltas.push(if finite(&pt(d.x, d.y)) {
-                    d
-                } else {
-                    nalgebra::Vector2::zeros()
-                });
-            }
-            for i in 0..m {
-                let p = self.ring[i].pos;
-                self.near.clear();
-                self.near
-                    .extend((0..m).map(|j| ((self.ring[j].pos - p).norm_squared(), j)));
-                let k = CONSENSUS_NEIGHBOURS.min(m);
-                self.near
-                    .select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
-                self.near.truncate(k);
-                self.med.clear();
-                self.med
-                    .extend(self.near.iter().map(|&(_, j)| self.deltas[j].x));
-                let mx = median(&mut self.med);
-                self.med.clear();
-                self.med
-                    .extend(self.near.iter().map(|&(_, j)| self.deltas[j].y));
-                let my = median(&mut self.med);
-                let v = &self.ring[i];
-                if v.cidx >= np {
-                    continue;
-                }
-                let (j, rms, d) = match_patch(
-                    &self.prev_contour,
-                    v.cidx,
-                    contour,
-                    nalgebra::Vector2::new(mx, my),
-                    (self.hints[i] != NONE).then_some(self.hints[i]),
-                    &mut self.patch,
-                );
-                if rms * rms <= max_ms {
-                    // Sub-pixel: the vertex moves by the patch's translation (snapping
-                    // to contour pixels every frame would lose slow motions); its
-                    // contour index is the nearest boundary point's.
-                    let q = v.pos + d;
-                    let off = self.cfg.boundary_offset_px;
-                    let mut best = (f64::INFINITY, j);
-                    if finite(&q) {
-                        for dj in 0..=6 {
-                            let jj = (j + n + dj - 3) % n;
-                            let e = (boundary_point(contour, jj, off) - q).norm_squared();
-                            if e < best.0 {
-                                best = (e, jj);
-                            }
-                        }
-                    }
-                    let j = best.1;
-                    self.shape[i] = j;
-                    let b = boundary_point(contour, j, off);
-                    self.sub[i] = if finite(&q) && (q - b).norm() <= SUBPIXEL_MAX_PX {
-                        q - b
-                    } else {
-                        nalgebra::Vector2::zeros()
-                    };
-                }
-            }
+            let (global, trust) = self.global_shift(contour, radius);
+            self.patches_from_prediction(contour, global);
+            self.patches_by_consensus(contour);
             self.anchor_limb_ends(contour);
             self.correct_slides(contour, size, trust);
         }
         patches
+    }
+
+    /// The silhouette's centroid moves by sub-pixel amounts even when few contour
+    /// pixels change: it replaces the predictions' mean translation (whatever the
+    /// patches cannot observe, e.g. the along-edge motion of straight stretches, then
+    /// follows the whole body). Trusted only while the body moves (nearly) as a whole:
+    /// with articulated motion the centroid also follows the limbs. The shift to add to
+    /// every prediction, and the trust (0–1).
+    fn global_shift(&self, contour: &[[i32; 2]], radius: f64) -> (nalgebra::Vector2<f64>, f64) {
+        let m = self.ring.len();
+        let zero = nalgebra::Vector2::zeros();
+        let mean_pred = self.ring.iter().fold(zero, |a, v| a + (v.pred - v.pos)) / m as f64;
+        let global = match self.prev_centroid {
+            Some(g) => {
+                let d = centroid(contour) - g;
+                if d.x.is_finite() && d.y.is_finite() && d.norm() <= radius {
+                    d - mean_pred
+                } else {
+                    zero
+                }
+            }
+            None => zero,
+        };
+        let spread = (self
+            .ring
+            .iter()
+            .map(|v| (v.pred - v.pos - mean_pred).norm_squared())
+            .sum::<f64>()
+            / m as f64)
+            .sqrt();
+        let trust = ((GLOBAL_SPREAD_MAX_PX - spread)
+            / (GLOBAL_SPREAD_MAX_PX - GLOBAL_SPREAD_FULL_PX))
+            .clamp(0.0, 1.0);
+        let global = global * trust;
+        if global.x.is_finite() && global.y.is_finite() {
+            (global, trust)
+        } else {
+            (zero, trust)
+        }
+    }
+
+    /// Pass 1: each vertex's patch found again from its prediction moved by `global`;
+    /// its translation (`deltas`) and contour index (`hints`).
+    fn patches_from_prediction(&mut self, contour: &[[i32; 2]], global: nalgebra::Vector2<f64>) {
+        let np = self.prev_contour.len();
+        self.deltas.clear();
+        self.hints.clear();
+        self.sub.clear();
+        self.sub.resize(self.ring.len(), nalgebra::Vector2::zeros());
+        for v in &self.ring {
+            let shift = v.pred - v.pos + global;
+            let ok = v.cidx < np && shift.x.is_finite() && shift.y.is_finite();
+            let (j, d) = if ok {
+                let (j, _, d) = match_patch(
+                    &self.prev_contour,
+                    v.cidx,
+                    contour,
+                    shift,
+                    None,
+                    &mut self.patch,
+                );
+                (j, d)
+            } else {
+                (NONE, shift)
+            };
+            self.hints.push(j);
+            self.deltas.push(if finite(&pt(d.x, d.y)) {
+                d
+            } else {
+                nalgebra::Vector2::zeros()
+            });
+        }
+    }
+
+    /// Pass 2: each vertex's patch found again from the median pass-1 translation of
+    /// its nearest neighbours; a patch that fits places the vertex (`shape`, `sub`).
+    fn patches_by_consensus(&mut self, contour: &[[i32; 2]]) {
+        let (m, np) = (self.ring.len(), self.prev_contour.len());
+        let max_ms = PATCH_MAX_RMS_PX * PATCH_MAX_RMS_PX;
+        for i in 0..m {
+            let p = self.ring[i].pos;
+            self.near.clear();
+            self.near
+                .extend((0..m).map(|j| ((self.ring[j].pos - p).norm_squared(), j)));
+            let k = CONSENSUS_NEIGHBOURS.min(m);
+            self.near
+                .select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
+            self.near.truncate(k);
+            self.med.clear();
+            self.med
+                .extend(self.near.iter().map(|&(_, j)| self.deltas[j].x));
+            let mx = median(&mut self.med);
+            self.med.clear();
+            self.med
+                .extend(self.near.iter().map(|&(_, j)| self.deltas[j].y));
+            let my = median(&mut self.med);
+            let v = &self.ring[i];
+            if v.cidx >= np {
+                continue;
+            }
+            let (j, rms, d) = match_patch(
+                &self.prev_contour,
+                v.cidx,
+                contour,
+                nalgebra::Vector2::new(mx, my),
+                (self.hints[i] != NONE).then_some(self.hints[i]),
+                &mut self.patch,
+            );
+            if rms * rms <= max_ms {
+                let q = v.pos + d;
+                self.place_by_patch(i, q, j, contour);
+            }
+        }
+    }
+
+    /// Vertex `i` moved to `q` by its patch's translation (sub-pixel: snapping to
+    /// contour pixels every frame would lose slow motions); its contour index is the
+    /// nearest boundary point's within 3 of the patch's `j`.
+    fn place_by_patch(&mut self, i: usize, q: Point, j: usize, contour: &[[i32; 2]]) {
+        let n = contour.len();
+        let off = self.cfg.boundary_offset_px;
+        let mut best = (f64::INFINITY, j);
+        if finite(&q) {
+            for dj in 0..=6 {
+                let jj = (j + n + dj - 3) % n;
+                let e = (boundary_point(contour, jj, off) - q).norm_squared();
+                if e < best.0 {
+                    best = (e, jj);
+                }
+            }
+        }
+        let j = best.1;
+        self.shape[i] = j;
+        let b = boundary_point(contour, j, off);
+        self.sub[i] = if finite(&q) && (q - b).norm() <= SUBPIXEL_MAX_PX {
+            q - b
+        } else {
+            nalgebra::Vector2::zeros()
+        };
     }
 
     /// Step 2b: Eq. 2 for the vertices the patches did not place (all of them with
