@@ -1044,14 +1044,45 @@ impl Retargeter {
     /// barycentric coordinates in the subject's reference triangle, snapped to the
     /// subject's contour between its neighbours) and repairs its triangles.
     fn add_born(&mut self, ids: &[u32], pnow: &[Point], tris: &[[usize; 3]]) {
-        let n = ids.len();
         let known: Vec<bool> = ids.iter().map(|id| self.live.contains_key(id)).collect();
+        let (p0s, est) = self.born_estimates(ids, pnow, &known);
+        let mut arcs = self.born_arcs(ids, &known, &est);
+        let mut pos: Vec<Point> = (0..ids.len())
+            .map(|i| {
+                if known[i] {
+                    self.live[&ids[i]].s0
+                } else {
+                    self.curve.point(arcs[i], self.offset)
+                }
+            })
+            .collect();
+        self.repair_born(ids, &known, &p0s, tris, &mut arcs, &mut pos);
+        for u in (0..ids.len()).filter(|&u| !known[u]) {
+            self.live.insert(
+                ids[u],
+                Live {
+                    p0: p0s[u],
+                    s0: pos[u],
+                    arc: arcs[u],
+                },
+            );
+        }
+    }
+
+    /// Each born vertex's reference position, pulled back through the local affine
+    /// motion of the nearest known vertices (a least-squares fit, robust to slivers;
+    /// else the previous frame's), and its estimated still position.
+    fn born_estimates(
+        &self,
+        ids: &[u32],
+        pnow: &[Point],
+        known: &[bool],
+    ) -> (Vec<Point>, Vec<Point>) {
+        let n = ids.len();
         let mut p0s = vec![pt(0.0, 0.0); n];
         let mut est = vec![pt(0.0, 0.0); n];
         for u in (0..n).filter(|&u| !known[u]) {
             let p = pnow[u];
-            // Pull back through the local affine motion of the nearest known vertices
-            // (a least-squares fit, robust to slivers); else the previous frame's.
             let mut near: Vec<(f64, Point, Point)> = (0..n)
                 .filter(|&i| known[i])
                 .map(|i| ((pnow[i] - p).norm_squared(), pnow[i], self.live[&ids[i]].p0))
@@ -1074,7 +1105,13 @@ impl Retargeter {
                 pt(c.x + self.k * (q.x - c.x), c.y + self.k * (q.y - c.y))
             });
         }
-        // Snap to the subject's contour, in ring order between known neighbours.
+        (p0s, est)
+    }
+
+    /// The born vertices' arcs on the subject's contour: each snapped near its
+    /// estimate, in ring order between its known neighbours (the known keep theirs).
+    fn born_arcs(&self, ids: &[u32], known: &[bool], est: &[Point]) -> Vec<f64> {
+        let n = ids.len();
         let total = self.curve.total;
         let mut arcs: Vec<f64> = (0..n)
             .map(|i| {
@@ -1129,16 +1166,21 @@ impl Retargeter {
                 }
             }
         }
-        let mut pos: Vec<Point> = (0..n)
-            .map(|i| {
-                if known[i] {
-                    self.live[&ids[i]].s0
-                } else {
-                    self.curve.point(arcs[i], self.offset)
-                }
-            })
-            .collect();
-        // Repair the triangles of the born vertices (unwrapped arcs along the ring).
+        arcs
+    }
+
+    /// The triangles of the born vertices repaired by sliding those vertices along the
+    /// contour (unwrapped arcs along the ring), when any is flipped or degenerate.
+    fn repair_born(
+        &self,
+        ids: &[u32],
+        known: &[bool],
+        p0s: &[Point],
+        tris: &[[usize; 3]],
+        arcs: &mut [f64],
+        pos: &mut [Point],
+    ) {
+        let n = ids.len();
         let a0 = arcs[0];
         let mut un: Vec<f64> = arcs.iter().map(|&a| a0 + self.curve.wrap(a - a0)).collect();
         if un.windows(2).all(|w| w[0] <= w[1]) && self.cfg.repair_rounds > 0 {
@@ -1171,21 +1213,11 @@ impl Retargeter {
                 .filter(|&t| touches(&tris[t]))
                 .collect();
             if !before.is_empty() {
-                rep.run(&mut un, &mut pos, &movable, self.cfg.repair_rounds);
+                rep.run(&mut un, pos, &movable, self.cfg.repair_rounds);
                 for i in 0..n {
                     arcs[i] = self.curve.wrap(un[i]);
                 }
             }
-        }
-        for u in (0..n).filter(|&u| !known[u]) {
-            self.live.insert(
-                ids[u],
-                Live {
-                    p0: p0s[u],
-                    s0: pos[u],
-                    arc: arcs[u],
-                },
-            );
         }
     }
 }
