@@ -9,6 +9,10 @@
 pub mod convert;
 pub mod fake;
 mod paced;
+#[cfg(feature = "v4l2")]
+pub mod v4l2;
+#[cfg(not(feature = "v4l2"))]
+#[path = "no_v4l2.rs"]
 pub mod v4l2;
 mod vcam;
 
@@ -142,6 +146,9 @@ pub enum CameraError {
     /// The file is not a V4L2 device.
     #[error("{0}: not a V4L2 video device")]
     NotV4l2(PathBuf),
+    /// This build has no V4L2 (the `v4l2` feature is off).
+    #[error("{0}: this dtm-retarget was built without V4L2 (the `v4l2` feature); cameras and virtual cameras are unavailable")]
+    NoV4l2(PathBuf),
     /// The device cannot capture video.
     #[error("{0}: not a video capture device (use a camera, not an output or metadata node)")]
     NotCapture(PathBuf),
