@@ -1,6 +1,10 @@
 #!/usr/bin/env bash
-# End-to-end speed, side by side in one run: `dtm-retarget transcode` of a 640×480 clip
-# against a plain `ffmpeg -c:v libx264` of the same clip with the same encoder settings.
+# End-to-end speed, side by side: `dtm-retarget transcode` against a bare `ffmpeg -c:v
+# libx264` of the same clip with the same encoder settings, on an H.264 input at 640×480
+# and 1280×720 (what users' clips are) and on the FFV1 original at 640×480. Each pair
+# runs three times, alternating; the table gives the medians of wall-clock time and of
+# CPU time (user + system of the process and its threads), and the speed ratios
+# (bare FFmpeg's time / ours: 1 = as fast). Run it on a quiet machine.
 # Usage: scripts/bench-transcode.sh [preset] [crf]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -14,19 +18,41 @@ dir=target/bench-transcode
 rm -rf "$dir" && mkdir -p "$dir"
 # The demo renders the built-in 640×480 performer clip (FFV1) and a subject still.
 "$bin" demo --output-dir "$dir/demo" --quiet
-clip="$dir/demo/performer.mkv"
-frames=$(ffprobe -v error -count_frames -select_streams v:0 -show_entries stream=nb_read_frames -of csv=p=0 "$clip")
-t0=$(date +%s.%N)
-ffmpeg -v error -y -i "$clip" -c:v libx264 -preset "$preset" -crf "$crf" -pix_fmt yuv420p "$dir/ffmpeg.mp4"
-t1=$(date +%s.%N)
-"$bin" transcode --performer "$clip" --subject "$dir/demo/subject.png" --output "$dir/out.mp4" \
-  --set encoder.preset="$preset" --set encoder.crf="$crf" --stats --stats-json "$dir/stats.json" --quiet
-t2=$(date +%s.%N)
-python3 - "$frames" "$t0" "$t1" "$t2" <<'PY'
-import sys
-n, t0, t1, t2 = int(sys.argv[1]), *map(float, sys.argv[2:])
-f, d = n / (t1 - t0), n / (t2 - t1)
-print(f"ffmpeg libx264:        {f:7.1f} fps ({t1 - t0:.2f} s for {n} frames)")
-print(f"dtm-retarget transcode: {d:7.1f} fps ({t2 - t1:.2f} s, process start to exit)")
-print(f"ratio: {d / f:.2f} (target >= 0.5)")
+ffmpeg -v error -y -i "$dir/demo/performer.mkv" -c:v libx264 -preset medium -crf 16 \
+  -pix_fmt yuv420p "$dir/h264-640.mp4"
+ffmpeg -v error -y -i "$dir/demo/performer.mkv" -vf scale=1280:720 -c:v libx264 -preset medium \
+  -crf 16 -pix_fmt yuv420p "$dir/h264-1280.mp4"
+ffmpeg -v error -y -i "$dir/demo/subject.png" -vf scale=1280:720 "$dir/subject-1280.png"
+python3 - "$bin" "$dir" "$preset" "$crf" <<'PY'
+import os, resource, statistics, subprocess, sys, time
+bin, d, preset, crf = sys.argv[1:]
+cases = [
+    ("H.264 640×480", f"{d}/h264-640.mp4", f"{d}/demo/subject.png"),
+    ("H.264 1280×720", f"{d}/h264-1280.mp4", f"{d}/subject-1280.png"),
+    ("FFV1 640×480", f"{d}/demo/performer.mkv", f"{d}/demo/subject.png"),
+]
+
+def timed(cmd):
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.monotonic()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    t1 = time.monotonic()
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return t1 - t0, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+
+print(f"libx264 -preset {preset} -crf {crf}; medians of 3 alternating runs")
+print("| input | ffmpeg wall s | ours wall s | wall ratio | ffmpeg CPU s | ours CPU s | CPU ratio |")
+print("|---|---|---|---|---|---|---|")
+for name, clip, still in cases:
+    ff, us = [], []
+    for _ in range(3):
+        ff.append(timed(["ffmpeg", "-v", "error", "-y", "-i", clip, "-c:v", "libx264",
+                         "-preset", preset, "-crf", crf, "-pix_fmt", "yuv420p", "-an",
+                         f"{d}/ffmpeg.mp4"]))
+        us.append(timed([bin, "transcode", "--performer", clip, "--subject", still,
+                         "--output", f"{d}/ours.mp4", "--no-audio", "--quiet",
+                         "--set", f"encoder.preset={preset}", "--set", f"encoder.crf={crf}"]))
+    fw, fc = statistics.median(w for w, _ in ff), statistics.median(c for _, c in ff)
+    uw, uc = statistics.median(w for w, _ in us), statistics.median(c for _, c in us)
+    print(f"| {name} | {fw:.2f} | {uw:.2f} | {fw / uw:.2f} | {fc:.2f} | {uc:.2f} | {fc / uc:.2f} |")
 PY

@@ -13,9 +13,11 @@
    (createThinPlateSplineShapeTransformer: estimateTransformation + warpImage).
 
 Usage: scripts/compare-opencv.py [--clips dance,wave,still,exposure] [--frames N]
-Needs Python 3.11 and, from PyPI (installed when missing):
-    python3 -m pip install opencv-contrib-python-headless numpy
-(the contrib wheel holds the main modules too, and the shape module for the TPS).
+Runs itself inside its own virtual environment, target/opencv-venv/, created on the
+first run with opencv-contrib-python-headless and numpy from PyPI (the contrib wheel
+holds the main modules too, and the shape module for the TPS), so that another OpenCV
+wheel installed on the system (the plain opencv-python, which lacks the shape module)
+cannot shadow it. Needs python3-venv (installed with apt-get when missing, as root).
 """
 import argparse
 import json
@@ -27,6 +29,30 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+
+
+VENV = ROOT / "target" / "opencv-venv"
+
+
+def in_venv():
+    """Re-runs this script with the Python of target/opencv-venv/, creating it (and
+    installing OpenCV and numpy into it) first when it does not exist."""
+    if Path(sys.prefix).resolve() == VENV.resolve():
+        return
+    py = VENV / "bin" / "python3"
+    if not py.exists():
+        try:
+            subprocess.check_call([sys.executable, "-m", "venv", str(VENV)])
+        except subprocess.CalledProcessError:
+            if os.geteuid() != 0:
+                sys.exit("error: python3 -m venv failed: install python3-venv (apt-get install python3-venv)")
+            shutil.rmtree(VENV, ignore_errors=True)
+            subprocess.check_call(["apt-get", "install", "-y", "-qq", "python3-venv"])
+            subprocess.check_call([sys.executable, "-m", "venv", str(VENV)])
+        print(f"installing opencv-contrib-python-headless and numpy into {VENV}", file=sys.stderr)
+        subprocess.check_call([str(py), "-m", "pip", "install", "-q",
+                               "opencv-contrib-python-headless", "numpy"])
+    os.execv(str(py), [str(py), str(Path(__file__).resolve()), *sys.argv[1:]])
 
 
 def ensure_deps():
@@ -103,6 +129,7 @@ def main():
     ap.add_argument("--tps-reps", type=int, default=10)
     ap.add_argument("--no-build", action="store_true")
     a = ap.parse_args()
+    in_venv()
     ensure_deps()
     import cv2
     import numpy as np

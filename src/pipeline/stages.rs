@@ -421,7 +421,8 @@ impl Stage<Frame> for RetargetStage {
                             }
                             None => keep_in_frame(&mut pose.now, &pose.still, w, h),
                         };
-                        if d != nalgebra::Vector2::zeros() && !self.warned_frame {
+                        // A shift under a pixel is made silently (it read "by 0 px").
+                        if d.norm() >= 1.0 && !self.warned_frame {
                             self.warned_frame = true;
                             ::log::warn!(
                     "frame {}: the subject would leave the still by {:.0} px; it is held inside it (retarget.keep_in_frame)",
