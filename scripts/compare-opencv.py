@@ -196,9 +196,9 @@ def main():
     print(f"  ours ({ours_w['method']}: fit + grid + sampling) {ours_w['ms_median']:8.2f}")
     print(f"  cv2.remap (resampling only, lower bound)   {remap_ms:8.2f}   ours / remap = {ours_w['ms_median'] / remap_ms:.2f}")
     print(f"  cv2 TPS estimateTransformation+warpImage    {tps_ms:8.2f}   warpImage / ours = {tps_ms / ours_w['ms_median']:.0f}x")
-    ok = all(r["ratio"] >= 2.0 and r["f_ours"] > max(r["f_mog2"], r["f_mog2_cleanup"]) for r in results)
+    ok = all(r["ratio"] >= 3.0 and r["f_ours"] > max(r["f_mog2"], r["f_mog2_cleanup"]) for r in results)
     print()
-    print("target (ours >= 2x faster than MOG2 with a higher F on every clip):", "met" if ok else "NOT met")
+    print("target (ours >= 3x faster than MOG2 with a higher F on every clip):", "met" if ok else "NOT met")
     (work / "results.json").write_text(json.dumps(dict(background=results, warp=dict(
         ours_ms=ours_w["ms_median"], remap_ms=remap_ms, tps_ms=tps_ms)), indent=1))
 
