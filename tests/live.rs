@@ -255,28 +255,44 @@ fn config_edits_reach_the_running_stages_and_bad_ones_are_rejected() {
 }
 
 fn xvfb_display() -> Option<(std::process::Child, String)> {
-    let n = 90 + std::process::id() % 100;
+    // A display nobody holds: no lock file and no socket. A server killed before it
+    // could clean up leaves both behind; taking its number, the new server would fail
+    // and the old socket would pass for it.
+    let start = std::process::id() % 100;
+    let free = |n: &u32| {
+        !Path::new(&format!("/tmp/.X{n}-lock")).exists()
+            && !Path::new(&format!("/tmp/.X11-unix/X{n}")).exists()
+    };
+    let n = (0..100).map(|i| 90 + (start + i) % 100).find(free)?;
     let disp = format!(":{n}");
-    let child = Command::new("Xvfb")
+    let mut child = Command::new("Xvfb")
         .args([&disp, "-screen", "0", "1024x768x24", "-nolisten", "tcp"])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
         .ok()?;
-    // Wait for the server's socket.
+    // Wait for the server's socket (while the server runs).
     let sock = format!("/tmp/.X11-unix/X{n}");
     for _ in 0..50 {
-        if Path::new(&sock).exists() {
-            return Some((child, disp));
+        if Path::new(&sock).exists() || child.try_wait().ok().flatten().is_some() {
+            break;
         }
         std::thread::sleep(Duration::from_millis(100));
     }
     Some((child, disp))
 }
 
+/// Stops Xvfb with SIGTERM, so that it removes its lock file and socket.
+fn stop_xvfb(mut xvfb: std::process::Child) {
+    let _ = Command::new("kill")
+        .args(["-TERM", &xvfb.id().to_string()])
+        .status();
+    let _ = xvfb.wait();
+}
+
 #[test]
 fn the_window_shows_the_animated_subject_under_xvfb() {
-    let Some((mut xvfb, disp)) = xvfb_display() else {
+    let Some((xvfb, disp)) = xvfb_display() else {
         panic!("Xvfb is not installed: scripts/setup-debian.sh installs it (package xvfb)");
     };
     let d = tmpdir("live-window");
@@ -307,7 +323,7 @@ fn the_window_shows_the_animated_subject_under_xvfb() {
         .args(["-INT", &child.id().to_string()])
         .status();
     let o = child.wait_with_output().unwrap();
-    let _ = xvfb.kill();
+    stop_xvfb(xvfb);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(grab.success(), "screenshot failed");
     let img = image::open(&shot).unwrap().into_rgb8();
