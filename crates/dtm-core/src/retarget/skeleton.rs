@@ -159,27 +159,60 @@ pub(crate) struct PartModel {
     cover: Cover,
 }
 
-/// The pixels one candidate part covers, stamped with a generation number so that
-/// nothing needs clearing between candidates.
+/// The cells (squares of the templates' step) one candidate part covers, stamped with a
+/// generation number so that nothing needs clearing between candidates.
 #[derive(Clone, Debug, Default)]
 struct Cover {
-    stamps: GrayImage,
+    stamps: Vec<u8>,
     generation: u8,
+    /// The silhouette's size, the cell's side (pixels) and the cells per row.
+    width: i64,
+    height: i64,
+    step: i64,
+    cells_per_row: i64,
 }
 
 impl Cover {
-    /// A new generation for a `width × height` silhouette: no pixel is covered.
-    fn next(&mut self, width: u32, height: u32) -> u8 {
-        if self.stamps.dimensions() != (width, height) {
-            self.stamps = GrayImage::new(width, height);
+    /// A new generation for a `width × height` silhouette and cells of `step` pixels:
+    /// no cell is covered.
+    fn next(&mut self, width: u32, height: u32, step: u32) -> u8 {
+        let (w, h, st) = (i64::from(width), i64::from(height), i64::from(step.max(1)));
+        if (self.width, self.height, self.step) != (w, h, st) {
+            self.cells_per_row = w / st + 1;
+            self.stamps = vec![0; (self.cells_per_row * (h / st + 1)) as usize];
+            (self.width, self.height, self.step) = (w, h, st);
             self.generation = 0;
         }
         if self.generation == u8::MAX {
-            self.stamps.as_mut().fill(0);
+            self.stamps.fill(0);
             self.generation = 0;
         }
         self.generation += 1;
         self.generation
+    }
+
+    /// The cell of pixel `(x, y)` (inside the silhouette's picture).
+    #[inline(always)]
+    fn cell(&self, x: i64, y: i64) -> usize {
+        ((y / self.step) * self.cells_per_row + x / self.step) as usize
+    }
+
+    /// Stamps the cells of `template` moved by `m` (pixels as [`score`] rounds them).
+    fn mark(&mut self, template: &[Point], m: &PartMotion, generation: u8) {
+        for p in template {
+            let q = m.apply(p);
+            let (x, y) = (floor(q.x + 0.5), floor(q.y + 0.5));
+            if x >= 0 && y >= 0 && x < self.width && y < self.height {
+                let c = self.cell(x, y);
+                self.stamps[c] = generation;
+            }
+        }
+    }
+
+    /// Whether pixel `(x, y)`'s cell carries `generation`.
+    #[inline(always)]
+    fn covered(&self, x: i64, y: i64, generation: u8) -> bool {
+        self.stamps[self.cell(x, y)] == generation
     }
 }
 
@@ -658,22 +691,19 @@ fn templates_of(labels: &GrayImage, n_parts: usize, step: u32) -> Vec<Vec<Point>
 }
 
 /// How well `template` moved by `m` explains `mask`: +1 per pixel on the silhouette
-/// not yet claimed (nor stamped with `cover`'s generation), −1 per pixel off it, 0 on
-/// claimed or covered pixels and outside the picture (a body cut by the picture's edge
-/// goes on beyond it).
+/// not yet claimed (nor in a cell `cover` stamped with its generation), −1 per pixel off
+/// it, 0 on claimed or covered pixels and outside the picture (a body cut by the
+/// picture's edge goes on beyond it).
 fn score(
     template: &[Point],
     m: &PartMotion,
     mask: &GrayImage,
     claimed: &GrayImage,
-    cover: Option<(&GrayImage, u8)>,
+    cover: Option<(&Cover, u8)>,
 ) -> f64 {
     let (w, h) = (i64::from(mask.width()), i64::from(mask.height()));
-    // Without a cover, the mask itself stands in with a generation no silhouette
-    // pixel has (0): nothing counts as covered.
-    let (stamps, generation) = cover.unwrap_or((mask, 0));
-    let (mask, claimed, stamps) = (mask.as_raw(), claimed.as_raw(), stamps.as_raw());
-    if claimed.len() != mask.len() || stamps.len() != mask.len() {
+    let (mask, claimed) = (mask.as_raw(), claimed.as_raw());
+    if claimed.len() != mask.len() || cover.is_some_and(|(c, _)| (c.width, c.height) != (w, h)) {
         return f64::NEG_INFINITY;
     }
     // q = pivot_now + R (p − pivot_still), as one affine map, + 0.5 for rounding.
@@ -690,7 +720,7 @@ fn score(
         let i = (y * w + x) as usize;
         if mask[i] == 0 {
             sum -= 1;
-        } else if claimed[i] == 0 && stamps[i] != generation {
+        } else if claimed[i] == 0 && !cover.is_some_and(|(c, g)| c.covered(x, y, g)) {
             sum += 1;
         }
     }
@@ -708,12 +738,6 @@ fn floor(v: f64) -> i64 {
 /// Marks the pixels of `template` moved by `m` (and their 4-neighbours, the
 /// template's gaps) as claimed.
 fn claim(template: &[Point], m: &PartMotion, step: u32, claimed: &mut GrayImage) {
-    mark(template, m, step, claimed, 255);
-}
-
-/// Sets the pixels of `template` moved by `m`, and the square of half the template's
-/// `step` around each (its gaps), to `value`.
-fn mark(template: &[Point], m: &PartMotion, step: u32, claimed: &mut GrayImage, value: u8) {
     let (w, h) = (i64::from(claimed.width()), i64::from(claimed.height()));
     let r = i64::from(step / 2);
     for p in template {
@@ -725,7 +749,7 @@ fn mark(template: &[Point], m: &PartMotion, step: u32, claimed: &mut GrayImage, 
         for y in cy - r..=cy + r {
             for x in cx - r..=cx + r {
                 if x >= 0 && y >= 0 && x < w && y < h {
-                    claimed.put_pixel(x as u32, y as u32, image::Luma([value]));
+                    claimed.put_pixel(x as u32, y as u32, image::Luma([255]));
                 }
             }
         }
@@ -807,11 +831,11 @@ impl PartModel {
         let mut row = |a: f64, bs: &mut dyn Iterator<Item = f64>, best: &mut (f64, f64, f64)| {
             let mp = self.performer_motion(p, a, parent);
             let sp = score(tp, &mp, mask, &self.claimed, None);
-            let g = cover.next(mask.width(), mask.height());
-            mark(tp, &mp, self.step, &mut cover.stamps, g);
+            let g = cover.next(mask.width(), mask.height(), self.step);
+            cover.mark(tp, &mp, g);
             for b in bs {
                 let md = self.performer_motion(d, b, &mp);
-                let sd = score(td, &md, mask, &self.claimed, Some((&cover.stamps, g)));
+                let sd = score(td, &md, mask, &self.claimed, Some((&*cover, g)));
                 let v = (sp + sd) / n - cost(a, b);
                 if v > best.0 {
                     *best = (v, a, b);
