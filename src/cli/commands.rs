@@ -282,6 +282,10 @@ pub(crate) fn live(a: LiveArgs) -> Result<(), Failure> {
 
 pub(crate) fn devices() -> Result<(), Failure> {
     let list = dtm_retarget::camera::v4l2::list_devices();
+    if !cfg!(feature = "v4l2") {
+        println!("this dtm-retarget was built without V4L2 (the `v4l2` feature): no devices");
+        return Ok(());
+    }
     if list.is_empty() {
         println!("no V4L2 devices found (/dev/video* is empty or unreadable)");
         return Ok(());
