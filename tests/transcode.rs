@@ -362,32 +362,22 @@ fn streams(path: &Path) -> Vec<(String, f64)> {
         .collect()
 }
 
+/// A 2-second 160×120 H.264 clip with a 440 Hz tone at `rate` Hz, encoded by `audio`.
+fn clip_with_sound(clip: &Path, rate: u32, audio: &[&str]) {
+    let tone = format!("sine=frequency=440:sample_rate={rate}");
+    let mut args = vec!["-f", "lavfi", "-i", "testsrc=size=160x120:rate=30"];
+    args.extend(["-f", "lavfi", "-i", &tone, "-t", "2"]);
+    args.extend(["-c:v", "libx264", "-pix_fmt", "yuv420p"]);
+    args.extend(audio);
+    args.push("-shortest");
+    ffmpeg(&args, clip);
+}
+
 #[test]
 fn the_performers_audio_is_carried_into_the_output_in_sync() {
     let d = tmpdir("tc-audio");
     let clip = d.join("with-sound.mp4");
-    ffmpeg(
-        &[
-            "-f",
-            "lavfi",
-            "-i",
-            "testsrc=size=160x120:rate=30",
-            "-f",
-            "lavfi",
-            "-i",
-            "sine=frequency=440:sample_rate=44100",
-            "-t",
-            "2",
-            "-c:v",
-            "libx264",
-            "-pix_fmt",
-            "yuv420p",
-            "-c:a",
-            "aac",
-            "-shortest",
-        ],
-        &clip,
-    );
+    clip_with_sound(&clip, 44100, &["-c:a", "aac"]);
     let still = d.join("still.png");
     write_subject(&still);
     let input = streams(&clip);
@@ -426,30 +416,7 @@ fn the_performers_audio_is_carried_into_the_output_in_sync() {
 fn audio_the_output_cannot_hold_is_re_encoded_to_aac() {
     let d = tmpdir("tc-audio-aac");
     let clip = d.join("pcm.mov");
-    ffmpeg(
-        &[
-            "-f",
-            "lavfi",
-            "-i",
-            "testsrc=size=160x120:rate=30",
-            "-f",
-            "lavfi",
-            "-i",
-            "sine=frequency=440:sample_rate=48000",
-            "-t",
-            "2",
-            "-c:v",
-            "libx264",
-            "-pix_fmt",
-            "yuv420p",
-            "-c:a",
-            "pcm_s16le",
-            "-ac",
-            "2",
-            "-shortest",
-        ],
-        &clip,
-    );
+    clip_with_sound(&clip, 48000, &["-c:a", "pcm_s16le", "-ac", "2"]);
     let still = d.join("still.png");
     write_subject(&still);
     let out = d.join("out.mp4");

@@ -44,13 +44,9 @@ impl From<dtm_retarget::pipeline::BuildError> for Failure {
     }
 }
 
-pub(crate) fn print_error(e: &anyhow::Error) {
-    let mut msg = e.to_string();
-    for cause in e.chain().skip(1) {
-        msg.push_str(": ");
-        msg.push_str(&cause.to_string());
-    }
-    eprintln!("error: {msg}");
+/// Prints `error: …` with the causes, on one line.
+fn print_error(e: &anyhow::Error) {
+    eprintln!("error: {}", error_chain(e.as_ref()));
 }
 
 /// An error and its causes in one line.

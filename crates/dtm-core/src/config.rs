@@ -105,17 +105,11 @@ macro_rules! display_param {
         }
     )*};
 }
-display_param!(u8, u16, u32, u64, usize, i32, i64, bool);
+display_param!(u8, u32, u64, usize, bool);
 
 impl ParamValue for f64 {
     fn to_toml(&self) -> String {
         // Debug keeps a decimal point or an exponent (`30.0`, `1e-6`): a TOML float.
-        format!("{self:?}")
-    }
-}
-
-impl ParamValue for f32 {
-    fn to_toml(&self) -> String {
         format!("{self:?}")
     }
 }
