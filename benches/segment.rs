@@ -167,7 +167,7 @@ fn bench(c: &mut Criterion) {
         let mut fb = BitMask::default();
         fb.from_gray_into(filled.mask.as_raw(), w, h);
         let start = filled.contour[0];
-        let mut contour = Vec::new();
+        let mut contour = dtm_retarget::contour::Contour::new();
         c.bench_function(&format!("contour/{id}"), |b| {
             b.iter(|| {
                 trace(black_box(&fb), start, &mut contour);

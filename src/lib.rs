@@ -21,7 +21,7 @@ pub mod pipeline;
 
 // The libraries under `crates/`, under the paths the application has always used: the
 // algorithms, the ground-truth renderer, the streaming runtime, media and camera I/O.
-pub use dtm_core::{dtm, geom, retarget, segment, warp};
+pub use dtm_core::{contour, dtm, geom, retarget, segment, warp};
 pub use dtm_io::{camera, media};
 pub use dtm_runtime as runtime;
 pub use dtm_scene as scene;

@@ -6,6 +6,7 @@
 //! application (`dtm-retarget`) wires these into a streaming pipeline.
 
 pub mod config;
+pub mod contour;
 pub mod dtm;
 pub mod geom;
 pub mod retarget;

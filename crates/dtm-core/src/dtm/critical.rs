@@ -14,6 +14,7 @@ use std::cmp::{Ordering, Reverse};
 use std::collections::BinaryHeap;
 
 use super::{Candidate, CriticalPoints, DtmConfig};
+use crate::contour::Contour;
 use crate::geom::{cross, pt, Point};
 
 /// Reusable buffers of [`critical_points_into`].
@@ -34,107 +35,11 @@ pub struct CriticalScratch {
     merged: Vec<(Candidate, bool)>,
 }
 
-/// Area enclosed by a pixel contour, as a pixel count estimate: the area of the
-/// polygon through the pixel centres plus half a pixel along the boundary (Pick),
-/// so that thin shapes (one-pixel lines) still have a size.
-pub(crate) fn contour_area(contour: &[[i32; 2]]) -> f64 {
-    let n = contour.len();
-    if n == 0 {
-        return 0.0;
-    }
-    let mut a2 = 0.0;
-    for i in 0..n {
-        let p = contour[i];
-        let q = contour[(i + 1) % n];
-        a2 += p[0] as f64 * q[1] as f64 - q[0] as f64 * p[1] as f64;
-    }
-    0.5 * a2.abs() + 0.5 * n as f64 + 1.0
-}
-
-/// Area, centroid and central second moments of the polygon through a contour's
-/// pixel centres (Green's theorem), for comparing a silhouette with the reference one.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct Moments {
-    pub area: f64,
-    pub centre: Point,
-    /// Central moments ∫(x−cx)², ∫(x−cx)(y−cy), ∫(y−cy)².
-    pub mu20: f64,
-    pub mu11: f64,
-    pub mu02: f64,
-}
-
-impl Moments {
-    /// `None` for fewer than three points or a polygon without area.
-    pub(crate) fn of(contour: &[[i32; 2]]) -> Option<Self> {
-        let n = contour.len();
-        if n < 3 {
-            return None;
-        }
-        let (ox, oy) = (contour[0][0] as f64, contour[0][1] as f64);
-        let (mut a2, mut cx, mut cy) = (0.0, 0.0, 0.0);
-        let (mut m20, mut m11, mut m02) = (0.0, 0.0, 0.0);
-        for i in 0..n {
-            let j = if i + 1 == n { 0 } else { i + 1 };
-            let (px, py) = (contour[i][0] as f64 - ox, contour[i][1] as f64 - oy);
-            let (qx, qy) = (contour[j][0] as f64 - ox, contour[j][1] as f64 - oy);
-            let c = px * qy - qx * py;
-            a2 += c;
-            cx += (px + qx) * c;
-            cy += (py + qy) * c;
-            m20 += (px * px + px * qx + qx * qx) * c;
-            m02 += (py * py + py * qy + qy * qy) * c;
-            m11 += (px * qy + 2.0 * px * py + 2.0 * qx * qy + qx * py) * c;
-        }
-        if !(a2.abs() > 1e-9) {
-            return None;
-        }
-        let a = 0.5 * a2;
-        let (gx, gy) = (cx / (3.0 * a2), cy / (3.0 * a2));
-        // Raw moments about the origin point (signed like `a`), then central ones.
-        let (m20, m11, m02) = (m20 / 12.0, m11 / 24.0, m02 / 12.0);
-        let s = a.signum();
-        let m = Self {
-            area: a.abs(),
-            centre: pt(ox + gx, oy + gy),
-            mu20: s * (m20 - a * gx * gx),
-            mu11: s * (m11 - a * gx * gy),
-            mu02: s * (m02 - a * gy * gy),
-        };
-        [m.area, m.centre.x, m.centre.y, m.mu20, m.mu11, m.mu02]
-            .iter()
-            .all(|v| v.is_finite())
-            .then_some(m)
-    }
-
-    /// Orientation of the main axis, radians in (−π/2, π/2]; `None` when the shape is
-    /// nearly isotropic (axis ratio of the second moments below 1.2), where it is noise.
-    pub(crate) fn orientation(&self) -> Option<f64> {
-        let tr = self.mu20 + self.mu02;
-        let det = self.mu20 * self.mu02 - self.mu11 * self.mu11;
-        let disc = (0.25 * tr * tr - det).max(0.0).sqrt();
-        let (l1, l2) = (0.5 * tr + disc, 0.5 * tr - disc);
-        (l2 > 0.0 && l1 > 1.2 * l2).then(|| 0.5 * (2.0 * self.mu11).atan2(self.mu20 - self.mu02))
-    }
-}
-
-/// Centroid of the contour polygon (area centroid; the mean of the points when the
-/// polygon has no area).
-pub(crate) fn centroid(contour: &[[i32; 2]]) -> Point {
-    if let Some(m) = Moments::of(contour) {
-        return m.centre;
-    }
-    let n = contour.len().max(1) as f64;
-    let (sx, sy) = contour
-        .iter()
-        .fold((0.0, 0.0), |a, q| (a.0 + q[0] as f64, a.1 + q[1] as f64));
-    pt(sx / n, sy / n)
-}
-
 /// Critical point detection on an ordered closed contour (see the module docs).
 ///
 /// Never panics: an empty contour gives no points; contours of fewer than three
 /// points keep all of them.
-pub fn critical_points(contour: &[[i32; 2]], cfg: &DtmConfig) -> CriticalPoints {
+pub fn critical_points(contour: &Contour, cfg: &DtmConfig) -> CriticalPoints {
     let mut scratch = CriticalScratch::default();
     let mut out = CriticalPoints::default();
     critical_points_into(contour, cfg, &mut scratch, &mut out);
@@ -144,7 +49,7 @@ pub fn critical_points(contour: &[[i32; 2]], cfg: &DtmConfig) -> CriticalPoints 
 /// [`critical_points`] writing into `out` and reusing `scratch` (no allocation once
 /// the buffers have grown).
 pub fn critical_points_into(
-    contour: &[[i32; 2]],
+    contour: &Contour,
     cfg: &DtmConfig,
     s: &mut CriticalScratch,
     out: &mut CriticalPoints,
@@ -152,7 +57,7 @@ pub fn critical_points_into(
     out.pseudo.clear();
     out.critical.clear();
     let n = contour.len();
-    let area = contour_area(contour);
+    let area = contour.area();
     out.threshold = cfg.critical_value_frac_area * area;
     if n == 0 {
         return;
@@ -178,15 +83,15 @@ pub fn critical_points_into(
     // Step 5: positions on the silhouette's outer edge.
     if cfg.boundary_offset_px != 0.0 {
         for c in out.pseudo.iter_mut() {
-            c.pos = boundary_point(contour, c.contour_index, cfg.boundary_offset_px);
+            c.pos = contour.boundary_point(c.contour_index, cfg.boundary_offset_px);
         }
     }
 }
 
 /// Step 1: ρ(i) and the periodic θ(i+1) − θ(i) around the centroid, into `s`.
-fn polar_decomposition(contour: &[[i32; 2]], s: &mut CriticalScratch) {
+fn polar_decomposition(contour: &Contour, s: &mut CriticalScratch) {
     let n = contour.len();
-    let g = centroid(contour);
+    let g = contour.centroid();
     s.rho.clear();
     s.dtheta.clear();
     let mut prev_angle = (contour[0][1] as f64 - g.y).atan2(contour[0][0] as f64 - g.x);
@@ -209,7 +114,7 @@ fn polar_decomposition(contour: &[[i32; 2]], s: &mut CriticalScratch) {
 /// Step 2: ρ and θ smoothed; their extrema are the pseudo critical points (three
 /// evenly spaced points for a shape without enough of them, a disc).
 fn pseudo_critical(
-    contour: &[[i32; 2]],
+    contour: &Contour,
     cfg: &DtmConfig,
     s: &mut CriticalScratch,
     out: &mut CriticalPoints,
@@ -265,12 +170,7 @@ fn decimate(cfg: &DtmConfig, s: &mut CriticalScratch, out: &mut CriticalPoints) 
 /// farthest point forms a triangle above the threshold with them gets that point as a
 /// critical point too (ρ/θ extrema miss the corners of smooth or radially monotone
 /// features, e.g. a bent elbow or the top of the head).
-fn refine(
-    contour: &[[i32; 2]],
-    cfg: &DtmConfig,
-    s: &mut CriticalScratch,
-    out: &mut CriticalPoints,
-) {
+fn refine(contour: &Contour, cfg: &DtmConfig, s: &mut CriticalScratch, out: &mut CriticalPoints) {
     let at = |i: usize| pt(contour[i][0] as f64, contour[i][1] as f64);
     s.ring.clear();
     s.ring
@@ -357,38 +257,12 @@ fn final_critical_values(out: &mut CriticalPoints) {
     }
 }
 
-/// The contour point `i` moved `offset` pixels outwards along the contour's normal
-/// (the boundary pixel's centre lies half a pixel inside the silhouette's edge).
-pub(crate) fn boundary_point(contour: &[[i32; 2]], i: usize, offset: f64) -> Point {
-    let n = contour.len();
-    let p = pt(contour[i][0] as f64, contour[i][1] as f64);
-    if n < 3 || offset == 0.0 {
-        return p;
-    }
-    let d = |k: usize| {
-        let a = contour[(i + n - k % n) % n];
-        let b = contour[(i + k) % n];
-        pt((b[0] - a[0]) as f64, (b[1] - a[1]) as f64)
-    };
-    let mut t = d(2);
-    if t.x == 0.0 && t.y == 0.0 {
-        t = d(1);
-    }
-    let len = (t.x * t.x + t.y * t.y).sqrt();
-    if len == 0.0 {
-        return p;
-    }
-
-    // Clockwise on screen (y down): the outside is on the left of the direction of travel.
-    pt(p.x + offset * t.y / len, p.y - offset * t.x / len)
-}
-
 /// For each span between consecutive contour indices of `ring` (sorted, cyclic), the
 /// farthest contour point from the chord is added to `insert` while its triangle with
 /// the span's ends exceeds `thr`, or the chord passes more than `max_concave_px`
 /// outside the contour (recursively), up to `max_total` points in all.
 pub(crate) fn refine_spans(
-    contour: &[[i32; 2]],
+    contour: &Contour,
     ring: &[usize],
     thr: f64,
     max_concave_px: f64,
@@ -553,7 +427,7 @@ pub(crate) struct Decimator {
     /// (or one like it) back.
     pub span: Vec<usize>,
     /// The contour the span cost reads (copied in by `set_contour`).
-    contour: Vec<[i32; 2]>,
+    contour: Contour,
 }
 
 impl Decimator {
@@ -579,14 +453,14 @@ impl Decimator {
     }
 
     /// The contour for the span cost of point `i`, when that cost is in use.
-    fn contour_span(&self, i: usize) -> Option<&[[i32; 2]]> {
-        (self.span.len() > i && !self.contour.is_empty()).then_some(&self.contour[..])
+    fn contour_span(&self, i: usize) -> Option<&Contour> {
+        (self.span.len() > i && !self.contour.is_empty()).then_some(&self.contour)
     }
 
     /// Span cost of removing `i`: over the contour points strictly between its two
     /// neighbours, the largest of (triangle with the neighbours) / `thr` and (depth
     /// inside the chord at a concavity) / its concavity limit.
-    fn span_score(&self, contour: &[[i32; 2]], i: usize, thr: f64) -> f64 {
+    fn span_score(&self, contour: &Contour, i: usize, thr: f64) -> f64 {
         let lim = self.concave.get(i).copied().unwrap_or(0.0);
         if thr <= 0.0 {
             return f64::INFINITY;
@@ -614,9 +488,8 @@ impl Decimator {
     }
 
     /// Sets (or, with an empty slice, clears) the contour of the span cost.
-    pub fn set_contour(&mut self, contour: &[[i32; 2]]) {
-        self.contour.clear();
-        self.contour.extend_from_slice(contour);
+    pub fn set_contour(&mut self, contour: &Contour) {
+        self.contour.copy_from(contour);
     }
 
     pub fn run(&mut self, pts: &[Point], thr: &[f64], max_keep: usize) {
@@ -724,7 +597,7 @@ mod tests {
 
     /// The boundary of an axis-aligned rectangle of pixels, clockwise on screen from
     /// the top-left corner.
-    fn rect_contour(x0: i32, y0: i32, x1: i32, y1: i32) -> Vec<[i32; 2]> {
+    fn rect_contour(x0: i32, y0: i32, x1: i32, y1: i32) -> Contour {
         let mut c = Vec::new();
         for x in x0..x1 {
             c.push([x, y0]);
@@ -738,7 +611,7 @@ mod tests {
         for y in (y0 + 1..=y1).rev() {
             c.push([x0, y]);
         }
-        c
+        Contour::from(c)
     }
 
     /// Golden test, checked by hand.
@@ -789,44 +662,32 @@ mod tests {
         }
     }
 
-    /// An 8×4 rectangle of pixel centres (0..=8, 0..=4): area 32, centre (4, 2),
-    /// μ20 = w³h/12 = 170.67, μ02 = wh³/12 = 42.67, μ11 = 0; main axis
-    /// along x. Translated, the moments move with it; turned by 90°, the axis turns.
-    #[test]
-    fn moments_of_a_rectangle() {
-        let m = Moments::of(&rect_contour(0, 0, 8, 4)).expect("moments");
-        assert!((m.area - 32.0).abs() < 1e-9);
-        assert!((m.centre - pt(4.0, 2.0)).norm() < 1e-9);
-        assert!((m.mu20 - 8f64.powi(3) * 4.0 / 12.0).abs() < 1e-9, "{m:?}");
-        assert!((m.mu02 - 8.0 * 4f64.powi(3) / 12.0).abs() < 1e-9, "{m:?}");
-        assert!(m.mu11.abs() < 1e-9);
-        assert!(m.orientation().expect("elongated").abs() < 1e-9);
-        let t = Moments::of(&rect_contour(5, -3, 13, 1)).expect("moments");
-        assert!((t.centre - pt(9.0, -1.0)).norm() < 1e-9);
-        assert!((t.mu20 - m.mu20).abs() < 1e-9 && (t.mu02 - m.mu02).abs() < 1e-9);
-        let r = Moments::of(&rect_contour(0, 0, 4, 8)).expect("moments");
-        let o = r.orientation().expect("elongated");
-        assert!((o.abs() - std::f64::consts::FRAC_PI_2).abs() < 1e-9, "{o}");
-        // A square has no main axis.
-        let q = Moments::of(&rect_contour(0, 0, 6, 6)).expect("moments");
-        assert_eq!(q.orientation(), None);
-        assert_eq!(Moments::of(&[[0, 0], [1, 1]]), None);
-    }
-
     #[test]
     fn tiny_and_degenerate_contours_do_not_panic() {
         let c = DtmConfig::default();
-        assert!(critical_points(&[], &c).pseudo.is_empty());
-        assert_eq!(critical_points(&[[3, 3]], &c).critical.len(), 1);
-        assert_eq!(critical_points(&[[3, 3], [4, 3]], &c).critical.len(), 2);
+        assert!(critical_points(&Contour::new(), &c).pseudo.is_empty());
+        assert_eq!(
+            critical_points(&Contour::from(vec![[3, 3]]), &c)
+                .critical
+                .len(),
+            1
+        );
+        assert_eq!(
+            critical_points(&Contour::from(vec![[3, 3], [4, 3]]), &c)
+                .critical
+                .len(),
+            2
+        );
         // A one-pixel line traced out and back, and a repeated point.
-        let line: Vec<[i32; 2]> = (0..10)
-            .map(|x| [x, 0])
-            .chain((1..9).rev().map(|x| [x, 0]))
-            .collect();
+        let line = Contour::from(
+            (0..10)
+                .map(|x| [x, 0])
+                .chain((1..9).rev().map(|x| [x, 0]))
+                .collect::<Vec<_>>(),
+        );
         let cp = critical_points(&line, &c);
         assert!(cp.critical.len() >= 3);
-        let same = vec![[5, 5]; 12];
+        let same = Contour::from(vec![[5, 5]; 12]);
         let cp = critical_points(&same, &c);
         assert!(cp.critical.len() >= 3);
     }

@@ -32,13 +32,14 @@
 //!    otherwise (and after births/deaths) the polygon is made simple and
 //!    re-triangulated. Vertex identities persist through re-triangulation.
 
-use super::critical::{boundary_point, centroid, contour_area, refine_spans, Decimator, Moments};
+use super::critical::{refine_spans, Decimator};
 use super::graph::{branches_into, stick_figure_with, Branch, BranchScratch};
 use super::triangulate::{find_intersection, simplify_ring, triangulate_into};
 use super::{
     critical_points_into, CriticalPoints, CriticalScratch, DtmConfig, DtmFrame, Measurement,
     MeasurementCounts, TrackState, Triangle, Vertex,
 };
+use crate::contour::{Contour, Moments};
 use crate::geom::{cross, finite, pt, segment_distance, triangle_area, Affine, Point};
 use crate::segment::Silhouette;
 
@@ -134,7 +135,7 @@ fn wrap(i: isize, n: isize) -> usize {
 
 /// The index of `cur` nearest to `p`: a coarse pass over every third point, refined
 /// around the best.
-fn nearest_contour_fast(cur: &[[i32; 2]], p: &Point) -> usize {
+fn nearest_contour_fast(cur: &Contour, p: &Point) -> usize {
     let n = cur.len();
     let d2 = |i: usize| (cur[i][0] as f64 - p.x).powi(2) + (cur[i][1] as f64 - p.y).powi(2);
     let mut best = (f64::INFINITY, 0);
@@ -165,9 +166,9 @@ fn nearest_contour_fast(cur: &[[i32; 2]], p: &Point) -> usize {
 /// in both directions; along a straight one the along-contour part stays the
 /// prediction's.
 fn match_patch(
-    prev: &[[i32; 2]],
+    prev: &Contour,
     c: usize,
-    cur: &[[i32; 2]],
+    cur: &Contour,
     shift: nalgebra::Vector2<f64>,
     hint: Option<usize>,
     scratch: &mut Vec<usize>,
@@ -261,7 +262,7 @@ struct SlideObs {
 
 /// Whether the contour patch centred on `j` is straight (the smaller spread of its
 /// points is below [`SLIDE_STRAIGHT_RATIO`] × the larger), and its main direction.
-fn patch_direction(contour: &[[i32; 2]], j: usize) -> (bool, nalgebra::Vector2<f64>) {
+fn patch_direction(contour: &Contour, j: usize) -> (bool, nalgebra::Vector2<f64>) {
     let n = contour.len() as isize;
     let h = PATCH_HALF as isize;
     let at = |k: isize| {
@@ -331,12 +332,12 @@ pub struct DtmTracker {
     predict_ok: bool,
     root_key: Option<[u32; 3]>,
     /// The last contour tracked (for the patch measurement) and its centroid.
-    prev_contour: Vec<[i32; 2]>,
+    prev_contour: Contour,
     prev_centroid: Option<Point>,
     /// The reference silhouette's moments (for the rigid snap).
     ref_moments: Option<Moments>,
     /// The reference frame's contour, and each reference vertex's index on it (by id).
-    ref_contour: Vec<[i32; 2]>,
+    ref_contour: Contour,
     ref_cidx: Vec<(u32, usize)>,
     branch_scratch: BranchScratch,
     branches: Vec<Branch>,
@@ -402,17 +403,6 @@ fn bbox_iou(a: [u32; 4], b: [u32; 4]) -> f64 {
     }
 }
 
-fn nearest_contour(contour: &[[i32; 2]], p: &Point) -> usize {
-    let mut best = (f64::INFINITY, 0);
-    for (i, c) in contour.iter().enumerate() {
-        let d = (c[0] as f64 - p.x).powi(2) + (c[1] as f64 - p.y).powi(2);
-        if d < best.0 {
-            best = (d, i);
-        }
-    }
-    best.1
-}
-
 impl DtmTracker {
     /// A tracker in the `searching` state.
     pub fn new(cfg: &DtmConfig) -> Self {
@@ -429,10 +419,10 @@ impl DtmTracker {
             recapture: false,
             predict_ok: false,
             root_key: None,
-            prev_contour: Vec::new(),
+            prev_contour: Contour::new(),
             prev_centroid: None,
             ref_moments: None,
-            ref_contour: Vec::new(),
+            ref_contour: Contour::new(),
             ref_cidx: Vec::new(),
             branch_scratch: BranchScratch::default(),
             branches: Vec::new(),
@@ -583,7 +573,7 @@ impl DtmTracker {
     /// rigid ICP (rotation and translation), and where that fits within
     /// [`ANCHOR_MAX_RMS_PX`] the vertex goes to the contour point nearest its moved
     /// reference position. Anchored to the reference, the error cannot accumulate.
-    fn anchor_limb_ends(&mut self, contour: &[[i32; 2]]) {
+    fn anchor_limb_ends(&mut self, contour: &Contour) {
         let (n, m) = (contour.len(), self.ring.len());
         let h = PATCH_HALF as isize;
         if self.reference.is_none()
@@ -603,8 +593,8 @@ impl DtmTracker {
             }
         }
         let off = self.cfg.boundary_offset_px;
-        let at = |c: &[[i32; 2]], k: isize| {
-            let q = c[wrap(k, c.len() as isize)];
+        let at = |c: &Contour, k: isize| {
+            let q = c.at(k);
             nalgebra::Vector2::new(f64::from(q[0]), f64::from(q[1]))
         };
         let rot = |th: f64, d: nalgebra::Vector2<f64>| {
@@ -671,13 +661,13 @@ impl DtmTracker {
                 continue;
             }
             let q = Point::from(c0 + rot(th, self.ring[i].refp.coords - c0) + t);
-            if !finite(&q) || (q - boundary_point(contour, j, off)).norm() > PATCH_HALF as f64 {
+            if !finite(&q) || (q - contour.boundary_point(j, off)).norm() > PATCH_HALF as f64 {
                 continue;
             }
             let mut best = (f64::INFINITY, j);
             for dj in -(h + 2)..=(h + 2) {
                 let jj = wrap(j as isize + dj, n as isize);
-                let e = (boundary_point(contour, jj, off) - q).norm_squared();
+                let e = (contour.boundary_point(jj, off) - q).norm_squared();
                 if e < best.0 {
                     best = (e, jj);
                 }
@@ -690,8 +680,7 @@ impl DtmTracker {
         for v in &mut self.ring {
             v.refp = v.pos;
         }
-        self.ref_contour.clear();
-        self.ref_contour.extend_from_slice(&self.prev_contour);
+        self.ref_contour.copy_from(&self.prev_contour);
         self.ref_cidx.clear();
         self.ref_cidx
             .extend(self.ring.iter().map(|v| (v.id, v.cidx)));
@@ -836,7 +825,7 @@ impl DtmTracker {
             return;
         }
         let thr = self.cp.threshold.max(1e-9);
-        let size = contour_area(contour).sqrt();
+        let size = contour.area().sqrt();
         let m = self.ring.len();
 
         // 2. Prediction.
@@ -880,12 +869,12 @@ impl DtmTracker {
     /// Step 1 of [`track`](Self::track): each vertex's `pred`, from the triangles'
     /// last affine motions (on re-acquisition: the silhouette's centroid and size; on
     /// the first tracked frame: the centroid's shift).
-    fn predict(&mut self, contour: &[[i32; 2]], size: f64, reacquire: bool) {
+    fn predict(&mut self, contour: &Contour, size: f64, reacquire: bool) {
         let m = self.ring.len();
         if reacquire {
             let (gh, ah) = ring_centroid_area(&self.ring);
-            let gn = centroid(contour);
-            let an = contour_area(contour);
+            let gn = contour.centroid();
+            let an = contour.area();
             let k = if ah > 1.0 {
                 (an / ah).sqrt().clamp(0.25, 4.0)
             } else {
@@ -923,7 +912,7 @@ impl DtmTracker {
             // shift.
             let shift = match self.prev_centroid {
                 Some(g) if self.prev_contour.len() >= 3 => {
-                    let d = centroid(contour) - g;
+                    let d = contour.centroid() - g;
                     if finite(&pt(d.x, d.y)) && d.norm() <= self.cfg.search_radius_frac_size * size
                     {
                         d
@@ -949,7 +938,7 @@ impl DtmTracker {
     /// (`NONE` for the vertices left to Eq. 2), `sub[i]` its sub-pixel offset.
     fn measure_by_patches(
         &mut self,
-        contour: &[[i32; 2]],
+        contour: &Contour,
         size: f64,
         radius: f64,
         reacquire: bool,
@@ -982,13 +971,13 @@ impl DtmTracker {
     /// follows the whole body). Trusted only while the body moves (nearly) as a whole:
     /// with articulated motion the centroid also follows the limbs. The shift to add to
     /// every prediction, and the trust (0–1).
-    fn global_shift(&self, contour: &[[i32; 2]], radius: f64) -> (nalgebra::Vector2<f64>, f64) {
+    fn global_shift(&self, contour: &Contour, radius: f64) -> (nalgebra::Vector2<f64>, f64) {
         let m = self.ring.len();
         let zero = nalgebra::Vector2::zeros();
         let mean_pred = self.ring.iter().fold(zero, |a, v| a + (v.pred - v.pos)) / m as f64;
         let global = match self.prev_centroid {
             Some(g) => {
-                let d = centroid(contour) - g;
+                let d = contour.centroid() - g;
                 if d.x.is_finite() && d.y.is_finite() && d.norm() <= radius {
                     d - mean_pred
                 } else {
@@ -1017,7 +1006,7 @@ impl DtmTracker {
 
     /// Pass 1: each vertex's patch found again from its prediction moved by `global`;
     /// its translation (`deltas`) and contour index (`hints`).
-    fn patches_from_prediction(&mut self, contour: &[[i32; 2]], global: nalgebra::Vector2<f64>) {
+    fn patches_from_prediction(&mut self, contour: &Contour, global: nalgebra::Vector2<f64>) {
         let np = self.prev_contour.len();
         self.deltas.clear();
         self.hints.clear();
@@ -1050,7 +1039,7 @@ impl DtmTracker {
 
     /// Pass 2: each vertex's patch found again from the median pass-1 translation of
     /// its nearest neighbours; a patch that fits places the vertex (`shape`, `sub`).
-    fn patches_by_consensus(&mut self, contour: &[[i32; 2]]) {
+    fn patches_by_consensus(&mut self, contour: &Contour) {
         let (m, np) = (self.ring.len(), self.prev_contour.len());
         let max_ms = PATCH_MAX_RMS_PX * PATCH_MAX_RMS_PX;
         for i in 0..m {
@@ -1092,14 +1081,14 @@ impl DtmTracker {
     /// Vertex `i` moved to `q` by its patch's translation (sub-pixel: snapping to
     /// contour pixels every frame would lose slow motions); its contour index is the
     /// nearest boundary point's within 3 of the patch's `j`.
-    fn place_by_patch(&mut self, i: usize, q: Point, j: usize, contour: &[[i32; 2]]) {
+    fn place_by_patch(&mut self, i: usize, q: Point, j: usize, contour: &Contour) {
         let n = contour.len();
         let off = self.cfg.boundary_offset_px;
         let mut best = (f64::INFINITY, j);
         if finite(&q) {
             for dj in 0..=6 {
                 let jj = (j + n + dj - 3) % n;
-                let e = (boundary_point(contour, jj, off) - q).norm_squared();
+                let e = (contour.boundary_point(jj, off) - q).norm_squared();
                 if e < best.0 {
                     best = (e, jj);
                 }
@@ -1107,7 +1096,7 @@ impl DtmTracker {
         }
         let j = best.1;
         self.shape[i] = j;
-        let b = boundary_point(contour, j, off);
+        let b = contour.boundary_point(j, off);
         self.sub[i] = if finite(&q) && (q - b).norm() <= SUBPIXEL_MAX_PX {
             q - b
         } else {
@@ -1120,7 +1109,7 @@ impl DtmTracker {
     /// this frame. Returns the frame's counts by path.
     fn measure_by_eq2(
         &mut self,
-        contour: &[[i32; 2]],
+        contour: &Contour,
         thr: f64,
         r2: f64,
         reacquire: bool,
@@ -1151,7 +1140,7 @@ impl DtmTracker {
             let ci = if reacquire {
                 0
             } else {
-                nearest_contour(contour, &v.pred)
+                contour.nearest(&v.pred)
             };
             self.acc.push((pt(0.0, ci as f64), 0));
         }
@@ -1189,7 +1178,7 @@ impl DtmTracker {
             }
             if self.shape[i] != NONE {
                 v.cidx = self.shape[i];
-                v.pos = boundary_point(contour, v.cidx, self.cfg.boundary_offset_px) + self.sub[i];
+                v.pos = contour.boundary_point(v.cidx, self.cfg.boundary_offset_px) + self.sub[i];
                 v.measured = true;
             } else if v.claim != NONE {
                 let c = self.cp.pseudo[v.claim];
@@ -1200,7 +1189,7 @@ impl DtmTracker {
                 v.alive = false;
             } else {
                 v.cidx = self.acc[i].0.y as usize;
-                v.pos = boundary_point(contour, v.cidx, self.cfg.boundary_offset_px);
+                v.pos = contour.boundary_point(v.cidx, self.cfg.boundary_offset_px);
                 v.measured = false;
             }
         }
@@ -1210,12 +1199,7 @@ impl DtmTracker {
     /// Step 4: the update by critical value (3.2) over the union of the tracked
     /// vertices and the unclaimed critical points, into `new_ring` and `remap`; true
     /// when a vertex was born or died.
-    fn update_by_critical_value(
-        &mut self,
-        contour: &[[i32; 2]],
-        thr: f64,
-        reacquire: bool,
-    ) -> bool {
+    fn update_by_critical_value(&mut self, contour: &Contour, thr: f64, reacquire: bool) -> bool {
         self.decimate_with_candidates(contour, thr);
         let changed = self.survivors_and_births(reacquire);
         self.birth_missed_features(contour, thr, reacquire) || changed
@@ -1225,7 +1209,7 @@ impl DtmTracker {
     /// one decimation: first only the new candidates can go (a candidate next to a
     /// tracked vertex is the same feature, not a new one), then everything, with
     /// hysteresis (births above `birth_factor × thr`, deaths below `death_factor × thr`).
-    fn decimate_with_candidates(&mut self, contour: &[[i32; 2]], thr: f64) {
+    fn decimate_with_candidates(&mut self, contour: &Contour, thr: f64) {
         self.entries.clear();
         for (i, v) in self.ring.iter().enumerate() {
             if v.alive {
@@ -1319,7 +1303,7 @@ impl DtmTracker {
     /// Features the pseudo critical points missed: the farthest contour point of a DTM
     /// edge's span whose triangle exceeds the birth threshold is born too (the ring's
     /// critical values then recomputed). Whether any was.
-    fn birth_missed_features(&mut self, contour: &[[i32; 2]], thr: f64, reacquire: bool) -> bool {
+    fn birth_missed_features(&mut self, contour: &Contour, thr: f64, reacquire: bool) -> bool {
         self.keys.clear();
         self.keys.extend(self.new_ring.iter().map(|v| v.cidx));
         refine_spans(
@@ -1336,7 +1320,7 @@ impl DtmTracker {
         }
         for j in 0..self.tails.len() {
             let cidx = self.tails[j];
-            let pos = boundary_point(contour, cidx, self.cfg.boundary_offset_px);
+            let pos = contour.boundary_point(cidx, self.cfg.boundary_offset_px);
             let v = self.born(pos, cidx, (NONE, 0.0), reacquire);
             self.new_ring.push(v);
         }
@@ -1384,7 +1368,7 @@ impl DtmTracker {
     fn finish_track(
         &mut self,
         s: &Silhouette,
-        contour: &[[i32; 2]],
+        contour: &Contour,
         changed: bool,
         reacquire: bool,
         size: f64,
@@ -1429,7 +1413,7 @@ impl DtmTracker {
     /// vertex whose motion across the outline agrees with the whole body's (a robust
     /// affine fit of the other vertices' measured motions) takes the body's motion
     /// along the outline too (docs/DTM.md).
-    fn correct_slides(&mut self, contour: &[[i32; 2]], size: f64, trust: f64) {
+    fn correct_slides(&mut self, contour: &Contour, size: f64, trust: f64) {
         let (n, m) = (contour.len(), self.ring.len());
         if !(trust > 0.0) || n < 2 * PATCH_HALF + 1 {
             return;
@@ -1444,7 +1428,7 @@ impl DtmTracker {
                 self.slide.push(None);
                 continue;
             }
-            let u = boundary_point(contour, j, off) + self.sub[i] - self.ring[i].prev;
+            let u = contour.boundary_point(j, off) + self.sub[i] - self.ring[i].prev;
             let (straight, tangent) = patch_direction(contour, j);
             self.slide.push(Some(SlideObs {
                 u,
@@ -1494,7 +1478,7 @@ impl DtmTracker {
             let mut best = (f64::INFINITY, j);
             for dj in -reach..=reach {
                 let jj = wrap(j as isize + dj, n as isize);
-                let e = (boundary_point(contour, jj, off) - q).norm_squared();
+                let e = (contour.boundary_point(jj, off) - q).norm_squared();
                 if e < best.0 {
                     best = (e, jj);
                 }
@@ -1511,7 +1495,7 @@ impl DtmTracker {
     /// stretches where contour pixels cannot see the motion (docs/DTM.md).
     /// Returns the weight given to the moved reference positions (0 = none, 1 =
     /// fully rigid).
-    fn snap_rigid(&mut self, contour: &[[i32; 2]]) -> f64 {
+    fn snap_rigid(&mut self, contour: &Contour) -> f64 {
         let n = contour.len();
         if n < 8 || self.ring.len() < 3 || self.reference.is_none() {
             return 0.0;
@@ -1564,8 +1548,8 @@ impl DtmTracker {
                 let j = best.1;
                 let mut d = f64::INFINITY;
                 for k in 0..4 {
-                    let a = boundary_point(contour, (j + n + k - 2) % n, off);
-                    let b = boundary_point(contour, (j + n + k - 1) % n, off);
+                    let a = contour.boundary_point((j + n + k - 2) % n, off);
+                    let b = contour.boundary_point((j + n + k - 1) % n, off);
                     d = d.min(segment_distance(&a, &b, &p));
                 }
                 if !(d <= RIGID_GIVE_UP_PX) {
@@ -1611,10 +1595,9 @@ impl DtmTracker {
         w
     }
 
-    fn remember_contour(&mut self, contour: &[[i32; 2]]) {
-        self.prev_contour.clear();
-        self.prev_contour.extend_from_slice(contour);
-        self.prev_centroid = (contour.len() >= 3).then(|| centroid(contour));
+    fn remember_contour(&mut self, contour: &Contour) {
+        self.prev_contour.copy_from(contour);
+        self.prev_centroid = (contour.len() >= 3).then(|| contour.centroid());
     }
 
     /// Makes the ring simple (dropping vertices: deaths) and re-triangulates it.
@@ -1707,7 +1690,7 @@ impl DtmTracker {
     /// Keeps the longest cyclically increasing run of contour indices (over three
     /// anchors); the other live vertices are moved onto the contour between their
     /// kept neighbours, or dropped when there is no room.
-    fn fix_order(&mut self, contour: &[[i32; 2]]) {
+    fn fix_order(&mut self, contour: &Contour) {
         let n = contour.len();
         let m = self.ring.len();
         let mut best_len = 0;
@@ -1794,7 +1777,7 @@ impl DtmTracker {
                     v.claim = NONE;
                 }
                 v.cidx = mid;
-                v.pos = boundary_point(contour, mid, self.cfg.boundary_offset_px);
+                v.pos = contour.boundary_point(mid, self.cfg.boundary_offset_px);
                 v.measured = false;
                 self.best_keep[i] = true;
             } else {

@@ -2,6 +2,7 @@
 
 use nalgebra::Vector2;
 
+use crate::contour::Contour;
 use crate::geom::{pt, segment_param, Point};
 
 /// A closed contour through the boundary pixels' centres, parameterised by arc length
@@ -27,7 +28,7 @@ pub(crate) struct Curve {
 impl Curve {
     /// `None` for fewer than 3 pixels, non-positive perimeter, or a contour whose
     /// bounding box is thinner than 2 px in either direction.
-    pub fn new(contour: &[[i32; 2]]) -> Option<Self> {
+    pub fn new(contour: &Contour) -> Option<Self> {
         let n = contour.len();
         if n < 3 {
             return None;

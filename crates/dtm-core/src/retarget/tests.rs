@@ -426,13 +426,13 @@ fn bad_input_gives_errors_not_panics() {
     ));
     // Degenerate silhouettes.
     let dot = Silhouette {
-        contour: vec![[3, 3]],
+        contour: vec![[3, 3]].into(),
         area: 1,
         bbox: [3, 3, 3, 3],
         mask: GrayImage::new(8, 8),
     };
     let line = Silhouette {
-        contour: vec![[1, 1], [2, 1], [3, 1], [4, 1], [5, 1]],
+        contour: vec![[1, 1], [2, 1], [3, 1], [4, 1], [5, 1]].into(),
         area: 5,
         bbox: [1, 1, 5, 1],
         mask: GrayImage::new(8, 8),

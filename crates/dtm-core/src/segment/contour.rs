@@ -1,12 +1,13 @@
 //! Moore-neighbour tracing of a region's outer boundary.
 //!
-//! Convention (see [`super::Silhouette::contour`]): the region's own boundary pixels,
+//! Convention (see [`crate::contour::Contour`]): the region's own boundary pixels,
 //! 8-connected, ordered, closed without repeating the first pixel, starting at the
 //! topmost-then-leftmost pixel, clockwise on screen (x right, y down). Tracing stops
 //! when the start pixel is about to be left in the same direction as the first time
 //! (Jacob's criterion), so pixels on one-pixel-wide necks appear once per pass.
 
 use super::cleanup::BitMask;
+use crate::contour::Contour;
 
 /// The eight neighbours, clockwise on screen starting east: E, SE, S, SW, W, NW, N, NE.
 pub const DIRS: [[i32; 2]; 8] = [
@@ -23,7 +24,7 @@ pub const DIRS: [[i32; 2]; 8] = [
 /// Traces the outer boundary of the 8-connected region of `m` containing `start`,
 /// which must be its topmost-then-leftmost pixel. Writes the contour into `out`
 /// (cleared first). `out` stays empty when `start` is not set.
-pub fn trace(m: &BitMask, start: [i32; 2], out: &mut Vec<[i32; 2]>) {
+pub fn trace(m: &BitMask, start: [i32; 2], out: &mut Contour) {
     out.clear();
     if !m.get(start[0], start[1]) {
         return;
@@ -87,48 +88,48 @@ mod tests {
     #[test]
     fn square_is_clockwise_from_top_left() {
         let m = mask(&["....", ".##.", ".##.", "...."]);
-        let mut c = Vec::new();
+        let mut c = Contour::new();
         trace(&m, [1, 1], &mut c);
-        assert_eq!(c, vec![[1, 1], [2, 1], [2, 2], [1, 2]]);
+        assert_eq!(c.points(), vec![[1, 1], [2, 1], [2, 2], [1, 2]]);
     }
 
     #[test]
     fn single_pixel_and_pair() {
         let m = mask(&["...", ".#.", "..."]);
-        let mut c = Vec::new();
+        let mut c = Contour::new();
         trace(&m, [1, 1], &mut c);
-        assert_eq!(c, vec![[1, 1]]);
+        assert_eq!(c.points(), vec![[1, 1]]);
         let m = mask(&["##"]);
         trace(&m, [0, 0], &mut c);
-        assert_eq!(c, vec![[0, 0], [1, 0]]);
+        assert_eq!(c.points(), vec![[0, 0], [1, 0]]);
         let m = mask(&["#.", ".#"]);
         trace(&m, [0, 0], &mut c);
-        assert_eq!(c, vec![[0, 0], [1, 1]]);
+        assert_eq!(c.points(), vec![[0, 0], [1, 1]]);
     }
 
     #[test]
     fn thin_line_is_walked_both_ways() {
         let m = mask(&["###"]);
-        let mut c = Vec::new();
+        let mut c = Contour::new();
         trace(&m, [0, 0], &mut c);
-        assert_eq!(c, vec![[0, 0], [1, 0], [2, 0], [1, 0]]);
+        assert_eq!(c.points(), vec![[0, 0], [1, 0], [2, 0], [1, 0]]);
     }
 
     #[test]
     fn plus_shape_touching_the_border() {
         let m = mask(&[".#.", "###", ".#."]);
-        let mut c = Vec::new();
+        let mut c = Contour::new();
         trace(&m, [1, 0], &mut c);
-        assert_eq!(c, vec![[1, 0], [2, 1], [1, 2], [0, 1]]);
+        assert_eq!(c.points(), vec![[1, 0], [2, 1], [1, 2], [0, 1]]);
     }
 
     #[test]
     fn l_shape_skips_inner_corner() {
         let m = mask(&["##.", "###", "###"]);
-        let mut c = Vec::new();
+        let mut c = Contour::new();
         trace(&m, [0, 0], &mut c);
         assert_eq!(
-            c,
+            c.points(),
             vec![[0, 0], [1, 0], [2, 1], [2, 2], [1, 2], [0, 2], [0, 1]]
         );
     }
@@ -136,7 +137,7 @@ mod tests {
     #[test]
     fn not_set_gives_empty() {
         let m = mask(&[".."]);
-        let mut c = vec![[9, 9]];
+        let mut c = Contour::from(vec![[9, 9]]);
         trace(&m, [0, 0], &mut c);
         assert!(c.is_empty());
         trace(&BitMask::new(0, 0), [0, 0], &mut c);

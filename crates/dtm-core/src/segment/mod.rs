@@ -38,6 +38,7 @@ pub mod label;
 use image::{GrayImage, RgbImage};
 
 use crate::config::Checker;
+use crate::contour::Contour;
 
 pub use background::{BackgroundModel, BackgroundStats};
 use cleanup::{BitMask, MorphScratch};
@@ -166,11 +167,8 @@ impl SilhouetteConfig {
 pub struct Silhouette {
     /// 255 inside the silhouette, 0 elsewhere; the frame's size.
     pub mask: GrayImage,
-    /// The outer boundary: the region's own boundary pixels as `[x, y]`, 8-connected,
-    /// ordered, closed (the last is a neighbour of the first, the first is not
-    /// repeated), starting at the topmost, then leftmost pixel, clockwise on screen
-    /// (x right, y down).
-    pub contour: Vec<[i32; 2]>,
+    /// The outer boundary (see [`Contour`] for its convention).
+    pub contour: Contour,
     /// Number of pixels inside.
     pub area: u32,
     /// Bounding box `[x0, y0, x1, y1]`, inclusive.
@@ -181,7 +179,7 @@ impl Default for Silhouette {
     fn default() -> Self {
         Self {
             mask: GrayImage::new(0, 0),
-            contour: Vec::new(),
+            contour: Contour::new(),
             area: 0,
             bbox: [0; 4],
         }

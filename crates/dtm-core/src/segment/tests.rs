@@ -86,7 +86,7 @@ fn square_contour_convention() {
     let m = gray(&[".....", ".###.", ".###.", ".###.", "....."]);
     let s = Silhouette::from_mask(&m, &raw()).unwrap();
     assert_eq!(
-        s.contour,
+        s.contour.points(),
         vec![
             [1, 1],
             [2, 1],
@@ -129,7 +129,7 @@ fn diagonal_pixels_are_one_component() {
     let s = Silhouette::from_mask(&m, &raw()).unwrap();
     assert_eq!(s.area, 4);
     assert_eq!(
-        s.contour,
+        s.contour.points(),
         vec![[0, 0], [1, 1], [2, 2], [3, 2], [2, 2], [1, 1]]
     );
 }
@@ -155,8 +155,8 @@ fn one_pixel_mask() {
     let m = gray(&["#"]);
     let s = Silhouette::from_mask(&m, &raw()).unwrap();
     assert_eq!(
-        (s.area, s.bbox, s.contour.clone()),
-        (1, [0, 0, 0, 0], vec![[0, 0]])
+        (s.area, s.bbox, s.contour.points()),
+        (1, [0, 0, 0, 0], &[[0, 0]][..])
     );
     let m = gray(&["."]);
     assert!(Silhouette::from_mask(&m, &raw()).is_none());
