@@ -257,8 +257,15 @@ fn wood(seed: u64, x: usize, y: usize, s: f64, base: C) -> C {
 }
 
 fn studio_furniture(cv: &mut Canvas, rng: &mut SplitMix64, seed: u64) {
+    bookshelf(cv, rng, seed);
+    landscape_picture(cv, seed);
+    chest_of_drawers(cv, seed);
+    light_switch(cv);
+}
+
+/// A bookshelf on the left, its books of random widths, heights and colours.
+fn bookshelf(cv: &mut Canvas, rng: &mut SplitMix64, seed: u64) {
     let s = cv.h as f64;
-    // Bookshelf on the left.
     let shelf: C = [98.0, 64.0, 38.0];
     let (bx0, by0, bx1, by1) = (0.03, 0.2, 0.24, 0.7);
     cv.rect(bx0, by0, bx1, by1, |x, y, _, _, _| {
@@ -300,7 +307,11 @@ fn studio_furniture(cv: &mut Canvas, rng: &mut SplitMix64, seed: u64) {
             x = x1 + 0.002;
         }
     }
-    // Picture frame on the right wall: a landscape.
+}
+
+/// A picture frame on the right wall: a landscape.
+fn landscape_picture(cv: &mut Canvas, seed: u64) {
+    let s = cv.h as f64;
     let (px0, py0, px1, py1) = (0.64, 0.12, 0.88, 0.36);
     let frame: C = [150.0, 112.0, 50.0];
     cv.rect(px0, py0, px1, py1, |x, y, u, v, _| {
@@ -334,7 +345,11 @@ fn studio_furniture(cv: &mut Canvas, rng: &mut SplitMix64, seed: u64) {
             }
         },
     );
-    // Chest of drawers on the right, standing on the floor.
+}
+
+/// A chest of drawers on the right, standing on the floor, and a vase on it.
+fn chest_of_drawers(cv: &mut Canvas, seed: u64) {
+    let s = cv.h as f64;
     let (cx0, cy0, cx1, cy1) = (0.76, 0.47, 0.97, 0.72);
     let body: C = [132.0, 90.0, 58.0];
     cv.rect(cx0, cy0, cx1, cy1, |x, y, u, _, _| {
@@ -379,7 +394,9 @@ fn studio_furniture(cv: &mut Canvas, rng: &mut SplitMix64, seed: u64) {
             old
         }
     });
-    // Light switch.
+}
+
+fn light_switch(cv: &mut Canvas) {
     cv.rect(0.3, 0.4, 0.319, 0.43, |_, _, u, v, _| {
         let edge = if u < 0.1 || v < 0.1 {
             1.05

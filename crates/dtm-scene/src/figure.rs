@@ -825,12 +825,20 @@ fn quad_sd(v: &[Point; 4], p: Point) -> f64 {
 
 /// The figure's parts, back to front.
 pub(crate) fn parts(spec: &FigureSpec, pose: &Pose) -> Vec<Part> {
-    let p = &spec.proportions;
     let h = pose.height_px.max(0.0);
     let s = skeleton(spec, pose);
     let mut out = Vec::with_capacity(12);
+    push_legs(spec, &s, h, &mut out);
+    push_torso(spec, &s, h, &mut out);
+    push_head(spec, &s, h, &mut out);
+    push_arms(spec, &s, h, &mut out);
+    out
+}
+
+/// Thighs and shins (trousers, shoes at the bottom).
+fn push_legs(spec: &FigureSpec, s: &Skeleton, h: f64, out: &mut Vec<Part>) {
+    let p = &spec.proportions;
     let shoe_split = 1.0 - (p.ankle_radius * 1.6 / p.shin.max(1e-6)).min(0.5);
-    // Legs: thighs and shins (trousers, shoes at the bottom).
     for (hip, knee, ankle) in [
         (s.l_hip, s.l_knee, s.l_ankle),
         (s.r_hip, s.r_knee, s.r_ankle),
@@ -854,7 +862,12 @@ pub(crate) fn parts(spec: &FigureSpec, pose: &Pose) -> Vec<Part> {
             shoe_split,
         ));
     }
-    // Pelvis block (trousers): top in the torso frame, bottom in the (upright) pelvis frame.
+}
+
+/// The pelvis block (trousers) and the chest (shirt).
+fn push_torso(spec: &FigureSpec, s: &Skeleton, h: f64, out: &mut Vec<Part>) {
+    let p = &spec.proportions;
+    // Pelvis block: top in the torso frame, bottom in the (upright) pelvis frame.
     let pr = 0.025 * h;
     let waist = s.pelvis + s.up * (0.07 * h);
     let ww = (p.waist_half_width * h - pr).max(0.0);
@@ -903,7 +916,11 @@ pub(crate) fn parts(spec: &FigureSpec, pose: &Pose) -> Vec<Part> {
         fv: s.up,
         half_w: p.chest_half_width * h,
     });
-    // Neck and head.
+}
+
+/// The neck and the head.
+fn push_head(spec: &FigureSpec, s: &Skeleton, h: f64, out: &mut Vec<Part>) {
+    let p = &spec.proportions;
     out.push(Part::capsule(
         s.neck_base - s.up * (0.03 * h),
         s.neck_top + s.neck_up * (0.01 * h),
@@ -928,7 +945,11 @@ pub(crate) fn parts(spec: &FigureSpec, pose: &Pose) -> Vec<Part> {
     head.fu = perp(s.neck_up);
     head.half_w = hr;
     out.push(head);
-    // Arms, in front of the torso.
+}
+
+/// The arms, in front of the torso (short sleeves show the forearms' skin).
+fn push_arms(spec: &FigureSpec, s: &Skeleton, h: f64, out: &mut Vec<Part>) {
+    let p = &spec.proportions;
     let hand_split = 1.0 - (p.wrist_radius * 2.8 / p.forearm.max(1e-6)).min(0.6);
     let fore_mat = if spec.clothes.long_sleeves {
         Mat::Shirt
@@ -955,7 +976,6 @@ pub(crate) fn parts(spec: &FigureSpec, pose: &Pose) -> Vec<Part> {
             hand_split,
         ));
     }
-    out
 }
 
 /// Axis-aligned bounds `(min, max)` of the figure in pixels (not clipped to any image).

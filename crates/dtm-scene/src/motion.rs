@@ -126,6 +126,41 @@ impl Motion {
         let mut root = Vector2::zeros();
         match *self {
             Motion::Still => {}
+            Motion::Wave
+            | Motion::ElbowBend
+            | Motion::FastArms
+            | Motion::ArmsRest
+            | Motion::OneArm => self.arms(t, height_px, &mut a, &mut root),
+            Motion::Translate {
+                dx_px_per_s,
+                dy_px_per_s,
+            } => {
+                let dx = if dx_px_per_s.is_finite() {
+                    dx_px_per_s
+                } else {
+                    0.0
+                };
+                let dy = if dy_px_per_s.is_finite() {
+                    dy_px_per_s
+                } else {
+                    0.0
+                };
+                root = Vector2::new(dx * t, dy * t);
+            }
+            Motion::Dance
+            | Motion::JumpingJacks
+            | Motion::Squat
+            | Motion::Sway
+            | Motion::SideStep
+            | Motion::Bend
+            | Motion::Kick => self.whole_body(t, height_px, &mut a, &mut root),
+        }
+        (a, root)
+    }
+
+    /// The motions of the arms alone (a wave with a little sway).
+    fn arms(&self, t: f64, height_px: f64, a: &mut JointAngles, root: &mut Vector2<f64>) {
+        match *self {
             Motion::Wave => {
                 let r = ramp(t, 1.0);
                 a.right_shoulder = 95.0 * DEG * r;
@@ -136,6 +171,37 @@ impl Motion {
                 a.neck = -3.0 * DEG * sway;
                 root.x = 0.02 * height_px * sway;
             }
+            Motion::ElbowBend => {
+                let b = rise(t, 3.0);
+                a.right_shoulder = 15.0 * DEG * b;
+                a.right_elbow = 110.0 * DEG * b;
+            }
+            Motion::FastArms => {
+                let r = rise(t, 0.5);
+                a.left_shoulder = 85.0 * DEG * r;
+                a.right_shoulder = 85.0 * DEG * r;
+                a.left_elbow = 40.0 * DEG * r;
+                a.right_elbow = 40.0 * DEG * r;
+            }
+            Motion::ArmsRest => {
+                let tc = t.rem_euclid(6.0);
+                let r = ramp(tc, 1.0) - ramp(tc - 4.0, 1.0);
+                a.left_shoulder = -24.0 * DEG * r;
+                a.right_shoulder = -24.0 * DEG * r;
+                a.left_elbow = 10.0 * DEG * r;
+                a.right_elbow = 10.0 * DEG * r;
+            }
+            Motion::OneArm => {
+                a.right_shoulder = 120.0 * DEG * rise(t, 2.5);
+                a.right_elbow = 60.0 * DEG * rise(t, 1.25);
+            }
+            _ => {}
+        }
+    }
+
+    /// The motions of the whole body: legs, torso and arms together.
+    fn whole_body(&self, t: f64, height_px: f64, a: &mut JointAngles, root: &mut Vector2<f64>) {
+        match *self {
             Motion::Dance => {
                 a.right_shoulder = 70.0 * DEG * rise(t, 2.0);
                 a.left_shoulder = 50.0 * DEG * rise(t, 4.0 / 3.0);
@@ -152,11 +218,6 @@ impl Motion {
                 a.neck = -4.0 * DEG * lean;
                 root.x = 0.15 * height_px * (TAU * t / 4.0).sin();
                 root.y = 0.01 * height_px * knees;
-            }
-            Motion::ElbowBend => {
-                let b = rise(t, 3.0);
-                a.right_shoulder = 15.0 * DEG * b;
-                a.right_elbow = 110.0 * DEG * b;
             }
             Motion::JumpingJacks => {
                 let r = rise(t, 1.2);
@@ -193,25 +254,6 @@ impl Motion {
                 a.left_shoulder = 15.0 * DEG * r;
                 a.right_shoulder = 15.0 * DEG * r;
             }
-            Motion::FastArms => {
-                let r = rise(t, 0.5);
-                a.left_shoulder = 85.0 * DEG * r;
-                a.right_shoulder = 85.0 * DEG * r;
-                a.left_elbow = 40.0 * DEG * r;
-                a.right_elbow = 40.0 * DEG * r;
-            }
-            Motion::ArmsRest => {
-                let tc = t.rem_euclid(6.0);
-                let r = ramp(tc, 1.0) - ramp(tc - 4.0, 1.0);
-                a.left_shoulder = -24.0 * DEG * r;
-                a.right_shoulder = -24.0 * DEG * r;
-                a.left_elbow = 10.0 * DEG * r;
-                a.right_elbow = 10.0 * DEG * r;
-            }
-            Motion::OneArm => {
-                a.right_shoulder = 120.0 * DEG * rise(t, 2.5);
-                a.right_elbow = 60.0 * DEG * rise(t, 1.25);
-            }
             Motion::Bend => {
                 let r = rise(t, 3.0);
                 a.torso_lean = 22.0 * DEG * r;
@@ -226,24 +268,8 @@ impl Motion {
                 a.left_shoulder = 20.0 * DEG * r;
                 a.right_shoulder = 20.0 * DEG * r;
             }
-            Motion::Translate {
-                dx_px_per_s,
-                dy_px_per_s,
-            } => {
-                let dx = if dx_px_per_s.is_finite() {
-                    dx_px_per_s
-                } else {
-                    0.0
-                };
-                let dy = if dy_px_per_s.is_finite() {
-                    dy_px_per_s
-                } else {
-                    0.0
-                };
-                root = Vector2::new(dx * t, dy * t);
-            }
+            _ => {}
         }
-        (a, root)
     }
 }
 

@@ -340,6 +340,47 @@ impl Solver {
     }
 }
 
+/// The three corners of triangle `t` of `v`.
+fn tri_pts(v: &[Point], t: &[usize; 3]) -> [Point; 3] {
+    [v[t[0]], v[t[1]], v[t[2]]]
+}
+
+/// Each triangle's weight: its shape quality in the reference frame. Slivers have
+/// unreliable motions (any weights keep whole-body affine motions exact: the residual
+/// is then zero). Not its quality now: a triangle squeezed by a vertex sliding along
+/// the outline is the one whose motion cancels its neighbour's stretch.
+fn reference_weights(tris: &[[usize; 3]], p0: &[Point]) -> Vec<f64> {
+    tris.iter()
+        .map(|t| quality(&tri_pts(p0, t)).max(MIN_TRIANGLE_WEIGHT))
+        .collect()
+}
+
+/// The right-hand side of the gradient terms: each triangle's edges, in the still,
+/// moved by its linear motion minus the identity, weighted.
+fn gradient_rhs(
+    tris: &[[usize; 3]],
+    lin: &[Matrix2<f64>],
+    weights: &[f64],
+    s0: &[Point],
+) -> DMatrix<f64> {
+    let mut rhs = DMatrix::<f64>::zeros(s0.len(), 2);
+    for ((t, a), &wt) in tris.iter().zip(lin).zip(weights) {
+        let g = (a - Matrix2::identity()) * wt;
+        if g == Matrix2::zeros() {
+            continue;
+        }
+        for e in 0..3 {
+            let (i, j) = (t[e], t[(e + 1) % 3]);
+            let d = g * (s0[j] - s0[i]);
+            rhs[(j, 0)] += d.x;
+            rhs[(j, 1)] += d.y;
+            rhs[(i, 0)] -= d.x;
+            rhs[(i, 1)] -= d.y;
+        }
+    }
+    rhs
+}
+
 /// Shape quality of a triangle: `4√3 · area / Σ edge²`, 1 for an equilateral triangle,
 /// → 0 for a sliver, 0 when flipped.
 fn quality(p: &[Point; 3]) -> f64 {
@@ -688,7 +729,6 @@ impl Retargeter {
             .or_else(|| {
                 (0..tris.len()).max_by(|&a, &b| area_now(&tris[a]).total_cmp(&area_now(&tris[b])))
             });
-        let tri_pts = |v: &[Point], t: &[usize; 3]| [v[t[0]], v[t[1]], v[t[2]]];
         let translation =
             |t: &[usize; 3]| centroid3(&tri_pts(&pnow, t)) - centroid3(&tri_pts(&p0, t));
         let mut tr = root
@@ -770,43 +810,14 @@ impl Retargeter {
             tris, p0, pnow, s0, ..
         } = *d;
         let n = s0.len();
-        let tri_pts = |v: &[Point], t: &[usize; 3]| [v[t[0]], v[t[1]], v[t[2]]];
-        let translation =
-            |t: &[usize; 3]| centroid3(&tri_pts(pnow, t)) - centroid3(&tri_pts(p0, t));
         let (anchor_tris, isolated) = component_anchors(tris, pnow, n, root);
         let anchors: Vec<[usize; 3]> = anchor_tris.iter().map(|&k| tris[k]).collect();
-        // Slivers have unreliable motions: each triangle's edges are weighted by its
-        // shape quality in the reference frame (any weights keep whole-body affine
-        // motions exact: the residual is then zero). Not by its quality now: a triangle
-        // squeezed by a vertex sliding along the outline is the one whose motion
-        // cancels its neighbour's stretch.
-        let weights: Vec<f64> = tris
-            .iter()
-            .map(|t| quality(&tri_pts(&p0, t)).max(MIN_TRIANGLE_WEIGHT))
-            .collect();
-        // The whole-body prior: each vertex also follows the body's robust affine
-        // motion plus its own deviation from it (× k), with a weight that falls with
-        // that deviation (docs/RETARGET.md). An identity motion skips it (its fit is the
-        // identity only up to rounding).
+        let weights = reference_weights(tris, p0);
         let mut closeness = Vec::new();
-        let whole = if self.cfg.whole_body_prior > 0.0 && p0 != pnow {
-            Affine::fit_robust(
-                &p0,
-                &pnow,
-                &[],
-                self.cfg.whole_body_prior_scale_frac_size * self.performer_size,
-                WHOLE_BODY_ROUNDS,
-                &mut closeness,
-            )
-        } else {
-            None
-        };
-        if whole.is_none() {
-            closeness.clear();
-        }
+        let whole = self.whole_body_motion(p0, pnow, &mut closeness);
         let solver = Solver::new(
             n,
-            &tris,
+            tris,
             &weights,
             &anchors,
             &isolated,
@@ -814,72 +825,129 @@ impl Retargeter {
             &closeness,
         );
         let kt = tr * self.k;
-        let mut rhs = DMatrix::<f64>::zeros(n, 2);
-        for ((t, a), &wt) in tris.iter().zip(lin).zip(&weights) {
-            let g = (a - Matrix2::identity()) * wt;
-            if g == Matrix2::zeros() {
-                continue;
-            }
-            for e in 0..3 {
-                let (i, j) = (t[e], t[(e + 1) % 3]);
-                let d = g * (s0[j] - s0[i]);
-                rhs[(j, 0)] += d.x;
-                rhs[(j, 1)] += d.y;
-                rhs[(i, 0)] -= d.x;
-                rhs[(i, 1)] -= d.y;
-            }
-        }
-        for &k in &anchor_tris {
-            let shift = if Some(k) == root {
-                kt
-            } else {
-                translation(&tris[k]) * self.k
-            };
-            if shift == Vector2::zeros() || !(shift.x.is_finite() && shift.y.is_finite()) {
-                continue;
-            }
-            for &v in &tris[k] {
-                rhs[(v, 0)] += solver.weight / 3.0 * shift.x;
-                rhs[(v, 1)] += solver.weight / 3.0 * shift.y;
-            }
-        }
+        let mut rhs = gradient_rhs(tris, lin, &weights, s0);
+        self.add_anchor_rhs(d, &anchor_tris, root, kt, solver.weight, &mut rhs);
         if let Some(whole) = whole {
-            let (cp, cs) = match root {
-                Some(r) => (
-                    centroid3(&tri_pts(&p0, &tris[r])),
-                    centroid3(&tri_pts(&s0, &tris[r])),
-                ),
-                None => (pt(0.0, 0.0), pt(0.0, 0.0)),
-            };
-            let tw = (whole.apply(&cp) - cp) * self.k;
-            for i in 0..n {
-                let d = tw
-                    + (whole.a - Matrix2::identity()) * (s0[i] - cs)
-                    + (pnow[i] - whole.apply(&p0[i])) * self.k;
-                if d.x.is_finite() && d.y.is_finite() {
-                    rhs[(i, 0)] += solver.prior[i] * d.x;
-                    rhs[(i, 1)] += solver.prior[i] * d.y;
-                }
-            }
+            self.add_prior_rhs(d, &whole, root, &solver.prior, &mut rhs);
         }
         for &v in &isolated {
             rhs[(v, 0)] = kt.x;
             rhs[(v, 1)] = kt.y;
         }
         let disp = solver.chol.as_ref().map(|c| c.solve(&rhs));
-        let root_affine = root
-            .map(|r| (lin[r], centroid3(&tri_pts(&s0, &tris[r]))))
+        self.push_displaced(d, lin, root, kt, disp.as_ref());
+    }
+
+    /// The whole-body prior: each vertex also follows the body's robust affine motion
+    /// plus its own deviation from it (× k), with a weight (`closeness`) that falls
+    /// with that deviation (docs/RETARGET.md). `None` (and `closeness` empty) when the
+    /// prior is off or the motion is the identity (whose fit is the identity only up
+    /// to rounding).
+    fn whole_body_motion(
+        &self,
+        p0: &[Point],
+        pnow: &[Point],
+        closeness: &mut Vec<f64>,
+    ) -> Option<Affine> {
+        let whole = if self.cfg.whole_body_prior > 0.0 && p0 != pnow {
+            Affine::fit_robust(
+                p0,
+                pnow,
+                &[],
+                self.cfg.whole_body_prior_scale_frac_size * self.performer_size,
+                WHOLE_BODY_ROUNDS,
+                closeness,
+            )
+        } else {
+            None
+        };
+        if whole.is_none() {
+            closeness.clear();
+        }
+        whole
+    }
+
+    /// The anchor triangles' right-hand side: each anchor follows its performer
+    /// triangle's translation (the root: the root motion `kt`), × k.
+    fn add_anchor_rhs(
+        &self,
+        d: &FrameData<'_>,
+        anchor_tris: &[usize],
+        root: Option<usize>,
+        kt: Vector2<f64>,
+        weight: f64,
+        rhs: &mut DMatrix<f64>,
+    ) {
+        let FrameData { tris, p0, pnow, .. } = *d;
+        for &k in anchor_tris {
+            let shift = if Some(k) == root {
+                kt
+            } else {
+                (centroid3(&tri_pts(pnow, &tris[k])) - centroid3(&tri_pts(p0, &tris[k]))) * self.k
+            };
+            if shift == Vector2::zeros() || !(shift.x.is_finite() && shift.y.is_finite()) {
+                continue;
+            }
+            for &v in &tris[k] {
+                rhs[(v, 0)] += weight / 3.0 * shift.x;
+                rhs[(v, 1)] += weight / 3.0 * shift.y;
+            }
+        }
+    }
+
+    /// The whole-body prior's right-hand side: the body's affine motion about the root
+    /// triangle plus each vertex's own deviation from it, weighted by `prior`.
+    fn add_prior_rhs(
+        &self,
+        d: &FrameData<'_>,
+        whole: &Affine,
+        root: Option<usize>,
+        prior: &[f64],
+        rhs: &mut DMatrix<f64>,
+    ) {
+        let FrameData {
+            tris, p0, pnow, s0, ..
+        } = *d;
+        let (cp, cs) = match root {
+            Some(r) => (
+                centroid3(&tri_pts(p0, &tris[r])),
+                centroid3(&tri_pts(s0, &tris[r])),
+            ),
+            None => (pt(0.0, 0.0), pt(0.0, 0.0)),
+        };
+        let tw = (whole.apply(&cp) - cp) * self.k;
+        for i in 0..s0.len() {
+            let d = tw
+                + (whole.a - Matrix2::identity()) * (s0[i] - cs)
+                + (pnow[i] - whole.apply(&p0[i])) * self.k;
+            if d.x.is_finite() && d.y.is_finite() {
+                rhs[(i, 0)] += prior[i] * d.x;
+                rhs[(i, 1)] += prior[i] * d.y;
+            }
+        }
+    }
+
+    /// Pushes each still vertex moved by its solved displacement onto `pose.now`; where
+    /// the system was singular (or a displacement is not finite), by the root
+    /// triangle's affine motion.
+    fn push_displaced(
+        &mut self,
+        d: &FrameData<'_>,
+        lin: &[Matrix2<f64>],
+        root: Option<usize>,
+        kt: Vector2<f64>,
+        disp: Option<&DMatrix<f64>>,
+    ) {
+        let FrameData { tris, s0, .. } = *d;
+        let (a, c) = root
+            .map(|r| (lin[r], centroid3(&tri_pts(s0, &tris[r]))))
             .unwrap_or((Matrix2::identity(), pt(0.0, 0.0)));
-        for i in 0..n {
-            let d = match &disp {
+        for i in 0..s0.len() {
+            let d = match disp {
                 Some(d) if d[(i, 0)].is_finite() && d[(i, 1)].is_finite() => {
                     Vector2::new(d[(i, 0)], d[(i, 1)])
                 }
-                _ => {
-                    // Fallback (singular system): the root triangle's affine motion.
-                    let (a, c) = root_affine;
-                    kt + (a - Matrix2::identity()) * (s0[i] - c)
-                }
+                _ => kt + (a - Matrix2::identity()) * (s0[i] - c),
             };
             let mut q = s0[i] + d;
             if !finite(&q) {
@@ -896,7 +964,6 @@ impl Retargeter {
             tris, p0, pnow, s0, ..
         } = *d;
         let n = s0.len();
-        let tri_pts = |v: &[Point], t: &[usize; 3]| [v[t[0]], v[t[1]], v[t[2]]];
         let limbs = self.cfg.lower_limb_pivot > 0.0 && self.cfg.smoothing == Smoothing::None;
         if let (true, Some(r), false) = (limbs, root, p0 == pnow) {
             branches_into(&tris, &mut self.branch_scratch, &mut self.branches);

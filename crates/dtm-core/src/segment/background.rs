@@ -340,16 +340,7 @@ impl BackgroundModel {
             return true;
         }
         let exclude = exclude.filter(|e| e.width() == w && e.height() == h && !learning);
-        // α < 0.5 keeps the fast path's products within i32.
-        let (a_bg, a_fg) = if learning {
-            let a = alpha_q16((1.0 / (t as f64 + 1.0)).max(self.cfg.learning_rate)).min(32767);
-            (a, a)
-        } else {
-            (
-                alpha_q16(self.cfg.learning_rate).min(32767),
-                alpha_q16(self.cfg.learning_rate * self.cfg.silhouette_learning_factor).min(32767),
-            )
-        };
+        let (a_bg, a_fg) = self.rates_q16(t, learning);
         let a_fg_strided = (a_fg * SILHOUETTE_STRIDE as u32).min(32767) as u16;
         // During learning too: the model then learns the scene at the first frame's
         // exposure, and drift during learning does not inflate the variances.
@@ -370,24 +361,10 @@ impl BackgroundModel {
             .enumerate();
         for (y, (((src, cold), gray), bits)) in rows {
             let base = y * wu;
-            // Per-pixel learning rate.
             row.a.fill(a_bg as u16);
             if let Some(e) = exclude {
-                // Under the silhouette, each pixel learns on one frame in
-                // SILHOUETTE_STRIDE at that many times the (small) rate: the same
-                // expected rate, at a fraction of the slow path's cost.
                 let phase = (t as usize).wrapping_add(y.wrapping_mul(3));
-                for (wi, &word) in e.row(y as u32).iter().enumerate() {
-                    let mut word = word;
-                    while word != 0 {
-                        let x = wi * 64 + word.trailing_zeros() as usize;
-                        word &= word - 1;
-                        if let Some(a) = row.a.get_mut(x) {
-                            let on = (x.wrapping_add(phase) % SILHOUETTE_STRIDE) == 0;
-                            *a = if on { a_fg_strided } else { 0 };
-                        }
-                    }
-                }
+                silhouette_rates(&mut row.a, e.row(y as u32), phase, a_fg_strided);
             }
             let hr = base..base + wu;
             {
@@ -410,35 +387,13 @@ impl BackgroundModel {
             }
             gray.fill(0);
             bits.fill(0);
-            // The slow path, for the flagged pixels only (skipping 8 at a time).
-            for (ci, chunk) in row.flag.chunks(8).enumerate() {
-                if chunk.iter().all(|&f| f == 0) {
-                    continue;
-                }
-                for (j, &f) in chunk.iter().enumerate() {
-                    if f == 0 {
-                        continue;
-                    }
-                    let x = ci * 8 + j;
-                    let i = base + x;
-                    let mut hp = hot.get(i);
-                    let xq = [row.x[0][x] as u32, row.x[1][x] as u32, row.x[2][x] as u32];
-                    let class = slow(
-                        &p,
-                        xq,
-                        row.a[x] as u32,
-                        &mut hp,
-                        &mut cold[x * cs..(x + 1) * cs],
-                        f & 2 != 0,
-                    );
-                    hot.set(i, &hp);
-                    counts[class as usize] += 1;
-                    if class == Class::Foreground {
-                        gray[x] = 255;
-                        bits[x >> 6] |= 1u64 << (x & 63);
-                    }
-                }
-            }
+            let out = SlowRow {
+                cold,
+                cold_stride: cs,
+                gray,
+                bits,
+            };
+            slow_row(&p, row, hot, base, out, &mut counts);
         }
         if learning {
             fg_gray.fill(0);
@@ -449,6 +404,21 @@ impl BackgroundModel {
         }
         self.stats.slow_px = counts.iter().sum();
         learning
+    }
+
+    /// The learning rates (0.16) of the background and of the pixels under the
+    /// silhouette at frame `t`: while learning, both 1/(t+1) but at least the learning
+    /// rate. Below 0.5, which keeps the fast path's products within i32.
+    fn rates_q16(&self, t: u64, learning: bool) -> (u32, u32) {
+        if learning {
+            let a = alpha_q16((1.0 / (t as f64 + 1.0)).max(self.cfg.learning_rate)).min(32767);
+            (a, a)
+        } else {
+            (
+                alpha_q16(self.cfg.learning_rate).min(32767),
+                alpha_q16(self.cfg.learning_rate * self.cfg.silhouette_learning_factor).min(32767),
+            )
+        }
     }
 
     /// First frame: one component per pixel, the frame itself.
@@ -553,6 +523,74 @@ impl BackgroundModel {
             ginv[c] = (65536.0 / g).round() as u32;
         }
         ginv
+    }
+}
+
+/// Under the silhouette (the set bits of `excluded`), each pixel learns on one frame
+/// in SILHOUETTE_STRIDE at that many times the (small) rate: the same expected rate,
+/// at a fraction of the slow path's cost. `phase` staggers the frames along the row.
+fn silhouette_rates(a: &mut [u16], excluded: &[u64], phase: usize, a_strided: u16) {
+    for (wi, &word) in excluded.iter().enumerate() {
+        let mut word = word;
+        while word != 0 {
+            let x = wi * 64 + word.trailing_zeros() as usize;
+            word &= word - 1;
+            if let Some(a) = a.get_mut(x) {
+                let on = (x.wrapping_add(phase) % SILHOUETTE_STRIDE) == 0;
+                *a = if on { a_strided } else { 0 };
+            }
+        }
+    }
+}
+
+/// One row's outputs of the slow path: its cold components and its foreground as
+/// bytes and bits (cleared by the caller).
+struct SlowRow<'a> {
+    cold: &'a mut [Cold],
+    cold_stride: usize,
+    gray: &'a mut [u8],
+    bits: &'a mut [u64],
+}
+
+/// The slow path for the pixels the fast path flagged in `row` (skipping 8 at a
+/// time): classifies them, marks the foreground in `out`, counts each class.
+#[inline]
+fn slow_row(
+    p: &Params,
+    row: &RowScratch,
+    hot: &mut HotSoa,
+    base: usize,
+    out: SlowRow<'_>,
+    counts: &mut [u32; 4],
+) {
+    let cs = out.cold_stride;
+    for (ci, chunk) in row.flag.chunks(8).enumerate() {
+        if chunk.iter().all(|&f| f == 0) {
+            continue;
+        }
+        for (j, &f) in chunk.iter().enumerate() {
+            if f == 0 {
+                continue;
+            }
+            let x = ci * 8 + j;
+            let i = base + x;
+            let mut hp = hot.get(i);
+            let xq = [row.x[0][x] as u32, row.x[1][x] as u32, row.x[2][x] as u32];
+            let class = slow(
+                p,
+                xq,
+                row.a[x] as u32,
+                &mut hp,
+                &mut out.cold[x * cs..(x + 1) * cs],
+                f & 2 != 0,
+            );
+            hot.set(i, &hp);
+            counts[class as usize] += 1;
+            if class == Class::Foreground {
+                out.gray[x] = 255;
+                out.bits[x >> 6] |= 1u64 << (x & 63);
+            }
+        }
     }
 }
 
