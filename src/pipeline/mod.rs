@@ -7,6 +7,7 @@
 //! [`build`] opens the source and the outputs (failures there are input errors, found
 //! before processing) and returns a runnable [`Pipeline`].
 
+mod endpoints;
 pub mod evaluate;
 mod live;
 mod log;
@@ -335,53 +336,9 @@ impl PipelineSpec {
         toml::from_str(text).map_err(|e: toml::de::Error| e.message().trim().to_string())
     }
 
-    /// The files the run reads and the files it writes, named as the user named them:
-    /// the command's flags for `analyze`, `transcode` and `live`, the description's
-    /// keys for a pipeline file.
-    pub fn endpoints(&self) -> (Vec<media::Endpoint>, Vec<media::Endpoint>) {
-        let flags = self.from_flags();
-        let role = |flag: &str, key: String| if flags { flag.to_string() } else { key };
-        let mut inputs = Vec::new();
-        match &self.source.device {
-            Some(d) => inputs.push(media::Endpoint::new(
-                role("--device", "source.device".into()),
-                d,
-            )),
-            None => inputs.push(media::Endpoint::new(
-                role("--performer", "source.path".into()),
-                &self.source.path,
-            )),
-        }
-        if let Some(sub) = &self.subject {
-            inputs.push(media::Endpoint::new(
-                role("--subject", "subject.image".into()),
-                &sub.image,
-            ));
-            for (flag, key, path) in [
-                ("--subject-mask", "subject.mask", &sub.mask),
-                ("--background", "subject.background", &sub.background),
-            ] {
-                if let Some(p) = path {
-                    inputs.push(media::Endpoint::new(role(flag, key.into()), p));
-                }
-            }
-        }
-        let outputs = self
-            .sinks
-            .iter()
-            .enumerate()
-            .filter(|(_, s)| s.target == SinkTarget::File)
-            .map(|(i, s)| {
-                let flag = format!("--{}", s.content.name().replace('_', "-"));
-                media::Endpoint::new(role(&flag, format!("sinks[{i}].path")), &s.path)
-            })
-            .collect();
-        (inputs, outputs)
-    }
-
     /// Whether the description was built from a command's flags (`analyze`,
     /// `transcode`, `live`) rather than read from a pipeline file.
-    fn from_flags(&self) -> bool {
+    pub(super) fn from_flags(&self) -> bool {
         matches!(self.name.as_str(), "analyze" | "transcode" | "live")
     }
 
@@ -645,8 +602,8 @@ pub fn build_with(
         .flatten();
     // Outputs that are devices are opened before the source, so that a camera is not
     // started for nothing.
-    let vcams = open_virtual_cameras(spec, cfg, output_size)?;
-    let source = open_source(spec, cfg, opts.source)?;
+    let vcams = endpoints::open_virtual_cameras(spec, cfg, output_size)?;
+    let source = endpoints::open_source(spec, cfg, opts.source)?;
     let info = source.info().clone();
     let controls = Controls::new(cfg);
     let mut built = BuildInfo {
@@ -677,7 +634,7 @@ pub fn build_with(
         let stage = aids.wrap(st.kind.name(), stage);
         p.stage(st.kind.name(), stage, st.link.unwrap_or(default_link));
     }
-    add_sinks(&mut p, spec, cfg, (&info, default_link), vcams, &mut built)?;
+    endpoints::add_sinks(&mut p, spec, cfg, (&info, default_link), vcams, &mut built)?;
     Ok((p, built))
 }
 
@@ -729,56 +686,6 @@ fn plate_of(
         }
         _ => img,
     }))
-}
-
-/// The virtual cameras of the spec's sinks, opened at the output size, in sink order.
-fn open_virtual_cameras(
-    spec: &PipelineSpec,
-    cfg: &Config,
-    output_size: Option<(u32, u32)>,
-) -> Result<Vec<crate::camera::VirtualCamera>, BuildError> {
-    let (w, h) = output_size.unwrap_or((640, 480));
-    spec.sinks
-        .iter()
-        .filter(|s| s.target == SinkTarget::VirtualCamera)
-        .map(|s| {
-            crate::camera::VirtualCamera::open(
-                std::path::Path::new(&s.path),
-                cfg.live.virtual_camera_format,
-                w,
-                h,
-            )
-            .map_err(|e| BuildError::Sink {
-                sink: s.path.clone(),
-                source: MediaError::Camera(e),
-            })
-        })
-        .collect()
-}
-
-/// The frame source: the one given (a fake camera in tests), the spec's camera or its
-/// file.
-fn open_source(
-    spec: &PipelineSpec,
-    cfg: &Config,
-    given: Option<Box<dyn media::FrameSource>>,
-) -> Result<FileSource, BuildError> {
-    Ok(match (given, &spec.source.device) {
-        (Some(src), _) => FileSource::from_source(src),
-        (None, Some(dev)) => FileSource::from_source(
-            crate::camera::open_live_source(
-                dev,
-                &cfg.camera,
-                &cfg.input,
-                spec.source.realtime,
-                spec.source.looped,
-            )
-            .map_err(BuildError::Source)?,
-        ),
-        (None, None) => {
-            FileSource::open(&spec.source.path, &cfg.input).map_err(BuildError::Source)?
-        }
-    })
 }
 
 /// One processing stage of `kind`, on the run's controls.
@@ -834,74 +741,6 @@ impl StageAids {
             _ => stage,
         }
     }
-}
-
-/// The spec's sinks: the window, the virtual cameras (opened before), the DTM log and
-/// the file writers (a live recording on its own, longer link).
-fn add_sinks(
-    p: &mut Pipeline<Frame>,
-    spec: &PipelineSpec,
-    cfg: &Config,
-    (info, default_link): (&media::StreamInfo, LinkSpec),
-    vcams: Vec<crate::camera::VirtualCamera>,
-    built: &mut BuildInfo,
-) -> Result<(), BuildError> {
-    let live = spec.source.is_live();
-    let mut used = std::collections::HashMap::<&str, u32>::new();
-    let mut vcams = vcams.into_iter();
-    for s in &spec.sinks {
-        let link = s.link.unwrap_or(default_link);
-        match s.target {
-            SinkTarget::Window => {
-                let slot = PreviewSlot::new();
-                built.preview = Some(slot.clone());
-                p.sink("window", Box::new(WindowSink::new(slot)), link);
-                continue;
-            }
-            SinkTarget::VirtualCamera => {
-                let cam = vcams.next().expect("opened above");
-                p.sink(
-                    "virtual_camera",
-                    Box::new(VirtualCameraSink::new(cam)),
-                    link,
-                );
-                continue;
-            }
-            SinkTarget::File => {}
-        }
-        // A live recording drops only when the encoder falls behind for a while.
-        let file_link = s.link.unwrap_or(if live {
-            cfg.live.recording_link()
-        } else {
-            default_link
-        });
-        let sink_error = |source| BuildError::Sink {
-            sink: s.path.clone(),
-            source,
-        };
-        if s.content == SinkContent::DtmLog {
-            let sink = DtmLogSink::create(&s.path).map_err(sink_error)?;
-            p.sink(s.content.name(), Box::new(sink), file_link);
-            continue;
-        }
-        let writer = media::open_writer(&s.path, &cfg.encoder, info.frame_rate, info.time_base)
-            .map_err(sink_error)?;
-        let base = s.content.name();
-        let n = used.entry(base).or_insert(0);
-        *n += 1;
-        let name = if *n == 1 {
-            base.to_string()
-        } else {
-            format!("{base}#{n}")
-        };
-        let alpha = cfg.output.alpha && s.path.to_ascii_lowercase().ends_with(".png");
-        p.sink(
-            &name,
-            Box::new(WriterSink::new(s.content, writer, alpha)),
-            file_link,
-        );
-    }
-    Ok(())
 }
 
 /// The pipeline of `dtm-retarget analyze`.
