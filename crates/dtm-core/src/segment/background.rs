@@ -665,6 +665,32 @@ fn gain_impl(src: &[u8], ginv: [u32; 3], x0: &mut [u16], x1: &mut [u16], x2: &mu
     }
 }
 
+/// Eight u16 of `s` from `i`, widened to i32 lanes. Safety: `i + 8 <= s.len()`, AVX2.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn ld(s: &[u16], i: usize) -> std::arch::x86_64::__m256i {
+    use std::arch::x86_64::*;
+    unsafe { _mm256_cvtepu16_epi32(_mm_loadu_si128(s.as_ptr().add(i) as *const __m128i)) }
+}
+
+/// Stores eight i32 lanes (each in [0, 65535]) as u16 into `s` from `i`. Safety:
+/// `i + 8 <= s.len()`, AVX2.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn st(s: &mut [u16], i: usize, v: std::arch::x86_64::__m256i) {
+    use std::arch::x86_64::*;
+    unsafe {
+        // Values are in [0, 65535]: unsigned saturation is exact.
+        let p = _mm256_permute4x64_epi64::<0x08>(_mm256_packus_epi32(v, v));
+        _mm_storeu_si128(
+            s.as_mut_ptr().add(i) as *mut __m128i,
+            _mm256_castsi256_si128(p),
+        );
+    }
+}
+
 /// [`fit_impl`] with AVX2 intrinsics, 8 pixels per step (i32 lanes); the tail goes
 /// through [`fit_impl`]. Bit-identical to it (tested).
 #[cfg(target_arch = "x86_64")]
@@ -684,35 +710,13 @@ unsafe fn fit_avx2(
     w: &mut [u16],
 ) {
     use std::arch::x86_64::*;
-    let n = flag
-        .len()
-        .min(a.len())
-        .min(var.len())
-        .min(w.len())
-        .min(m0.len())
-        .min(m1.len())
-        .min(m2.len());
+    let n = flag.len().min(a.len()).min(var.len()).min(w.len());
+    let n = n.min(m0.len()).min(m1.len()).min(m2.len());
     let n = n.min(x0.len()).min(x1.len()).min(x2.len());
     let body = n / 8 * 8;
     // SAFETY (whole block): every load and store touches elements [i, i + 8) with
     // i + 8 <= body <= the length of each slice; unaligned accesses are used.
     unsafe {
-        #[inline(always)]
-        unsafe fn ld(s: &[u16], i: usize) -> __m256i {
-            unsafe { _mm256_cvtepu16_epi32(_mm_loadu_si128(s.as_ptr().add(i) as *const __m128i)) }
-        }
-        #[inline(always)]
-        unsafe fn st(s: &mut [u16], i: usize, v: __m256i) {
-            unsafe {
-                // Values are in [0, 65535]: unsigned saturation is exact.
-                let p = _mm256_packus_epi32(v, v);
-                let p = _mm256_permute4x64_epi64::<0x08>(p);
-                _mm_storeu_si128(
-                    s.as_mut_ptr().add(i) as *mut __m128i,
-                    _mm256_castsi256_si128(p),
-                );
-            }
-        }
         let tg = _mm256_set1_epi32(k.tg);
         let tb = _mm256_set1_epi32(k.tb);
         let vmin = _mm256_set1_epi32(k.vmin);
