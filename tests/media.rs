@@ -128,6 +128,52 @@ fn png_sequences_in_and_out() {
     assert_eq!(n, 7);
 }
 
+/// RGBA pictures whose alpha is not written (the output's path) give their colour,
+/// exactly through FFV1, and RGB PNGs without an alpha channel.
+#[test]
+fn opaque_pictures_are_written_as_their_colour() {
+    let d = tmpdir("opaque");
+    let frames: Vec<image::RgbaImage> = (0..5u32)
+        .map(|i| {
+            let rgb = pattern_frame(i, 41, 23);
+            image::RgbaImage::from_fn(41, 23, |x, y| {
+                let [r, g, b] = rgb.get_pixel(x, y).0;
+                image::Rgba([r, g, b, ((x * 13 + y * 7 + i) % 256) as u8])
+            })
+        })
+        .collect();
+    let mut cfg = Config::default().encoder;
+    cfg.mkv_codec = dtm_retarget::media::MkvCodec::Ffv1;
+    let tb = Rational::new(1, 25);
+    for path in [d.join("clip.mkv"), d.join("seq/%02d.png")] {
+        let mut w = open_writer(path.to_str().unwrap(), &cfg, Rational::new(25, 1), tb).unwrap();
+        for (i, f) in frames.iter().enumerate() {
+            let t = Timing {
+                index: i as u64,
+                pts: i as i64,
+                duration: 1,
+                time_base: tb,
+            };
+            w.write(&t, Picture::Opaque(f)).unwrap();
+        }
+        w.finish().unwrap();
+        let mut src = open_source(path.to_str().unwrap(), &Config::default().input).unwrap();
+        let mut n = 0;
+        while let Some((_, img)) = src.next_frame().unwrap() {
+            assert_eq!(
+                img,
+                pattern_frame(n, 41, 23),
+                "{}: frame {n}",
+                path.display()
+            );
+            n += 1;
+        }
+        assert_eq!(n, 5, "{}", path.display());
+    }
+    let png = image::open(d.join("seq/03.png")).unwrap();
+    assert_eq!(png.color(), image::ColorType::Rgb8);
+}
+
 /// A PNG of frame 0 of `clip` as the ffmpeg CLI decodes it (autorotate on).
 fn ffmpeg_frame0(clip: &std::path::Path, png: &std::path::Path) -> image::RgbImage {
     ffmpeg(&["-i", s(clip), "-frames:v", "1"], png);

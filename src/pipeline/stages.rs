@@ -17,7 +17,7 @@ use crate::retarget::{
 };
 use crate::runtime::{BoxError, Output, Sink, Source, Stage};
 use crate::segment::{BackgroundConfig, Miss, Segmenter, SilhouetteConfig};
-use crate::warp::{WarpConfig, Warper};
+use crate::warp::{Backdrop, WarpConfig, Warper};
 use image::{RgbImage, RgbaImage};
 
 /// A media source as a runtime source.
@@ -461,7 +461,13 @@ pub struct WarpStage {
     ///
     /// [`clean_plate`]: crate::warp::clean_plate
     clean: RgbImage,
-    scratch: RgbaImage,
+    /// The output without a subject ([`empty_output`] of the backdrop): each rigid-parts
+    /// frame starts as a copy of it and is drawn only in the parts' box.
+    ///
+    /// [`empty_output`]: crate::warp::empty_output
+    empty: RgbaImage,
+    /// Output frames for reuse: one that no sink holds any more is drawn again.
+    pool: Vec<Arc<RgbaImage>>,
     /// The still with its binary alpha softened ([`soften_matte`]), warped instead of
     /// the still when there is one.
     ///
@@ -472,6 +478,9 @@ pub struct WarpStage {
     last: Option<Arc<RgbaImage>>,
     controls: Option<ControlWatch>,
 }
+
+/// Output frames kept for reuse by [`WarpStage`] (more in flight are allocated).
+const OUTPUT_POOL: usize = 16;
 
 impl WarpStage {
     /// A stage warping `subject`; the output has the still's size.
@@ -489,18 +498,21 @@ impl WarpStage {
                 image::imageops::resize(&p, w, h, image::imageops::FilterType::Triangle)
             }
         });
-        Self {
+        let mut stage = Self {
             warper: Warper::new(cfg, w, h),
             soft: crate::warp::soften_matte(&subject.image, cfg.matte_soften_px),
             clean: crate::warp::clean_plate(&subject.image),
             subject,
             out_cfg: out_cfg.clone(),
             plate,
-            scratch: RgbaImage::new(w, h),
+            empty: RgbaImage::new(0, 0),
+            pool: Vec::new(),
             still: None,
             last: None,
             controls: None,
-        }
+        };
+        stage.empty = crate::warp::empty_output(stage.backdrop(), w, h);
+        stage
     }
 
     /// Follows live config changes (warp parameters, background colour).
@@ -509,98 +521,103 @@ impl WarpStage {
         self
     }
 
-    /// Composites `img` (alpha = matte) over the chosen background, in place.
-    fn composite(&self, img: &mut RgbaImage) {
-        // The still's own background (anchored) unless a plate or a colour is chosen.
-        let bg: Option<&[u8]> = match (&self.plate, self.out_cfg.background) {
-            (Some(p), _) => Some(p.as_raw().as_slice()),
-            (None, BackgroundMode::Still) => Some(self.clean.as_raw().as_slice()),
-            (None, BackgroundMode::Color) => None,
+    /// What the output shows where the subject is not: the plate, else the still's own
+    /// background (anchored), or the chosen colour.
+    fn backdrop(&self) -> Backdrop<'_> {
+        match (&self.plate, self.out_cfg.background) {
+            (Some(p), _) => Backdrop::Image(p),
+            (None, BackgroundMode::Still) => Backdrop::Image(&self.clean),
+            (None, BackgroundMode::Color) => Backdrop::Color(self.out_cfg.background_rgb),
+        }
+    }
+
+    /// Applies a new config from the controls, if there is one.
+    fn follow_controls(&mut self) {
+        let Some(cfg) = self.controls.as_mut().and_then(|c| c.config()) else {
+            return;
         };
-        let color = self.out_cfg.background_rgb;
-        for (i, px) in img.pixels_mut().enumerate() {
-            let a = u32::from(px.0[3]);
-            if a == 255 {
-                continue;
+        if &cfg.warp != self.warper.config() {
+            let (w, h) = self.warper.size();
+            if cfg.warp.matte_soften_px != self.warper.config().matte_soften_px {
+                self.soft =
+                    crate::warp::soften_matte(&self.subject.image, cfg.warp.matte_soften_px);
             }
-            let under = match bg {
-                Some(b) => [b[i * 3], b[i * 3 + 1], b[i * 3 + 2]],
-                None => color,
-            };
-            if a == 0 {
-                px.0[..3].copy_from_slice(&under);
-                continue;
+            self.warper = Warper::new(&cfg.warp, w, h);
+        }
+        if cfg.output != self.out_cfg {
+            self.out_cfg = cfg.output.clone();
+            self.still = None;
+            let (w, h) = self.subject.image.dimensions();
+            self.empty = crate::warp::empty_output(self.backdrop(), w, h);
+        }
+    }
+
+    /// An output frame that nothing else holds: from the pool, else a new one.
+    fn take_output(&mut self) -> Arc<RgbaImage> {
+        match self.pool.iter().position(|a| Arc::strong_count(a) == 1) {
+            Some(i) => self.pool.swap_remove(i),
+            None => Arc::new(self.empty.clone()),
+        }
+    }
+
+    /// The subject drawn at `p` and composited; `Err` for a degenerate fit.
+    fn draw(&mut self, p: &SubjectPose) -> Result<Arc<RgbaImage>, crate::warp::WarpError> {
+        let mut img = self.take_output();
+        let out = Arc::get_mut(&mut img).expect("an output nothing else holds");
+        let still = self.soft.as_ref().unwrap_or(&self.subject.image);
+        match &p.parts {
+            Some(parts) => {
+                // Only the parts' box changes; the rest is the empty output.
+                out.copy_from_slice(self.empty.as_raw());
+                if let Some(rect) = crate::warp::render_parts_in(still, parts, out) {
+                    if self.soft.is_some() {
+                        crate::warp::sharpen_matte_in(out, rect);
+                    }
+                    crate::warp::composite_in(out, self.backdrop(), rect);
+                }
             }
-            for (p, u) in px.0[..3].iter_mut().zip(under) {
-                *p = ((u32::from(*p) * a + u32::from(u) * (255 - a) + 127) / 255) as u8;
+            None => {
+                self.warper
+                    .warp_into(still, &p.now, &p.still, &p.triangles, out)?;
+                if self.soft.is_some() {
+                    crate::warp::sharpen_matte(out);
+                }
+                crate::warp::composite(out, self.backdrop());
             }
         }
+        if self.pool.len() < OUTPUT_POOL {
+            self.pool.push(img.clone());
+        }
+        Ok(img)
+    }
+
+    fn still_output(&mut self) -> Arc<RgbaImage> {
+        if self.still.is_none() {
+            let mut img = self.subject.image.clone();
+            crate::warp::composite(&mut img, self.backdrop());
+            self.still = Some(Arc::new(img));
+        }
+        self.still.clone().expect("just set")
     }
 }
 
 impl Stage<Frame> for WarpStage {
     fn process(&mut self, mut f: Frame, out: &mut Output<'_, Frame>) -> Result<(), BoxError> {
-        if let Some(cfg) = self.controls.as_mut().and_then(|c| c.config()) {
-            if &cfg.warp != self.warper.config() {
-                let (w, h) = self.warper.size();
-                if cfg.warp.matte_soften_px != self.warper.config().matte_soften_px {
-                    self.soft =
-                        crate::warp::soften_matte(&self.subject.image, cfg.warp.matte_soften_px);
+        self.follow_controls();
+        let result = match f.subject_pose.clone() {
+            Some(p) if !p.ids.is_empty() => match self.draw(&p) {
+                Ok(img) => {
+                    self.last = Some(img.clone());
+                    img
                 }
-                self.warper = Warper::new(&cfg.warp, w, h);
-            }
-            if cfg.output != self.out_cfg {
-                self.out_cfg = cfg.output.clone();
-                self.still = None;
-            }
-        }
-        let result = match f.subject_pose.as_deref() {
-            Some(p) if !p.ids.is_empty() => {
-                let warped = match &p.parts {
-                    Some(parts) => {
-                        let still = self.soft.as_ref().unwrap_or(&self.subject.image);
-                        crate::warp::render_parts(still, parts, &mut self.scratch);
-                        Ok(())
-                    }
-                    None => self.warper.warp_into(
-                        self.soft.as_ref().unwrap_or(&self.subject.image),
-                        &p.now,
-                        &p.still,
-                        &p.triangles,
-                        &mut self.scratch,
-                    ),
-                };
-                match warped {
-                    Ok(()) => {
-                        if self.soft.is_some() {
-                            crate::warp::sharpen_matte(&mut self.scratch);
-                        }
-                        let mut img = self.scratch.clone();
-                        self.composite(&mut img);
-                        let img = Arc::new(img);
-                        self.last = Some(img.clone());
-                        img
-                    }
-                    // A degenerate fit: hold the last good output.
-                    Err(_) => self.last.clone().unwrap_or_else(|| self.still_output()),
-                }
-            }
+                // A degenerate fit: hold the last good output.
+                Err(_) => self.last.clone().unwrap_or_else(|| self.still_output()),
+            },
             _ => self.still_output(),
         };
         f.output = Some(result);
         out.push(f);
         Ok(())
-    }
-}
-
-impl WarpStage {
-    fn still_output(&mut self) -> Arc<RgbaImage> {
-        if self.still.is_none() {
-            let mut img = self.subject.image.clone();
-            self.composite(&mut img);
-            self.still = Some(Arc::new(img));
-        }
-        self.still.clone().expect("just set")
     }
 }
 
@@ -684,7 +701,6 @@ pub struct WriterSink {
     writer: Box<dyn FrameWriter>,
     alpha: bool,
     scratch_mask: Option<GrayImage>,
-    scratch_rgb: Option<RgbImage>,
 }
 
 impl WriterSink {
@@ -695,7 +711,6 @@ impl WriterSink {
             writer,
             alpha,
             scratch_mask: None,
-            scratch_rgb: None,
         }
     }
 }
@@ -731,16 +746,7 @@ impl Sink<Frame> for WriterSink {
                 if self.alpha {
                     self.writer.write(&f.timing, Picture::Rgba(o))?
                 } else {
-                    let rgb = self
-                        .scratch_rgb
-                        .get_or_insert_with(|| RgbImage::new(o.width(), o.height()));
-                    if rgb.dimensions() != o.dimensions() {
-                        *rgb = RgbImage::new(o.width(), o.height());
-                    }
-                    for (d, s) in rgb.pixels_mut().zip(o.pixels()) {
-                        d.0 = [s.0[0], s.0[1], s.0[2]];
-                    }
-                    self.writer.write(&f.timing, Picture::Rgb(rgb))?
+                    self.writer.write(&f.timing, Picture::Opaque(o))?
                 }
             }
             SinkContent::SubjectMasks => {

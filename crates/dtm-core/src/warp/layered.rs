@@ -249,12 +249,26 @@ pub fn render_parts(still: &RgbaImage, parts: &RigidParts, out: &mut RgbaImage) 
         *out = RgbaImage::new(w, h);
     }
     out.as_mut().fill(0);
+    render_parts_in(still, parts, out);
+}
+
+/// [`render_parts`] within the pixels the parts can reach only: writes those (each
+/// transparent where no part lands) and leaves the rest of `out` as it is. Returns the
+/// box written, `[x0, y0, x1, y1]` inclusive, or `None` (nothing written). `out` must
+/// have the still's size (else nothing is written).
+pub fn render_parts_in(
+    still: &RgbaImage,
+    parts: &RigidParts,
+    out: &mut RgbaImage,
+) -> Option<[u32; 4]> {
+    let (w, h) = still.dimensions();
     let n = parts.layout.parts.len();
-    if parts.layout.labels.dimensions() != (w, h)
+    if out.dimensions() != (w, h)
+        || parts.layout.labels.dimensions() != (w, h)
         || parts.motions.len() != n
         || parts.layout.order.iter().any(|&p| p >= n)
     {
-        return;
+        return None;
     }
     let inv: Vec<Inverse> = parts
         .layout
@@ -264,7 +278,7 @@ pub fn render_parts(still: &RgbaImage, parts: &RigidParts, out: &mut RgbaImage) 
         .collect();
     let (Some(src), Some([x0, y0, x1, y1])) = (Src::new(still.as_raw(), w, h), reach(&inv, w, h))
     else {
-        return;
+        return None;
     };
     let joints: Vec<(Point, f64)> = parts
         .layout
@@ -276,14 +290,17 @@ pub fn render_parts(still: &RgbaImage, parts: &RigidParts, out: &mut RgbaImage) 
         .collect();
     for y in y0..=y1 {
         for x in x0..=x1 {
-            let Some(s) = parts.source_of(&pt(f64::from(x), f64::from(y)), &inv, &joints) else {
-                continue;
+            let px = match parts.source_of(&pt(f64::from(x), f64::from(y)), &inv, &joints) {
+                Some(s) => {
+                    let (u, v) = ((s.x * 256.0).round() as i32, (s.y * 256.0).round() as i32);
+                    src.sample_clamped(u, v).to_ne_bytes()
+                }
+                None => [0; 4],
             };
-            let (u, v) = ((s.x * 256.0).round() as i32, (s.y * 256.0).round() as i32);
-            let px = src.sample_clamped(u, v).to_ne_bytes();
             out.get_pixel_mut(x, y).0 = px;
         }
     }
+    Some([x0, y0, x1, y1])
 }
 
 #[cfg(test)]
@@ -397,6 +414,42 @@ mod tests {
         }
         // Far from the joint, the part has moved: its old top-right corner is empty.
         assert_eq!(out.get_pixel(29, 5).0[3], 0);
+    }
+
+    /// The stage's fast path — a copy of the empty output, then the parts drawn,
+    /// sharpened and composited in their box only — against the plain one over the
+    /// whole picture, pixel for pixel, for bent and shifted parts and both backdrops.
+    #[test]
+    fn drawing_in_the_parts_box_equals_drawing_the_whole_picture() {
+        use crate::warp::{
+            composite, composite_in, empty_output, sharpen_matte, sharpen_matte_in, Backdrop,
+        };
+        let (still, layout) = fixture();
+        let torso = PartMotion::identity(layout.parts[0].joint_still);
+        let j = layout.parts[1].joint_still;
+        let bent = PartMotion {
+            angle_rad: -0.6,
+            pivot_still: j,
+            pivot_now: torso.apply(&j),
+        };
+        let mut parts = RigidParts {
+            layout,
+            motions: vec![torso, bent],
+        };
+        parts.shift(Vector2::new(4.0, 3.0));
+        let plate = image::RgbImage::from_fn(40, 30, |x, y| image::Rgb([x as u8, y as u8, 77]));
+        for bd in [Backdrop::Image(&plate), Backdrop::Color([9, 99, 199])] {
+            let mut plain = RgbaImage::new(40, 30);
+            render_parts(&still, &parts, &mut plain);
+            sharpen_matte(&mut plain);
+            composite(&mut plain, bd);
+            let mut fast = empty_output(bd, 40, 30);
+            let rect = render_parts_in(&still, &parts, &mut fast).expect("a box");
+            assert!(rect != [0, 0, 39, 29], "the box is not the whole picture");
+            sharpen_matte_in(&mut fast, rect);
+            composite_in(&mut fast, bd, rect);
+            assert_eq!(fast, plain);
+        }
     }
 
     #[test]

@@ -59,12 +59,49 @@ pub fn soften_matte(still: &RgbaImage, sigma_px: f64) -> Option<RgbaImage> {
 /// move away from ½ by [`SHARPEN_GAIN`], so the softened alpha's side of ½ decides
 /// (as it does for the thresholded matte) and the edge is a fraction of a pixel wide.
 pub fn sharpen_matte(img: &mut RgbaImage) {
-    let lut: [u8; 256] = std::array::from_fn(|a| {
-        ((a as f64 - 127.5) * SHARPEN_GAIN + 127.5)
-            .round()
-            .clamp(0.0, 255.0) as u8
-    });
+    let lut = sharpen_lut();
     for p in img.pixels_mut() {
         p.0[3] = lut[usize::from(p.0[3])];
+    }
+}
+
+/// [`sharpen_matte`] within `rect` (`[x0, y0, x1, y1]` inclusive, clipped to the
+/// image) only.
+pub fn sharpen_matte_in(img: &mut RgbaImage, rect: [u32; 4]) {
+    let lut = sharpen_lut();
+    for_rows(img, rect, |row| {
+        for p in row.chunks_exact_mut(4) {
+            p[3] = lut[usize::from(p[3])];
+        }
+    });
+}
+
+fn sharpen_lut() -> &'static [u8; 256] {
+    static LUT: std::sync::OnceLock<[u8; 256]> = std::sync::OnceLock::new();
+    LUT.get_or_init(|| {
+        std::array::from_fn(|a| {
+            ((a as f64 - 127.5) * SHARPEN_GAIN + 127.5)
+                .round()
+                .clamp(0.0, 255.0) as u8
+        })
+    })
+}
+
+/// Calls `f` with each row's RGBA bytes within `rect` (`[x0, y0, x1, y1]` inclusive,
+/// clipped to the image; nothing for an empty box).
+pub(crate) fn for_rows(img: &mut RgbaImage, rect: [u32; 4], mut f: impl FnMut(&mut [u8])) {
+    let (w, h) = img.dimensions();
+    let [x0, y0, x1, y1] = rect;
+    let (x1, y1) = (x1.min(w.saturating_sub(1)), y1.min(h.saturating_sub(1)));
+    if w == 0 || h == 0 || x0 > x1 || y0 > y1 {
+        return;
+    }
+    let stride = w as usize * 4;
+    for row in img
+        .chunks_exact_mut(stride)
+        .skip(y0 as usize)
+        .take((y1 - y0 + 1) as usize)
+    {
+        f(&mut row[x0 as usize * 4..(x1 as usize + 1) * 4]);
     }
 }

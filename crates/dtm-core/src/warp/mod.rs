@@ -37,6 +37,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 mod affine;
+mod composite;
 mod grid;
 mod layered;
 mod matte;
@@ -53,8 +54,11 @@ use serde::{Deserialize, Serialize};
 use crate::geom::{finite, pt, Point};
 use crate::param_choices;
 
-pub use layered::{render_parts, PartLayout, PartMotion, PartSpec, RigidParts, NO_PART};
-pub use matte::{is_binary_matte, sharpen_matte, soften_matte};
+pub use composite::{composite, composite_in, empty_output, Backdrop};
+pub use layered::{
+    render_parts, render_parts_in, PartLayout, PartMotion, PartSpec, RigidParts, NO_PART,
+};
+pub use matte::{is_binary_matte, sharpen_matte, sharpen_matte_in, soften_matte};
 pub use plate::{clean_plate, cover};
 pub use sample::Outside;
 pub use tps::Tps;

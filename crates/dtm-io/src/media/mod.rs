@@ -115,6 +115,9 @@ pub enum Picture<'a> {
     Rgb(&'a RgbImage),
     /// Colour with alpha.
     Rgba(&'a RgbaImage),
+    /// Colour held as RGBA whose alpha is not written: an RGB picture, without a
+    /// conversion before the writer's own.
+    Opaque(&'a RgbaImage),
     /// 8-bit grey (masks).
     Gray(&'a GrayImage),
 }
@@ -124,7 +127,7 @@ impl Picture<'_> {
     pub fn dimensions(&self) -> (u32, u32) {
         match self {
             Picture::Rgb(i) => i.dimensions(),
-            Picture::Rgba(i) => i.dimensions(),
+            Picture::Rgba(i) | Picture::Opaque(i) => i.dimensions(),
             Picture::Gray(i) => i.dimensions(),
         }
     }

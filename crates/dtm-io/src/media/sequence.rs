@@ -125,6 +125,9 @@ impl FrameWriter for PngSequenceWriter {
         let r = match picture {
             Picture::Rgb(i) => i.save_with_format(tmp, image::ImageFormat::Png),
             Picture::Rgba(i) => i.save_with_format(tmp, image::ImageFormat::Png),
+            Picture::Opaque(i) => image::DynamicImage::ImageRgba8(i.clone())
+                .into_rgb8()
+                .save_with_format(tmp, image::ImageFormat::Png),
             Picture::Gray(i) => i.save_with_format(tmp, image::ImageFormat::Png),
         };
         r.map_err(|source| MediaError::WriteImage {

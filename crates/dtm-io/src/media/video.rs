@@ -667,7 +667,7 @@ impl FrameWriter for VideoFileWriter {
                     let row = &img.as_raw()[sy * w * 3..(sy + 1) * w * 3];
                     out[..w * 3].copy_from_slice(row);
                 }
-                Picture::Rgba(img) => {
+                Picture::Rgba(img) | Picture::Opaque(img) => {
                     let row = &img.as_raw()[sy * w * 4..(sy + 1) * w * 4];
                     for (o, i) in out[..w * 3].chunks_exact_mut(3).zip(row.chunks_exact(4)) {
                         o.copy_from_slice(&i[..3]);
