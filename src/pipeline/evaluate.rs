@@ -47,9 +47,9 @@ pub struct SceneScore {
     pub jitter_px: f64,
     /// Frames scored for IoU and PSNR.
     pub frames: u32,
-    /// The retarget and warp stages' mean time per frame, ms.
+    /// The retarget and warp stages' mean CPU time per frame (their threads'), ms.
     pub retarget_warp_ms: f64,
-    /// The dtm stage's mean time per frame in that run, ms.
+    /// The dtm stage's mean CPU time per frame in that run, ms.
     pub dtm_ms: f64,
 }
 
@@ -143,9 +143,9 @@ pub fn evaluate(
         .stages
         .iter()
         .filter(|s| s.stage == "retarget" || s.stage == "warp")
-        .map(|s| s.mean_ms)
+        .map(|s| s.cpu_mean_ms)
         .sum();
-    let dtm_ms = report.stage("dtm").map_or(0.0, |s| s.mean_ms);
+    let dtm_ms = report.stage("dtm").map_or(0.0, |s| s.cpu_mean_ms);
     let mut c = state.lock().unwrap_or_else(|p| p.into_inner());
     let score = c.score(ms, dtm_ms);
     Ok((score, std::mem::take(&mut c.sheet)))

@@ -170,6 +170,20 @@ pub enum MotionModel {
     RigidParts,
 }
 
+/// Where the rigid parts cut each limb into its upper and lower part
+/// (`retarget.limb_joints`).
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum LimbJoints {
+    /// At half the limb's length on each body (`"half"`).
+    Half,
+    /// At half the limb's length, except on a limb the picture's edge cuts on one body
+    /// only (an arm below a desk-framed picture): there at the other body's joint,
+    /// scaled by the size ratio (`"edge_checked"`).
+    #[default]
+    EdgeChecked,
+}
+
 /// Causal temporal smoothing of the decomposed motion parameters.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
@@ -191,6 +205,7 @@ param_choices!(SizeMeasure {
 param_choices!(Transfer { LeastSquares => "least_squares", Decomposition => "decomposition" });
 param_choices!(MotionModel { Mesh => "mesh", RigidParts => "rigid_parts" });
 param_choices!(Smoothing { None => "none", OneEuro => "one_euro" });
+param_choices!(LimbJoints { Half => "half", EdgeChecked => "edge_checked" });
 
 crate::params! {
     /// Correspondence (the performer's reference DTM carried onto the subject's contour
@@ -213,6 +228,12 @@ crate::params! {
         /// vertices move by the transfer and the warp interpolates the still between
         /// them). docs/PAPER.md and docs/RESULTS.md compare them.
         motion: MotionModel = MotionModel::RigidParts; ""; (choice);
+        /// Where the rigid parts cut each limb into its upper and lower part: "half"
+        /// (half its length on each body) or "edge_checked" (the same, except on a limb
+        /// the picture's edge cuts on one body only, such as an arm below a
+        /// desk-framed picture: there at the other body's joint, scaled by the size
+        /// ratio, since half of what is seen of a cut arm is not its elbow).
+        limb_joints: LimbJoints = LimbJoints::EdgeChecked; ""; (choice);
         /// Samples per contour for the order-preserving alignment of the two contours.
         samples: usize = 512; "samples"; (range 32, 2048);
         /// Sakoe-Chiba band of the alignment: sample i of one contour may only match

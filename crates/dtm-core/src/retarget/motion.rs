@@ -15,7 +15,9 @@ use super::parts::{rigid_parts, PartScratch};
 use super::ring::{follow_ring, RingFrame, RingScratch};
 use super::skeleton::PartModel;
 use super::unfold::{unfold, UnfoldScratch};
-use super::{MotionModel, RetargetConfig, RetargetError, Smoothing, SubjectDtm, Transfer};
+use super::{
+    LimbJoints, MotionModel, RetargetConfig, RetargetError, Smoothing, SubjectDtm, Transfer,
+};
 use crate::dtm::{branches_into, Branch, BranchScratch, DtmFrame};
 use crate::geom::{cross, finite, pt, segment_distance, Affine, Point};
 use crate::segment::Silhouette;
@@ -477,6 +479,7 @@ fn part_model(
     subject: &Silhouette,
     live: &HashMap<u32, Live>,
     k: f64,
+    joints: LimbJoints,
 ) -> Option<PartModel> {
     let ids: Vec<u32> = reference
         .vertices
@@ -498,7 +501,13 @@ fn part_model(
             ])
         })
         .collect();
-    PartModel::new((&performer.mask, &perf), (&subject.mask, &subj), &tris, k)
+    PartModel::new(
+        (&performer.mask, &perf),
+        (&subject.mask, &subj),
+        &tris,
+        k,
+        joints,
+    )
 }
 
 impl Retargeter {
@@ -535,7 +544,10 @@ impl Retargeter {
             refmap.subj.push([a.s0, b.s0, cc.s0]);
         }
         let part_model = (cfg.motion == MotionModel::RigidParts)
-            .then(|| part_model(reference, performer, subject, &live, c.dtm.size_ratio))
+            .then(|| {
+                let k = c.dtm.size_ratio;
+                part_model(reference, performer, subject, &live, k, cfg.limb_joints)
+            })
             .flatten();
         Ok(Self {
             part_model,

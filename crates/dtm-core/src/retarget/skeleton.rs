@@ -31,6 +31,7 @@ use std::sync::Arc;
 use image::GrayImage;
 
 use super::parts::Similarity;
+use super::LimbJoints;
 use crate::dtm::{branches_into, Branch, BranchScratch};
 use crate::geom::{pt, Point};
 use crate::warp::{PartLayout, PartMotion, PartSpec, RigidParts, NO_PART};
@@ -40,6 +41,11 @@ use super::part_labels::{grow_limbs_by_thinness, limb_base, split_limb};
 /// Where a limb is cut into its proximal and distal parts, as a fraction of the
 /// distance from its base (the chord's midpoint) to its tip.
 const JOINT_AT: f64 = 0.5;
+/// A limb whose tip lies this close to the picture's edge (pixels) is cut by it.
+const EDGE_TIP_PX: f64 = 1.5;
+/// A limb cut by the picture's edge takes its joint from the other body's limb; the
+/// joint then lies at most this far along what is seen of it.
+const MAX_JOINT_AT: f64 = 0.9;
 /// The radius around a joint within which a wedge opened by bending is filled, as a
 /// fraction of the limb's base width (its chord).
 const JOINT_RADIUS_FRAC_WIDTH: f64 = 0.6;
@@ -101,6 +107,8 @@ struct Axis {
     base: Point,
     tip: Point,
     width: f64,
+    /// Where the limb is cut into its two parts, as a fraction of `base → tip`.
+    joint_at: f64,
 }
 
 impl Axis {
@@ -117,11 +125,26 @@ impl Axis {
             base,
             tip,
             width: (pts[ca] - pts[cb]).norm(),
+            joint_at: JOINT_AT,
         }
     }
 
     fn joint(&self) -> Point {
-        self.base + (self.tip - self.base) * JOINT_AT
+        self.base + (self.tip - self.base) * self.joint_at
+    }
+
+    /// The distance from the base to the joint, pixels.
+    fn joint_distance(&self) -> f64 {
+        (self.tip - self.base).norm() * self.joint_at
+    }
+
+    /// Moves the joint to `d` pixels from the base (at most [`MAX_JOINT_AT`] of the
+    /// limb's length).
+    fn set_joint_distance(&mut self, d: f64) {
+        let len = (self.tip - self.base).norm();
+        if len > 0.0 && d.is_finite() && d > 0.0 {
+            self.joint_at = (d / len).min(MAX_JOINT_AT);
+        }
     }
 }
 
@@ -362,17 +385,54 @@ fn label_image(
     }
     for l in limbs.iter().filter(|l| l.kind != Kind::Head) {
         axes[l.branch].base = limb_base(&labels, l.proximal as u8).unwrap_or(axes[l.branch].base);
+    }
+    labels
+}
+
+/// Whether the limb's tip lies on the picture's edge (within [`EDGE_TIP_PX`]): the
+/// edge cuts it.
+fn cut_by_edge(a: &Axis, (w, h): (u32, u32)) -> bool {
+    let (w, h) = (f64::from(w), f64::from(h));
+    let d = a
+        .tip
+        .x
+        .min(a.tip.y)
+        .min(w - 1.0 - a.tip.x)
+        .min(h - 1.0 - a.tip.y);
+    d <= EDGE_TIP_PX
+}
+
+/// Places each limb's joint: half its length, except on a limb the picture's edge
+/// cuts on one body only, whose joint is the other body's, scaled by the size ratio
+/// `k` (subject / performer): half of what is seen of a cut arm is not its elbow.
+fn place_joints(limbs: &[Limb], performer: &mut Body, subject: &mut Body, k: f64) {
+    for l in limbs.iter().filter(|l| l.distal.is_some()) {
+        let (ap, as_) = (performer.axes[l.branch], subject.axes[l.branch]);
+        let cut_p = cut_by_edge(&ap, performer.labels.dimensions());
+        let cut_s = cut_by_edge(&as_, subject.labels.dimensions());
+        match (cut_p, cut_s) {
+            (true, false) if k > 0.0 => {
+                performer.axes[l.branch].set_joint_distance(as_.joint_distance() / k)
+            }
+            (false, true) => subject.axes[l.branch].set_joint_distance(ap.joint_distance() * k),
+            _ => {}
+        }
+    }
+}
+
+/// Cuts each limb of `body` at its joint into its proximal and distal parts.
+fn split_limbs(limbs: &[Limb], body: &mut Body) {
+    for l in limbs {
         if let Some(d) = l.distal {
-            let a = &axes[l.branch];
+            let a = &body.axes[l.branch];
             split_limb(
-                &mut labels,
+                &mut body.labels,
                 (l.proximal as u8, d as u8),
                 (a.base, a.tip),
-                JOINT_AT,
+                a.joint_at,
             );
         }
     }
-    labels
 }
 
 fn in_triangle(p: &Point, a: &Point, b: &Point, c: &Point) -> bool {
@@ -525,13 +585,14 @@ fn set_bboxes(labels: &GrayImage, parts: &mut [PartSpec]) {
 impl PartModel {
     /// The model of a reference pose: the performer's vertices `perf` and the
     /// subject's `subj` (the same vertices, one index space), the shared triangles
-    /// `tris`, both silhouettes' masks, the size ratio `k`. `None` when the
+    /// `tris`, both silhouettes' masks, the size ratio `k`, where the limbs' joints lie. `None` when the
     /// performer's mask is empty or there are more parts than labels.
     pub(crate) fn new(
         perf: (&GrayImage, &[Point]),
         subj: (&GrayImage, &[Point]),
         tris: &[[usize; 3]],
         k: f64,
+        joints: LimbJoints,
     ) -> Option<PartModel> {
         let mut branches = Vec::new();
         branches_into(tris, &mut BranchScratch::default(), &mut branches);
@@ -546,14 +607,20 @@ impl PartModel {
             let body = |mask: &GrayImage, pts: &[Point]| {
                 let mut axes: Vec<Axis> = branches.iter().map(|br| Axis::of(br, pts)).collect();
                 let labels = label_image(mask, pts, tris, &tri_branch, &limbs, &mut axes);
-                let pivot = torso_pivot(&limbs, &axes, &labels);
                 Body {
                     labels,
                     axes,
-                    pivot,
+                    pivot: Point::origin(),
                 }
             };
-            let (performer, subject) = (body(perf.0, perf.1), body(subj.0, subj.1));
+            let (mut performer, mut subject) = (body(perf.0, perf.1), body(subj.0, subj.1));
+            if joints == LimbJoints::EdgeChecked {
+                place_joints(&limbs, &mut performer, &mut subject, k);
+            }
+            for b in [&mut performer, &mut subject] {
+                split_limbs(&limbs, b);
+                b.pivot = torso_pivot(&limbs, &b.axes, &b.labels);
+            }
             (limbs, n_parts, performer, subject)
         };
         let (mut limbs, mut n_parts, mut performer, mut subject) = build(&branches);
@@ -960,5 +1027,78 @@ fn wrap(a: f64) -> f64 {
         r - t
     } else {
         r
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn axis(base: Point, tip: Point) -> Axis {
+        Axis {
+            base,
+            tip,
+            width: 10.0,
+            joint_at: JOINT_AT,
+        }
+    }
+
+    fn body(axes: Vec<Axis>, w: u32, h: u32) -> Body {
+        Body {
+            labels: GrayImage::new(w, h),
+            axes,
+            pivot: pt(0.0, 0.0),
+        }
+    }
+
+    /// A limb whose tip is on the picture's bottom edge on the performer only takes its
+    /// joint from the subject's whole limb, scaled by the size ratio; a limb seen whole
+    /// on both bodies, or cut on both, keeps half its length.
+    #[test]
+    fn a_limb_cut_by_the_edge_takes_the_other_bodys_joint() {
+        let limbs = [
+            Limb {
+                branch: 0,
+                kind: Kind::Arm,
+                proximal: 1,
+                distal: Some(2),
+            },
+            Limb {
+                branch: 1,
+                kind: Kind::Arm,
+                proximal: 3,
+                distal: Some(4),
+            },
+        ];
+        // Performer 100×80: arm 0 runs to the bottom edge (y = 79), arm 1 ends inside.
+        let mut perf = body(
+            vec![
+                axis(pt(20.0, 40.0), pt(20.0, 79.0)),
+                axis(pt(60.0, 40.0), pt(60.0, 70.0)),
+            ],
+            100,
+            80,
+        );
+        // Subject 200×160, twice as big (k = 2): both arms whole, 100 px long.
+        let mut subj = body(
+            vec![
+                axis(pt(40.0, 20.0), pt(40.0, 120.0)),
+                axis(pt(120.0, 20.0), pt(120.0, 120.0)),
+            ],
+            200,
+            160,
+        );
+        place_joints(&limbs, &mut perf, &mut subj, 2.0);
+        // The subject's elbow at 50 px is the performer's at 25 px of its 39 seen.
+        assert!((perf.axes[0].joint_distance() - 25.0).abs() < 1e-9);
+        assert_eq!(perf.axes[1].joint_at, JOINT_AT);
+        assert_eq!(subj.axes[0].joint_at, JOINT_AT);
+        assert_eq!(subj.axes[1].joint_at, JOINT_AT);
+        // Cut on the subject only: the performer's joint, scaled up, at most 0.9 of it.
+        let mut perf = body(vec![axis(pt(20.0, 10.0), pt(20.0, 70.0))], 100, 80);
+        let mut subj = body(vec![axis(pt(40.0, 100.0), pt(40.0, 159.0))], 200, 160);
+        place_joints(&limbs[..1], &mut perf, &mut subj, 2.0);
+        assert!((subj.axes[0].joint_distance() - 0.9 * 59.0).abs() < 1e-9);
+        assert_eq!(perf.axes[0].joint_at, JOINT_AT);
     }
 }
