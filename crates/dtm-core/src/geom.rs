@@ -42,6 +42,21 @@ pub fn cross(a: &Point, b: &Point, c: &Point) -> f64 {
     (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x)
 }
 
+/// `v.floor()` as an integer, without a call into libm (the build targets x86-64
+/// without SSE4.1's rounding instruction); values far outside `i64` saturate, NaN
+/// gives 0.
+///
+/// ```
+/// use dtm_core::geom::floor_i64;
+/// assert_eq!((floor_i64(2.7), floor_i64(-2.1), floor_i64(-3.0)), (2, -3, -3));
+/// assert_eq!((floor_i64(-1e30), floor_i64(1e30)), (i64::MIN, i64::MAX));
+/// ```
+#[inline(always)]
+pub fn floor_i64(v: f64) -> i64 {
+    let t = v as i64;
+    t.saturating_sub(i64::from((t as f64) > v))
+}
+
 /// Both coordinates of `p` are finite (no NaN, no ±∞).
 pub fn finite(p: &Point) -> bool {
     p.x.is_finite() && p.y.is_finite()

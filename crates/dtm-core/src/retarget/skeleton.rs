@@ -33,7 +33,7 @@ use image::GrayImage;
 use super::parts::Similarity;
 use super::LimbJoints;
 use crate::dtm::{branches_into, Branch, BranchScratch};
-use crate::geom::{pt, Point};
+use crate::geom::{floor_i64 as floor, pt, Point};
 use crate::warp::{PartLayout, PartMotion, PartSpec, RigidParts, NO_PART};
 
 use super::part_labels::{grow_limbs_by_thinness, limb_base, split_limb};
@@ -794,12 +794,38 @@ fn score(
     sum as f64
 }
 
-/// `v.floor()` as an integer, without a call into libm (values far outside `i64`
-/// saturate).
-#[inline(always)]
-fn floor(v: f64) -> i64 {
-    let t = v as i64;
-    t - i64::from((t as f64) > v)
+/// The pixels [`score`] looks up for `template` moved by `m`, into `out`.
+fn placed_cells(template: &[Point], m: &PartMotion, out: &mut Vec<[i64; 2]>) {
+    let (s, c) = m.angle_rad.sin_cos();
+    let (ps, pn) = (m.pivot_still, m.pivot_now);
+    let ox = pn.x - c * ps.x + s * ps.y + 0.5;
+    let oy = pn.y - s * ps.x - c * ps.y + 0.5;
+    out.clear();
+    out.extend(
+        template
+            .iter()
+            .map(|p| [floor(ox + c * p.x - s * p.y), floor(oy + s * p.x + c * p.y)]),
+    );
+}
+
+/// [`score`] with nothing claimed and no cover, of the cells [`placed_cells`] gave,
+/// shifted by whole pixels `(dx, dy)`: a shift of the part costs no trigonometry.
+fn score_shifted(cells: &[[i64; 2]], (dx, dy): (i64, i64), mask: &GrayImage) -> f64 {
+    let (w, h) = (i64::from(mask.width()), i64::from(mask.height()));
+    let mask = mask.as_raw();
+    let mut sum = 0i64;
+    for &[x, y] in cells {
+        let (x, y) = (x + dx, y + dy);
+        if x < 0 || y < 0 || x >= w || y >= h {
+            continue;
+        }
+        sum += if mask[(y * w + x) as usize] == 0 {
+            -1
+        } else {
+            1
+        };
+    }
+    sum as f64
 }
 
 /// Marks the pixels of `template` moved by `m` (and their 4-neighbours, the
@@ -985,17 +1011,19 @@ impl PartModel {
         };
         let (a, b) = (from(start.pivot_now), from(self.pivot_dtm));
         let mut m = if sc(&b) > sc(&a) { b } else { a };
+        let mut cells = Vec::new();
         for _ in 0..TORSO_ROUNDS {
             let mut best = (sc(&m), m);
+            placed_cells(&self.templates[0], &m, &mut cells);
             for dy in -TORSO_SHIFT_PX..=TORSO_SHIFT_PX {
                 for dx in -TORSO_SHIFT_PX..=TORSO_SHIFT_PX {
-                    let shift = nalgebra::Vector2::new(f64::from(dx), f64::from(dy));
-                    let c = PartMotion {
-                        pivot_now: m.pivot_now + shift,
-                        ..m
-                    };
-                    let v = sc(&c);
+                    let v = score_shifted(&cells, (dx.into(), dy.into()), mask) / n0;
                     if v > best.0 {
+                        let shift = nalgebra::Vector2::new(f64::from(dx), f64::from(dy));
+                        let c = PartMotion {
+                            pivot_now: m.pivot_now + shift,
+                            ..m
+                        };
                         best = (v, c);
                     }
                 }
@@ -1048,6 +1076,51 @@ mod tests {
             labels: GrayImage::new(w, h),
             axes,
             pivot: pt(0.0, 0.0),
+        }
+    }
+
+    /// The torso's shift search against the plain score of each shifted motion.
+    #[test]
+    fn shifting_placed_cells_scores_as_the_shifted_motion() {
+        let mask = GrayImage::from_fn(40, 30, |x, y| {
+            image::Luma([if (x * 7 + y * 3) % 5 < 3 && x > 4 {
+                255
+            } else {
+                0
+            }])
+        });
+        let template: Vec<Point> = (0..60)
+            .map(|i| {
+                pt(
+                    10.0 + f64::from(i % 10) * 1.3,
+                    8.0 + f64::from(i / 10) * 1.7,
+                )
+            })
+            .collect();
+        let none = GrayImage::new(40, 30);
+        let mut cells = Vec::new();
+        for (angle, pivot) in [
+            (0.0, pt(15.0, 12.0)),
+            (0.4, pt(3.3, 27.6)),
+            (-2.1, pt(30.2, 9.9)),
+        ] {
+            let m = PartMotion {
+                angle_rad: angle,
+                pivot_still: pt(14.0, 11.0),
+                pivot_now: pivot,
+            };
+            placed_cells(&template, &m, &mut cells);
+            for (dx, dy) in [(0, 0), (3, -2), (-3, 3), (1, 1)] {
+                let shifted = PartMotion {
+                    pivot_now: m.pivot_now + nalgebra::Vector2::new(f64::from(dx), f64::from(dy)),
+                    ..m
+                };
+                assert_eq!(
+                    score_shifted(&cells, (dx.into(), dy.into()), &mask),
+                    score(&template, &shifted, &mask, &none, None),
+                    "angle {angle}, shift ({dx}, {dy})"
+                );
+            }
         }
     }
 

@@ -10,7 +10,7 @@ use image::{GrayImage, RgbaImage};
 use nalgebra::Vector2;
 
 use super::sample::Src;
-use crate::geom::{finite, pt, Point};
+use crate::geom::{finite, floor_i64, pt, Point};
 
 /// The label of still pixels that belong to no part.
 pub const NO_PART: u8 = u8::MAX;
@@ -108,10 +108,10 @@ impl RigidParts {
         if !finite(p) {
             return NO_PART;
         }
-        // Nearest pixel, clamped (`as` saturates; no call into libm's `round`).
+        // Nearest pixel, clamped (no call into libm's `round` or `floor`).
         let (w, h) = (l.width() as i64, l.height() as i64);
-        let x = ((p.x + 0.5).floor() as i64).clamp(0, (w - 1).max(0));
-        let y = ((p.y + 0.5).floor() as i64).clamp(0, (h - 1).max(0));
+        let x = floor_i64(p.x + 0.5).clamp(0, (w - 1).max(0));
+        let y = floor_i64(p.y + 0.5).clamp(0, (h - 1).max(0));
         l.as_raw()
             .get((y * w + x) as usize)
             .copied()
