@@ -184,6 +184,20 @@ pub enum LimbJoints {
     EdgeChecked,
 }
 
+/// Where the rigid parts' performer limbs turn from the torso (`retarget.limb_bases`).
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum LimbBases {
+    /// Where the limb's label meets the torso's (`"seam"`).
+    Seam,
+    /// That, or the subject's seam carried over by the DTM's correspondence, whichever
+    /// lies farther up the limb from its joint (`"farther"`): an arm hanging close to
+    /// the body is labelled only from below the armpit on one body, from the shoulder
+    /// on the other.
+    #[default]
+    Farther,
+}
+
 /// Causal temporal smoothing of the decomposed motion parameters.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
@@ -206,6 +220,7 @@ param_choices!(Transfer { LeastSquares => "least_squares", Decomposition => "dec
 param_choices!(MotionModel { Mesh => "mesh", RigidParts => "rigid_parts" });
 param_choices!(Smoothing { None => "none", OneEuro => "one_euro" });
 param_choices!(LimbJoints { Half => "half", EdgeChecked => "edge_checked" });
+param_choices!(LimbBases { Seam => "seam", Farther => "farther" });
 
 crate::params! {
     /// Correspondence (the performer's reference DTM carried onto the subject's contour
@@ -234,6 +249,12 @@ crate::params! {
         /// desk-framed picture: there at the other body's joint, scaled by the size
         /// ratio, since half of what is seen of a cut arm is not its elbow).
         limb_joints: LimbJoints = LimbJoints::EdgeChecked; ""; (choice);
+        /// Where the rigid parts' performer limbs turn from the torso: "seam" (where
+        /// the limb's label meets the torso's) or "farther" (that, or the subject's seam
+        /// carried over by the DTM's correspondence, whichever lies farther up the limb
+        /// from its joint: an arm hanging close to the body is labelled only from below
+        /// the armpit on one body, from the shoulder on the other).
+        limb_bases: LimbBases = LimbBases::Farther; ""; (choice);
         /// Samples per contour for the order-preserving alignment of the two contours.
         samples: usize = 512; "samples"; (range 32, 2048);
         /// Sakoe-Chiba band of the alignment: sample i of one contour may only match

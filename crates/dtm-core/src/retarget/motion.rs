@@ -16,7 +16,8 @@ use super::ring::{follow_ring, RingFrame, RingScratch};
 use super::skeleton::PartModel;
 use super::unfold::{unfold, UnfoldScratch};
 use super::{
-    LimbJoints, MotionModel, RetargetConfig, RetargetError, Smoothing, SubjectDtm, Transfer,
+    LimbBases, LimbJoints, MotionModel, RetargetConfig, RetargetError, Smoothing, SubjectDtm,
+    Transfer,
 };
 use crate::dtm::{branches_into, Branch, BranchScratch, DtmFrame};
 use crate::geom::{cross, finite, pt, segment_distance, Affine, Point};
@@ -479,7 +480,7 @@ fn part_model(
     subject: &Silhouette,
     live: &HashMap<u32, Live>,
     k: f64,
-    joints: LimbJoints,
+    limbs: (LimbJoints, LimbBases),
 ) -> Option<PartModel> {
     let ids: Vec<u32> = reference
         .vertices
@@ -506,7 +507,7 @@ fn part_model(
         (&subject.mask, &subj),
         &tris,
         k,
-        joints,
+        limbs,
     )
 }
 
@@ -546,7 +547,8 @@ impl Retargeter {
         let part_model = (cfg.motion == MotionModel::RigidParts)
             .then(|| {
                 let k = c.dtm.size_ratio;
-                part_model(reference, performer, subject, &live, k, cfg.limb_joints)
+                let limbs = (cfg.limb_joints, cfg.limb_bases);
+                part_model(reference, performer, subject, &live, k, limbs)
             })
             .flatten();
         Ok(Self {

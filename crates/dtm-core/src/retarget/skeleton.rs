@@ -31,7 +31,7 @@ use std::sync::Arc;
 use image::GrayImage;
 
 use super::parts::Similarity;
-use super::LimbJoints;
+use super::{LimbBases, LimbJoints};
 use crate::dtm::{branches_into, Branch, BranchScratch};
 use crate::geom::{floor_i64 as floor, pt, Point};
 use crate::warp::{PartLayout, PartMotion, PartSpec, RigidParts, NO_PART};
@@ -435,6 +435,53 @@ fn split_limbs(limbs: &[Limb], body: &mut Body) {
     }
 }
 
+/// The performer's limb base (its pivot): its own (where its label meets the torso) or
+/// the subject's carried over by the DTM's correspondence, whichever lies farther from
+/// the performer's joint. Where a limb hangs close to the body, its label stops short
+/// of the shoulder on one body and not on the other (`docs/notes/desk-framing.md`).
+fn farther_base(
+    perf: &Axis,
+    subj: &Axis,
+    (perf_pts, subj_pts): (&[Point], &[Point]),
+    tris: &[[usize; 3]],
+) -> Point {
+    let j = perf.joint();
+    match carry(&subj.base, (subj_pts, perf_pts), tris) {
+        Some(b) if (b - j).norm() > (perf.base - j).norm() => b,
+        _ => perf.base,
+    }
+}
+
+/// `p` of the body `from` carried to the body `to` (the same vertices, one index space)
+/// by its barycentric coordinates in the triangle of `tris` that holds it (else in the
+/// triangle whose centroid is nearest); `None` without a proper triangle.
+fn carry(p: &Point, (from, to): (&[Point], &[Point]), tris: &[[usize; 3]]) -> Option<Point> {
+    let bary = |t: &[usize; 3]| {
+        let (a, b, c) = (from[t[0]], from[t[1]], from[t[2]]);
+        let d = (b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y);
+        if !(d.abs() > 1e-12) {
+            return None;
+        }
+        let u = ((b.x - p.x) * (c.y - p.y) - (c.x - p.x) * (b.y - p.y)) / d;
+        let v = ((c.x - p.x) * (a.y - p.y) - (a.x - p.x) * (c.y - p.y)) / d;
+        Some([u, v, 1.0 - u - v])
+    };
+    let centre = |t: &[usize; 3]| {
+        Point::from((from[t[0]].coords + from[t[1]].coords + from[t[2]].coords) / 3.0)
+    };
+    let t = tris
+        .iter()
+        .find(|t| bary(t).is_some_and(|w| w.iter().all(|&x| x >= -1e-9)))
+        .or_else(|| {
+            tris.iter()
+                .min_by(|s, t| (centre(s) - p).norm().total_cmp(&(centre(t) - p).norm()))
+        })?;
+    let w = bary(t)?;
+    Some(Point::from(
+        to[t[0]].coords * w[0] + to[t[1]].coords * w[1] + to[t[2]].coords * w[2],
+    ))
+}
+
 fn in_triangle(p: &Point, a: &Point, b: &Point, c: &Point) -> bool {
     let s = |u: &Point, v: &Point| (v.x - u.x) * (p.y - u.y) - (v.y - u.y) * (p.x - u.x);
     let (d0, d1, d2) = (s(a, b), s(b, c), s(c, a));
@@ -585,14 +632,15 @@ fn set_bboxes(labels: &GrayImage, parts: &mut [PartSpec]) {
 impl PartModel {
     /// The model of a reference pose: the performer's vertices `perf` and the
     /// subject's `subj` (the same vertices, one index space), the shared triangles
-    /// `tris`, both silhouettes' masks, the size ratio `k`, where the limbs' joints lie. `None` when the
+    /// `tris`, both silhouettes' masks, the size ratio `k`, where the limbs' joints and
+    /// the performer's limb bases lie. `None` when the
     /// performer's mask is empty or there are more parts than labels.
     pub(crate) fn new(
         perf: (&GrayImage, &[Point]),
         subj: (&GrayImage, &[Point]),
         tris: &[[usize; 3]],
         k: f64,
-        joints: LimbJoints,
+        (joints, bases): (LimbJoints, LimbBases),
     ) -> Option<PartModel> {
         let mut branches = Vec::new();
         branches_into(tris, &mut BranchScratch::default(), &mut branches);
@@ -646,7 +694,12 @@ impl PartModel {
         let mut parents = vec![None; n_parts];
         for l in limbs.iter().filter(|l| l.kind != Kind::Head) {
             let a = &performer.axes[l.branch];
-            joints_ref[l.proximal] = a.base;
+            joints_ref[l.proximal] = match bases {
+                LimbBases::Seam => a.base,
+                LimbBases::Farther => {
+                    farther_base(a, &subject.axes[l.branch], (perf.1, subj.1), tris)
+                }
+            };
             parents[l.proximal] = Some(0);
             if let Some(d) = l.distal {
                 joints_ref[d] = a.joint();
@@ -1077,6 +1130,27 @@ mod tests {
             axes,
             pivot: pt(0.0, 0.0),
         }
+    }
+
+    /// A point carried between two bodies keeps its barycentric coordinates: inside a
+    /// triangle exactly, outside by the nearest one's (an affine map per triangle).
+    #[test]
+    fn carrying_a_point_keeps_its_barycentric_coordinates() {
+        let from = [pt(0.0, 0.0), pt(10.0, 0.0), pt(0.0, 10.0), pt(10.0, 10.0)];
+        // The second body: the first scaled by 2 and shifted by (5, 1).
+        let to: Vec<Point> = from
+            .iter()
+            .map(|p| pt(2.0 * p.x + 5.0, 2.0 * p.y + 1.0))
+            .collect();
+        let tris = [[0, 1, 2], [1, 3, 2]];
+        for p in [pt(2.0, 3.0), pt(7.5, 6.0), pt(12.0, 4.0)] {
+            let q = carry(&p, (&from, &to), &tris).expect("a triangle");
+            assert!(
+                (q - pt(2.0 * p.x + 5.0, 2.0 * p.y + 1.0)).norm() < 1e-9,
+                "{p:?} → {q:?}"
+            );
+        }
+        assert_eq!(carry(&pt(1.0, 1.0), (&from, &to), &[]), None);
     }
 
     /// The torso's shift search against the plain score of each shifted motion.
