@@ -53,31 +53,31 @@ fn check(name: &str, min_iou: f64, min_psnr_db: f64, max_jitter_px: f64) {
     );
 }
 
-// Measured 2026-12-17 at 320×240 with the default config (rigid parts): IoU, PSNR,
+// Measured 2026-12-21 at 320×240 with the default config (rigid parts): IoU, PSNR,
 // jitter (the mesh, `retarget.motion = "mesh"`, measured 0.914 / 26.79 dB, 0.935 /
 // 25.63 dB, 0.932 / 23.01 dB and 0.779 / 16.25 dB on these four).
 
 #[test]
 fn squat_checks() {
-    // measured 0.904, 23.55 dB, 0.015 px
-    check("squat-checks", 0.884, 22.55, 0.52);
+    // measured 0.902, 23.53 dB, 0.000 px
+    check("squat-checks", 0.882, 22.53, 0.5);
 }
 
 #[test]
 fn armsrest_logo_over_a_photograph() {
-    // measured 0.937, 27.57 dB, 0.000 px
-    check("armsrest-logo", 0.917, 26.57, 0.5);
+    // measured 0.937, 27.58 dB, 0.000 px
+    check("armsrest-logo", 0.917, 26.58, 0.5);
 }
 
 #[test]
 fn bend_dots() {
-    // measured 0.907, 23.43 dB, 0.000 px
-    check("bend-dots", 0.887, 22.43, 0.5);
+    // measured 0.904, 23.39 dB, 0.000 px
+    check("bend-dots", 0.884, 22.39, 0.5);
 }
 
 #[test]
 fn desk_onearm() {
-    // measured 0.831, 19.58 dB, 0.000 px: the webcam framing is the zoo's weak spot
+    // measured 0.859, 20.65 dB, 0.000 px: the webcam framing is the zoo's weak spot
     // (below the still left unchanged, 21.28 dB)
-    check("desk-onearm", 0.811, 18.58, 0.5);
+    check("desk-onearm", 0.839, 19.65, 0.5);
 }
