@@ -180,6 +180,8 @@ pub(crate) struct PartModel {
     claimed: GrayImage,
     /// The pixels a candidate proximal part covers, while its child is searched.
     cover: Cover,
+    /// The torso template's pixels at the rotation being shifted ([`placed_cells`]).
+    cells: Vec<[i64; 2]>,
 }
 
 /// The cells (squares of the templates' step) one candidate part covers, stamped with a
@@ -713,6 +715,7 @@ impl PartModel {
             parents,
             claimed: GrayImage::new(0, 0),
             cover: Cover::default(),
+            cells: Vec::new(),
             pivot_now: performer.pivot,
             pivot_dtm: performer.pivot,
             layout: Arc::new(layout_of(&limbs, n_parts, &subject)),
@@ -926,7 +929,9 @@ impl PartModel {
             pivot_still: self.performer.pivot,
             pivot_now: self.pivot_now,
         };
-        let torso = self.fit_torso(mask, torso, last[0]);
+        let mut cells = std::mem::take(&mut self.cells);
+        let torso = self.fit_torso(mask, torso, last[0], &mut cells);
+        self.cells = cells;
         (self.angles[0], self.pivot_now) = (torso.angle_rad, torso.pivot_now);
         let mut placed = vec![torso; self.angles.len()];
         claim(&self.templates[0], &torso, self.step, &mut self.claimed);
@@ -1052,7 +1057,13 @@ impl PartModel {
     /// the DTM's, turned to the last rotation `last`, alternately the best shift
     /// (within [`TORSO_SHIFT_PX`]) and the best rotation (within [`TORSO_TURN_DEG`]
     /// of the last).
-    fn fit_torso(&self, mask: &GrayImage, start: PartMotion, last: f64) -> PartMotion {
+    fn fit_torso(
+        &self,
+        mask: &GrayImage,
+        start: PartMotion,
+        last: f64,
+        cells: &mut Vec<[i64; 2]>,
+    ) -> PartMotion {
         // Nothing is claimed yet.
         let none = &self.claimed;
         let n0 = self.templates[0].len().max(1) as f64;
@@ -1064,13 +1075,12 @@ impl PartModel {
         };
         let (a, b) = (from(start.pivot_now), from(self.pivot_dtm));
         let mut m = if sc(&b) > sc(&a) { b } else { a };
-        let mut cells = Vec::new();
         for _ in 0..TORSO_ROUNDS {
             let mut best = (sc(&m), m);
-            placed_cells(&self.templates[0], &m, &mut cells);
+            placed_cells(&self.templates[0], &m, cells);
             for dy in -TORSO_SHIFT_PX..=TORSO_SHIFT_PX {
                 for dx in -TORSO_SHIFT_PX..=TORSO_SHIFT_PX {
-                    let v = score_shifted(&cells, (dx.into(), dy.into()), mask) / n0;
+                    let v = score_shifted(cells, (dx.into(), dy.into()), mask) / n0;
                     if v > best.0 {
                         let shift = nalgebra::Vector2::new(f64::from(dx), f64::from(dy));
                         let c = PartMotion {

@@ -59,10 +59,8 @@ pub fn soften_matte(still: &RgbaImage, sigma_px: f64) -> Option<RgbaImage> {
 /// move away from ½ by [`SHARPEN_GAIN`], so the softened alpha's side of ½ decides
 /// (as it does for the thresholded matte) and the edge is a fraction of a pixel wide.
 pub fn sharpen_matte(img: &mut RgbaImage) {
-    let lut = sharpen_lut();
-    for p in img.pixels_mut() {
-        p.0[3] = lut[usize::from(p.0[3])];
-    }
+    let (w, h) = img.dimensions();
+    sharpen_matte_in(img, [0, 0, w.saturating_sub(1), h.saturating_sub(1)]);
 }
 
 /// [`sharpen_matte`] within `rect` (`[x0, y0, x1, y1]` inclusive, clipped to the

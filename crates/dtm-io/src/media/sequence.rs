@@ -92,6 +92,8 @@ impl FrameSource for ImageSequenceSource {
 /// Writes each frame to `pattern` as PNG, named by the frame's 0-based input index.
 pub struct PngSequenceWriter {
     pattern: Pattern,
+    /// An opaque RGBA picture's colour, reused from frame to frame.
+    rgb: image::RgbImage,
 }
 
 impl PngSequenceWriter {
@@ -112,7 +114,10 @@ impl PngSequenceWriter {
             })?;
             let _ = std::fs::remove_file(test);
         }
-        Ok(Self { pattern })
+        Ok(Self {
+            pattern,
+            rgb: image::RgbImage::new(0, 0),
+        })
     }
 }
 
@@ -125,9 +130,15 @@ impl FrameWriter for PngSequenceWriter {
         let r = match picture {
             Picture::Rgb(i) => i.save_with_format(tmp, image::ImageFormat::Png),
             Picture::Rgba(i) => i.save_with_format(tmp, image::ImageFormat::Png),
-            Picture::Opaque(i) => image::DynamicImage::ImageRgba8(i.clone())
-                .into_rgb8()
-                .save_with_format(tmp, image::ImageFormat::Png),
+            Picture::Opaque(i) => {
+                if self.rgb.dimensions() != i.dimensions() {
+                    self.rgb = image::RgbImage::new(i.width(), i.height());
+                }
+                for (d, s) in self.rgb.pixels_mut().zip(i.pixels()) {
+                    d.0 = [s.0[0], s.0[1], s.0[2]];
+                }
+                self.rgb.save_with_format(tmp, image::ImageFormat::Png)
+            }
             Picture::Gray(i) => i.save_with_format(tmp, image::ImageFormat::Png),
         };
         r.map_err(|source| MediaError::WriteImage {
