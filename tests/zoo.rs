@@ -59,8 +59,8 @@ fn check(name: &str, min_iou: f64, min_psnr_db: f64, max_jitter_px: f64) {
 
 #[test]
 fn squat_checks() {
-    // measured 0.902, 23.53 dB, 0.000 px
-    check("squat-checks", 0.882, 22.53, 0.5);
+    // measured 0.902, 23.54 dB, 0.000 px
+    check("squat-checks", 0.882, 22.54, 0.5);
 }
 
 #[test]
@@ -71,13 +71,13 @@ fn armsrest_logo_over_a_photograph() {
 
 #[test]
 fn bend_dots() {
-    // measured 0.904, 23.39 dB, 0.000 px
-    check("bend-dots", 0.884, 22.39, 0.5);
+    // measured 0.904, 23.44 dB, 0.000 px
+    check("bend-dots", 0.884, 22.44, 0.5);
 }
 
 #[test]
 fn desk_onearm() {
-    // measured 0.859, 20.65 dB, 0.000 px: the webcam framing is the zoo's weak spot
+    // measured 0.861, 20.13 dB, 0.000 px: the webcam framing is the zoo's weak spot
     // (below the still left unchanged, 21.28 dB)
-    check("desk-onearm", 0.839, 19.65, 0.5);
+    check("desk-onearm", 0.841, 19.13, 0.5);
 }

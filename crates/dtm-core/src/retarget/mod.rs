@@ -198,6 +198,20 @@ pub enum LimbBases {
     Farther,
 }
 
+/// Where the rigid parts' arms begin on each body (`retarget.arm_tops`).
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ArmTops {
+    /// Where the arm's label meets the torso's (`"seam"`).
+    Seam,
+    /// That, or further up the arm's axis (`"shoulder"`): an arm labelled only from
+    /// below its armpit (the arm and the chest one thick region there) takes the torso
+    /// pixels along its axis for as long as the axis stays as near the outside as on
+    /// the arm itself, up to its shoulder, and turns half its width below there.
+    #[default]
+    Shoulder,
+}
+
 /// Causal temporal smoothing of the decomposed motion parameters.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
@@ -221,6 +235,7 @@ param_choices!(MotionModel { Mesh => "mesh", RigidParts => "rigid_parts" });
 param_choices!(Smoothing { None => "none", OneEuro => "one_euro" });
 param_choices!(LimbJoints { Half => "half", EdgeChecked => "edge_checked" });
 param_choices!(LimbBases { Seam => "seam", Farther => "farther" });
+param_choices!(ArmTops { Seam => "seam", Shoulder => "shoulder" });
 
 crate::params! {
     /// Correspondence (the performer's reference DTM carried onto the subject's contour
@@ -255,6 +270,12 @@ crate::params! {
         /// from its joint: an arm hanging close to the body is labelled only from below
         /// the armpit on one body, from the shoulder on the other).
         limb_bases: LimbBases = LimbBases::Farther; ""; (choice);
+        /// Where the rigid parts' arms begin on each body: "seam" (where the arm's
+        /// label meets the torso's) or "shoulder" (an arm labelled only from below its
+        /// armpit goes on up its axis for as long as the axis stays as near the outside
+        /// as on the arm itself, up to its shoulder, and turns half its width below
+        /// there).
+        arm_tops: ArmTops = ArmTops::Shoulder; ""; (choice);
         /// Samples per contour for the order-preserving alignment of the two contours.
         samples: usize = 512; "samples"; (range 32, 2048);
         /// Sakoe-Chiba band of the alignment: sample i of one contour may only match

@@ -13,12 +13,9 @@ use super::filter::{OneEuro, OneEuroParams};
 use super::limbs::{place_about_hip, BodyMotion};
 use super::parts::{rigid_parts, PartScratch};
 use super::ring::{follow_ring, RingFrame, RingScratch};
-use super::skeleton::PartModel;
+use super::skeleton::{LimbRules, PartModel};
 use super::unfold::{unfold, UnfoldScratch};
-use super::{
-    LimbBases, LimbJoints, MotionModel, RetargetConfig, RetargetError, Smoothing, SubjectDtm,
-    Transfer,
-};
+use super::{MotionModel, RetargetConfig, RetargetError, Smoothing, SubjectDtm, Transfer};
 use crate::dtm::{branches_into, Branch, BranchScratch, DtmFrame};
 use crate::geom::{cross, finite, pt, segment_distance, Affine, Point};
 use crate::segment::Silhouette;
@@ -480,7 +477,7 @@ fn part_model(
     subject: &Silhouette,
     live: &HashMap<u32, Live>,
     k: f64,
-    limbs: (LimbJoints, LimbBases),
+    limbs: LimbRules,
 ) -> Option<PartModel> {
     let ids: Vec<u32> = reference
         .vertices
@@ -547,7 +544,11 @@ impl Retargeter {
         let part_model = (cfg.motion == MotionModel::RigidParts)
             .then(|| {
                 let k = c.dtm.size_ratio;
-                let limbs = (cfg.limb_joints, cfg.limb_bases);
+                let limbs = LimbRules {
+                    joints: cfg.limb_joints,
+                    bases: cfg.limb_bases,
+                    arm_tops: cfg.arm_tops,
+                };
                 part_model(reference, performer, subject, &live, k, limbs)
             })
             .flatten();

@@ -10,6 +10,8 @@
 
 use image::GrayImage;
 
+use nalgebra::Vector2;
+
 use crate::geom::{pt, Point};
 
 /// The opening radius that tells thin from thick, as a fraction of the silhouette's
@@ -17,6 +19,15 @@ use crate::geom::{pt, Point};
 const THIN_FRAC_OF_MAX_RADIUS: f64 = 0.5;
 /// A limb grows by at most this fraction of the silhouette's height.
 const GROW_FRAC_HEIGHT: f64 = 0.5;
+/// How much farther from the outside than the limb's radius [`extend_limb`]'s axis
+/// may go: the outline's anti-aliased pixel and a pixel more.
+const EXTEND_MARGIN_PX: f64 = 2.0;
+/// [`extend_limb`] extends only a limb at least this many times as long as it is wide (an
+/// arm or a leg, not a bump of the outline)...
+const EXTEND_MIN_ELONGATION: f64 = 3.0;
+/// ...by at most this fraction of its length (what hides of an arm above its armpit is
+/// less than half of what shows).
+const EXTEND_MAX_FRAC_LENGTH: f64 = 0.5;
 
 /// Chamfer (3-4) distance of every pixel to the nearest pixel where `seed` is true, in
 /// pixels (`f32::MAX` when there is none).
@@ -154,5 +165,164 @@ pub(crate) fn split_limb(
         if l.0[0] == proximal && (pt(f64::from(x), f64::from(y)) - base).dot(&d) / n >= at {
             l.0[0] = distal;
         }
+    }
+}
+
+/// Every pixel's chamfer distance to the outside of `mask`, pixels (0 outside).
+pub(crate) fn inside_distance(mask: &GrayImage) -> Vec<f32> {
+    let raw = mask.as_raw();
+    chamfer(mask.width() as usize, mask.height() as usize, |i| {
+        raw[i] == 0
+    })
+}
+
+/// Extends limb `part` (label of `labels`, not yet cut at its joint) back from its
+/// seam `base` along its axis `base → tip` into the torso, for as long as the axis
+/// stays as near the outside as on the limb itself: within [`EXTEND_MARGIN_PX`] of the
+/// limb's radius, the median distance (`dist`, from [`inside_distance`]) along its
+/// first half. An arm labelled from below its armpit goes on up to its shoulder; one
+/// labelled from its shoulder, or whose seam is inside the chest, stops at once. The
+/// torso pixels within the radius of the axis there become the limb's. Returns the new
+/// base, a radius inside the extension's end (the joint's centre), or `None` when the
+/// limb has no length or its axis leaves the picture.
+pub(crate) fn extend_limb(
+    dist: &[f32],
+    labels: &mut GrayImage,
+    part: u8,
+    (base, tip): (Point, Point),
+) -> Option<Point> {
+    let len = (tip - base).norm();
+    if !(len > 0.0) {
+        return None;
+    }
+    let u = (tip - base) / len;
+    let (w, h) = (i64::from(labels.width()), i64::from(labels.height()));
+    let at = |p: Point| {
+        let (x, y) = (p.x.round() as i64, p.y.round() as i64);
+        (x >= 0 && y >= 0 && x < w && y < h).then(|| f64::from(dist[(y * w + x) as usize]))
+    };
+    let mut along: Vec<f64> = (1..=10)
+        .filter_map(|i| at(base + u * (len * 0.05 * f64::from(i))))
+        .collect();
+    along.sort_by(f64::total_cmp);
+    let radius = *along.get(along.len() / 2)?;
+    let width = 2.0 * radius;
+    if len < EXTEND_MIN_ELONGATION * width {
+        return Some(base);
+    }
+    let mut back = 0.0;
+    while back < EXTEND_MAX_FRAC_LENGTH * len {
+        match at(base - u * (back + 0.5)) {
+            Some(d) if d > 0.0 && d <= radius + EXTEND_MARGIN_PX => back += 0.5,
+            _ => break,
+        }
+    }
+    if back == 0.0 {
+        return Some(base);
+    }
+    claim_strip(labels, part, (base, u), back, width);
+    Some(base - u * (back - radius).max(0.0))
+}
+
+/// The torso pixels (label 0) within `width / 2` of the axis from `base` back along
+/// `-u` by `back` pixels become `part`'s.
+fn claim_strip(
+    labels: &mut GrayImage,
+    part: u8,
+    (base, u): (Point, Vector2<f64>),
+    back: f64,
+    width: f64,
+) {
+    let (w, h) = (i64::from(labels.width()), i64::from(labels.height()));
+    let end = base - u * back;
+    let reach = width;
+    let x0 = ((base.x.min(end.x) - reach).floor() as i64).clamp(0, w - 1);
+    let x1 = ((base.x.max(end.x) + reach).ceil() as i64).clamp(0, w - 1);
+    let y0 = ((base.y.min(end.y) - reach).floor() as i64).clamp(0, h - 1);
+    let y1 = ((base.y.max(end.y) + reach).ceil() as i64).clamp(0, h - 1);
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            let d = pt(x as f64, y as f64) - base;
+            let (t, side) = (d.dot(&u), d.x * u.y - d.y * u.x);
+            let px = labels.get_pixel_mut(x as u32, y as u32);
+            if (-back..=0.0).contains(&t) && side.abs() <= width * 0.5 && px.0[0] == 0 {
+                px.0[0] = part;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A torso (x 40..80, y 20..100) with an arm (x 30..40, y 20..90) against its
+    /// side, one region; the arm labelled (part 1) from `from_y` down.
+    fn body_with_arm(from_y: u32) -> (GrayImage, GrayImage) {
+        let mut mask = GrayImage::new(120, 120);
+        let mut labels = GrayImage::from_pixel(120, 120, image::Luma([NO_LABEL]));
+        for y in 20..100 {
+            for x in 30..80 {
+                let arm = x < 40 && y < 90;
+                if x >= 40 || arm {
+                    mask.put_pixel(x, y, image::Luma([255]));
+                    let part = if arm && y >= from_y { 1 } else { 0 };
+                    labels.put_pixel(x, y, image::Luma([part]));
+                }
+            }
+        }
+        (mask, labels)
+    }
+
+    const NO_LABEL: u8 = 255;
+
+    fn arm_rows(labels: &GrayImage) -> Option<(u32, u32)> {
+        let rows: Vec<u32> = (0..labels.height())
+            .filter(|&y| (0..labels.width()).any(|x| labels.get_pixel(x, y).0[0] == 1))
+            .collect();
+        Some((*rows.first()?, *rows.last()?))
+    }
+
+    /// An arm labelled only from below its armpit goes on up its axis to the top of its
+    /// shoulder and turns a radius below it; the torso beside it stays the torso's.
+    #[test]
+    fn an_arm_labelled_below_its_armpit_extends_to_its_shoulder() {
+        let (mask, mut labels) = body_with_arm(40);
+        let dist = inside_distance(&mask);
+        let base = extend_limb(&dist, &mut labels, 1, (pt(34.5, 40.0), pt(34.5, 89.0)));
+        let base = base.expect("an arm");
+        assert_eq!(arm_rows(&labels), Some((20, 89)));
+        assert!((base.x - 34.5).abs() < 1e-9);
+        assert!((24.0..=26.0).contains(&base.y), "base {base:?}");
+        assert!((20..90).all(|y| (30..40).all(|x| labels.get_pixel(x, y).0[0] == 1)));
+        // The strip is the distance to the outside pixels' centres wide, half a pixel
+        // more on each side than the arm: it takes the torso's first column beside
+        // the arm, no more.
+        assert!((41..80).all(|x| (20..100).all(|y| labels.get_pixel(x, y).0[0] == 0)));
+    }
+
+    /// An arm labelled from its shoulder, and a limb shorter than three widths (a bump
+    /// of the outline), keep their labels and bases.
+    #[test]
+    fn an_arm_labelled_from_its_shoulder_or_a_bump_stays() {
+        let (mask, mut labels) = body_with_arm(20);
+        let dist = inside_distance(&mask);
+        let before = labels.clone();
+        let base = extend_limb(&dist, &mut labels, 1, (pt(34.5, 20.0), pt(34.5, 89.0)));
+        assert_eq!(base, Some(pt(34.5, 20.0)));
+        // At most the torso's pixel beside the arm's top row (the strip's half-pixel
+        // margin) changes.
+        let changed = labels
+            .iter()
+            .zip(before.iter())
+            .filter(|(a, b)| a != b)
+            .count();
+        assert!(changed <= 1, "{changed} pixels changed");
+        let (mask, mut labels) = body_with_arm(50);
+        let before = labels.clone();
+        let dist = inside_distance(&mask);
+        let base = extend_limb(&dist, &mut labels, 1, (pt(34.5, 50.0), pt(34.5, 70.0)));
+        assert_eq!(base, Some(pt(34.5, 50.0)));
+        assert!(labels == before, "the labels changed");
     }
 }

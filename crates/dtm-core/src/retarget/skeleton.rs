@@ -31,12 +31,14 @@ use std::sync::Arc;
 use image::GrayImage;
 
 use super::parts::Similarity;
-use super::{LimbBases, LimbJoints};
+use super::{ArmTops, LimbBases, LimbJoints};
 use crate::dtm::{branches_into, Branch, BranchScratch};
 use crate::geom::{floor_i64 as floor, pt, Point};
 use crate::warp::{PartLayout, PartMotion, PartSpec, RigidParts, NO_PART};
 
-use super::part_labels::{grow_limbs_by_thinness, limb_base, split_limb};
+use super::part_labels::{
+    extend_limb, grow_limbs_by_thinness, inside_distance, limb_base, split_limb,
+};
 
 /// Where a limb is cut into its proximal and distal parts, as a fraction of the
 /// distance from its base (the chord's midpoint) to its tip.
@@ -146,6 +148,14 @@ impl Axis {
             self.joint_at = (d / len).min(MAX_JOINT_AT);
         }
     }
+}
+
+/// The rules of the limbs' parts (`retarget.limb_joints`, `limb_bases`, `arm_tops`).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct LimbRules {
+    pub joints: LimbJoints,
+    pub bases: LimbBases,
+    pub arm_tops: ArmTops,
 }
 
 /// One body's parts: its label image, its axes, the torso pivot.
@@ -347,10 +357,9 @@ fn triangle_branches(tris: &[[usize; 3]], branches: &[Branch], n: usize) -> Vec<
 /// the torso they touch ([`grow_limbs_by_thinness`]), and are cut at their joints.
 fn label_image(
     mask: &GrayImage,
-    pts: &[Point],
-    tris: &[[usize; 3]],
+    (pts, tris): (&[Point], &[[usize; 3]]),
     tri_branch: &[Option<usize>],
-    limbs: &[Limb],
+    (limbs, arm_tops): (&[Limb], ArmTops),
     axes: &mut [Axis],
 ) -> GrayImage {
     let (w, h) = mask.dimensions();
@@ -387,6 +396,15 @@ fn label_image(
     }
     for l in limbs.iter().filter(|l| l.kind != Kind::Head) {
         axes[l.branch].base = limb_base(&labels, l.proximal as u8).unwrap_or(axes[l.branch].base);
+    }
+    if arm_tops == ArmTops::Shoulder {
+        let dist = inside_distance(mask);
+        for l in limbs.iter().filter(|l| l.kind == Kind::Arm) {
+            let a = &mut axes[l.branch];
+            if let Some(b) = extend_limb(&dist, &mut labels, l.proximal as u8, (a.base, a.tip)) {
+                a.base = b;
+            }
+        }
     }
     labels
 }
@@ -642,7 +660,7 @@ impl PartModel {
         subj: (&GrayImage, &[Point]),
         tris: &[[usize; 3]],
         k: f64,
-        (joints, bases): (LimbJoints, LimbBases),
+        rules: LimbRules,
     ) -> Option<PartModel> {
         let mut branches = Vec::new();
         branches_into(tris, &mut BranchScratch::default(), &mut branches);
@@ -656,7 +674,13 @@ impl PartModel {
             let tri_branch = triangle_branches(tris, branches, perf.1.len());
             let body = |mask: &GrayImage, pts: &[Point]| {
                 let mut axes: Vec<Axis> = branches.iter().map(|br| Axis::of(br, pts)).collect();
-                let labels = label_image(mask, pts, tris, &tri_branch, &limbs, &mut axes);
+                let labels = label_image(
+                    mask,
+                    (pts, tris),
+                    &tri_branch,
+                    (&limbs, rules.arm_tops),
+                    &mut axes,
+                );
                 Body {
                     labels,
                     axes,
@@ -664,7 +688,7 @@ impl PartModel {
                 }
             };
             let (mut performer, mut subject) = (body(perf.0, perf.1), body(subj.0, subj.1));
-            if joints == LimbJoints::EdgeChecked {
+            if rules.joints == LimbJoints::EdgeChecked {
                 place_joints(&limbs, &mut performer, &mut subject, k);
             }
             for b in [&mut performer, &mut subject] {
@@ -696,7 +720,7 @@ impl PartModel {
         let mut parents = vec![None; n_parts];
         for l in limbs.iter().filter(|l| l.kind != Kind::Head) {
             let a = &performer.axes[l.branch];
-            joints_ref[l.proximal] = match bases {
+            joints_ref[l.proximal] = match rules.bases {
                 LimbBases::Seam => a.base,
                 LimbBases::Farther => {
                     farther_base(a, &subject.axes[l.branch], (perf.1, subj.1), tris)
