@@ -44,4 +44,5 @@ PY
 run "640x480 window" "$dir/vga.mp4" --window
 run "640x480 window+record" "$dir/vga.mp4" --window --output "$dir/vga-rec.mp4"
 run "1280x720 window" "$dir/hd.mp4" --window
+run "1280x720 window+record" "$dir/hd.mp4" --window --output "$dir/hd-rec.mp4"
 [ -n "$xvfb_pid" ] && kill "$xvfb_pid" || true

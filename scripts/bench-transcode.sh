@@ -5,9 +5,16 @@
 # runs three times, alternating; the table gives the medians of wall-clock time and of
 # CPU time (user + system of the process and its threads), and the speed ratios
 # (bare FFmpeg's time / ours: 1 = as fast). Run it on a quiet machine.
-# Usage: scripts/bench-transcode.sh [preset] [crf]
+# With --threads it times ours alone on the two H.264 inputs for each choice of
+# `input.decoder_threads` and `encoder.threads` (0 = FFmpeg's and x264's own choice).
+# Usage: scripts/bench-transcode.sh [--threads] [preset] [crf]
 set -euo pipefail
 cd "$(dirname "$0")/.."
+mode=compare
+if [ "${1:-}" = "--threads" ]; then
+  mode=threads
+  shift
+fi
 preset=${1:-veryfast}
 crf=${2:-18}
 scripts/setup-debian.sh
@@ -23,9 +30,9 @@ ffmpeg -v error -y -i "$dir/demo/performer.mkv" -c:v libx264 -preset medium -crf
 ffmpeg -v error -y -i "$dir/demo/performer.mkv" -vf scale=1280:720 -c:v libx264 -preset medium \
   -crf 16 -pix_fmt yuv420p "$dir/h264-1280.mp4"
 ffmpeg -v error -y -i "$dir/demo/subject.png" -vf scale=1280:720 "$dir/subject-1280.png"
-python3 - "$bin" "$dir" "$preset" "$crf" <<'PY'
+python3 - "$bin" "$dir" "$preset" "$crf" "$mode" <<'PY'
 import os, resource, statistics, subprocess, sys, time
-bin, d, preset, crf = sys.argv[1:]
+bin, d, preset, crf, mode = sys.argv[1:]
 cases = [
     ("H.264 640×480", f"{d}/h264-640.mp4", f"{d}/demo/subject.png"),
     ("H.264 1280×720", f"{d}/h264-1280.mp4", f"{d}/subject-1280.png"),
@@ -40,6 +47,28 @@ def timed(cmd):
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     return t1 - t0, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
 
+def ours(clip, still, *sets):
+    extra = [a for s in sets for a in ("--set", s)]
+    return timed([bin, "transcode", "--performer", clip, "--subject", still,
+                  "--output", f"{d}/ours.mp4", "--no-audio", "--quiet",
+                  "--set", f"encoder.preset={preset}", "--set", f"encoder.crf={crf}", *extra])
+
+if mode == "threads":
+    grid = [(dec, enc) for dec in (0, 1, 2) for enc in (0, 1, 2)]
+    print(f"libx264 -preset {preset} -crf {crf}; medians of 3 rounds over the grid")
+    print("| input | decoder_threads | encoder.threads | wall s | CPU s |")
+    print("|---|---|---|---|---|")
+    for name, clip, still in cases[:2]:
+        runs = {g: [] for g in grid}
+        for _ in range(3):
+            for dec, enc in grid:
+                runs[(dec, enc)].append(ours(clip, still, f"input.decoder_threads={dec}",
+                                             f"encoder.threads={enc}"))
+        for (dec, enc), r in runs.items():
+            w, c = statistics.median(x for x, _ in r), statistics.median(x for _, x in r)
+            print(f"| {name} | {dec} | {enc} | {w:.2f} | {c:.2f} |")
+    sys.exit(0)
+
 print(f"libx264 -preset {preset} -crf {crf}; medians of 3 alternating runs")
 print("| input | ffmpeg wall s | ours wall s | wall ratio | ffmpeg CPU s | ours CPU s | CPU ratio |")
 print("|---|---|---|---|---|---|---|")
@@ -49,9 +78,7 @@ for name, clip, still in cases:
         ff.append(timed(["ffmpeg", "-v", "error", "-y", "-i", clip, "-c:v", "libx264",
                          "-preset", preset, "-crf", crf, "-pix_fmt", "yuv420p", "-an",
                          f"{d}/ffmpeg.mp4"]))
-        us.append(timed([bin, "transcode", "--performer", clip, "--subject", still,
-                         "--output", f"{d}/ours.mp4", "--no-audio", "--quiet",
-                         "--set", f"encoder.preset={preset}", "--set", f"encoder.crf={crf}"]))
+        us.append(ours(clip, still))
     fw, fc = statistics.median(w for w, _ in ff), statistics.median(c for _, c in ff)
     uw, uc = statistics.median(w for w, _ in us), statistics.median(c for _, c in us)
     print(f"| {name} | {fw:.2f} | {uw:.2f} | {fw / uw:.2f} | {fc:.2f} | {uc:.2f} | {fc / uc:.2f} |")

@@ -276,8 +276,10 @@ dtm_core::params! {
     pub struct InputConfig {
         /// Frame rate given to image-sequence inputs.
         sequence_fps: f64 = 30.0; "frames/s"; (range 0.1, 1000.0);
-        /// Decoder threads; 0 = let FFmpeg choose.
-        decoder_threads: u32 = 0; "threads"; (range 0, 64);
+        /// Decoder threads; 0 = let FFmpeg choose. One: the pipeline's own stages keep
+        /// the cores busy, and FFmpeg's choice beside them was 6-7 % slower end to end
+        /// on 2 cores (docs/RESULTS.md, `scripts/bench-transcode.sh --threads`).
+        decoder_threads: u32 = 1; "threads"; (range 0, 64);
     }
 }
 
@@ -318,8 +320,9 @@ dtm_core::params! {
             (one_of "", "film", "animation", "grain", "stillimage", "fastdecode", "zerolatency");
         /// Codec of .mkv outputs: "h264" (libx264) or "ffv1" (lossless).
         mkv_codec: MkvCodec = MkvCodec::H264; ""; (choice);
-        /// Encoder threads; 0 = let the encoder choose.
-        threads: u32 = 0; "threads"; (range 0, 64);
+        /// Encoder threads; 0 = let the encoder choose. One, as for the decoder
+        /// ([input] decoder_threads).
+        threads: u32 = 1; "threads"; (range 0, 64);
     }
 }
 
