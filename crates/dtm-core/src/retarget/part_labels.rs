@@ -6,7 +6,9 @@
 //! pixel is *thin* when no disk of the opening radius (a fraction of the torso's
 //! inscribed radius, the silhouette's largest distance from its outside) fits in the
 //! silhouette around it: arms, legs and the neck are thin, the trunk is not. A limb
-//! then takes the thin torso pixels connected to it.
+//! then takes the thin torso pixels connected to it. Where an arm hangs against the
+//! chest, the top of its upper arm is part of one thick region with the chest and
+//! stays the torso's; [`extend_limb`] carries the arm on up its axis to its shoulder.
 
 use image::GrayImage;
 

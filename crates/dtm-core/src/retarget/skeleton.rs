@@ -8,7 +8,8 @@
 //! the reference, the subject in the still — gets a label image of its parts: the DTM's
 //! triangles of a branch belong to its limb, the others to the torso, silhouette
 //! pixels outside every triangle take the nearest label; each limb then grows into the
-//! thin torso pixels it touches (`part_labels.rs`) and is cut across its axis at half
+//! thin torso pixels it touches, an arm labelled only from below its armpit goes on up
+//! its axis to its shoulder (`part_labels.rs`), and each is cut across its axis at half
 //! its length into a proximal and a distal part (upper arm / forearm, thigh / shin). A
 //! branch shorter than it is wide (hair, the picture's edge) stays with the torso.
 //!
@@ -354,7 +355,9 @@ fn triangle_branches(tris: &[[usize; 3]], branches: &[Branch], n: usize) -> Vec<
 
 /// Labels the mask's pixels by part: the triangles first (a branch's as its limb's
 /// proximal part), then the nearest label; the limbs then grow into the thin parts of
-/// the torso they touch ([`grow_limbs_by_thinness`]), and are cut at their joints.
+/// the torso they touch ([`grow_limbs_by_thinness`]), and with [`ArmTops::Shoulder`]
+/// each arm goes on up its axis to its shoulder ([`extend_limb`]), its base moved
+/// there. The limbs are cut at their joints later ([`split_limbs`]).
 fn label_image(
     mask: &GrayImage,
     (pts, tris): (&[Point], &[[usize; 3]]),
