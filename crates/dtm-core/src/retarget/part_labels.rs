@@ -66,12 +66,19 @@ fn chamfer(w: usize, h: usize, seed: impl Fn(usize) -> bool) -> Vec<f32> {
     d.iter().map(|v| v / 3.0).collect()
 }
 
-/// The thin pixels of `mask`: inside it, and outside its opening by a disk of
-/// [`THIN_FRAC_OF_MAX_RADIUS`] of its largest inscribed radius.
-pub(crate) fn thin_pixels(mask: &GrayImage) -> Vec<bool> {
+/// Every pixel's chamfer distance to the outside of `mask`, pixels (0 outside).
+pub(crate) fn inside_distance(mask: &GrayImage) -> Vec<f32> {
+    let raw = mask.as_raw();
+    chamfer(mask.width() as usize, mask.height() as usize, |i| {
+        raw[i] == 0
+    })
+}
+
+/// The thin pixels of `mask` (`inside` its [`inside_distance`]): inside it, and outside
+/// its opening by a disk of [`THIN_FRAC_OF_MAX_RADIUS`] of its largest inscribed radius.
+pub(crate) fn thin_pixels(mask: &GrayImage, inside: &[f32]) -> Vec<bool> {
     let (w, h) = (mask.width() as usize, mask.height() as usize);
     let raw = mask.as_raw();
-    let inside = chamfer(w, h, |i| raw[i] == 0);
     let r = inside.iter().copied().fold(0.0f32, f32::max) * THIN_FRAC_OF_MAX_RADIUS as f32;
     let from_core = chamfer(w, h, |i| raw[i] > 0 && inside[i] >= r);
     (0..w * h).map(|i| raw[i] > 0 && from_core[i] > r).collect()
@@ -80,9 +87,13 @@ pub(crate) fn thin_pixels(mask: &GrayImage) -> Vec<bool> {
 /// Each limb of `parts` (labels of `labels`, in order) takes the thin torso pixels
 /// (label 0) connected to it, by at most [`GROW_FRAC_HEIGHT`] of the silhouette's
 /// height; the limbs grow in turn, one ring at a time.
-pub(crate) fn grow_limbs_by_thinness(mask: &GrayImage, labels: &mut GrayImage, parts: &[u8]) {
+pub(crate) fn grow_limbs_by_thinness(
+    (mask, inside): (&GrayImage, &[f32]),
+    labels: &mut GrayImage,
+    parts: &[u8],
+) {
     let (w, h) = (labels.width() as usize, labels.height() as usize);
-    let thin = thin_pixels(mask);
+    let thin = thin_pixels(mask, inside);
     let rows: Vec<usize> = (0..h)
         .filter(|&y| (0..w).any(|x| mask.as_raw()[y * w + x] > 0))
         .collect();
@@ -170,14 +181,6 @@ pub(crate) fn split_limb(
     }
 }
 
-/// Every pixel's chamfer distance to the outside of `mask`, pixels (0 outside).
-pub(crate) fn inside_distance(mask: &GrayImage) -> Vec<f32> {
-    let raw = mask.as_raw();
-    chamfer(mask.width() as usize, mask.height() as usize, |i| {
-        raw[i] == 0
-    })
-}
-
 /// Extends limb `part` (label of `labels`, not yet cut at its joint) back from its
 /// seam `base` along its axis `base → tip` into the torso, for as long as the axis
 /// stays as near the outside as on the limb itself: within [`EXTEND_MARGIN_PX`] of the
@@ -236,12 +239,12 @@ fn claim_strip(
     width: f64,
 ) {
     let (w, h) = (i64::from(labels.width()), i64::from(labels.height()));
+    // The strip's box: its axis's, grown by its width.
     let end = base - u * back;
-    let reach = width;
-    let x0 = ((base.x.min(end.x) - reach).floor() as i64).clamp(0, w - 1);
-    let x1 = ((base.x.max(end.x) + reach).ceil() as i64).clamp(0, w - 1);
-    let y0 = ((base.y.min(end.y) - reach).floor() as i64).clamp(0, h - 1);
-    let y1 = ((base.y.max(end.y) + reach).ceil() as i64).clamp(0, h - 1);
+    let x0 = ((base.x.min(end.x) - width).floor() as i64).clamp(0, w - 1);
+    let x1 = ((base.x.max(end.x) + width).ceil() as i64).clamp(0, w - 1);
+    let y0 = ((base.y.min(end.y) - width).floor() as i64).clamp(0, h - 1);
+    let y1 = ((base.y.max(end.y) + width).ceil() as i64).clamp(0, h - 1);
     for y in y0..=y1 {
         for x in x0..=x1 {
             let d = pt(x as f64, y as f64) - base;

@@ -393,7 +393,8 @@ fn label_image(
         .filter(|l| l.kind != Kind::Head)
         .map(|l| l.proximal as u8)
         .collect();
-    grow_limbs_by_thinness(mask, &mut labels, &grow);
+    let dist = inside_distance(mask);
+    grow_limbs_by_thinness((mask, &dist), &mut labels, &grow);
     for l in labels.iter_mut().filter(|l| **l == HEAD) {
         *l = 0;
     }
@@ -401,7 +402,6 @@ fn label_image(
         axes[l.branch].base = limb_base(&labels, l.proximal as u8).unwrap_or(axes[l.branch].base);
     }
     if arm_tops == ArmTops::Shoulder {
-        let dist = inside_distance(mask);
         for l in limbs.iter().filter(|l| l.kind == Kind::Arm) {
             let a = &mut axes[l.branch];
             if let Some(b) = extend_limb(&dist, &mut labels, l.proximal as u8, (a.base, a.tip)) {
