@@ -59,8 +59,8 @@ fn check(name: &str, min_iou: f64, min_psnr_db: f64, max_jitter_px: f64) {
 
 #[test]
 fn squat_checks() {
-    // measured 0.902, 23.54 dB, 0.000 px
-    check("squat-checks", 0.882, 22.54, 0.5);
+    // measured 0.903, 23.55 dB, 0.000 px
+    check("squat-checks", 0.883, 22.55, 0.5);
 }
 
 #[test]
@@ -71,8 +71,8 @@ fn armsrest_logo_over_a_photograph() {
 
 #[test]
 fn bend_dots() {
-    // measured 0.904, 23.44 dB, 0.000 px
-    check("bend-dots", 0.884, 22.44, 0.5);
+    // measured 0.904, 23.52 dB, 0.008 px
+    check("bend-dots", 0.884, 22.52, 0.5);
 }
 
 #[test]

@@ -212,7 +212,8 @@ pub enum ArmTops {
     Shoulder,
 }
 
-/// Causal temporal smoothing of the decomposed motion parameters.
+/// Causal temporal smoothing (`retarget.smoothing`: of the decomposed motion
+/// parameters; `retarget.part_smoothing`: of the rigid parts' motions).
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum Smoothing {
@@ -276,6 +277,20 @@ crate::params! {
         /// as on the arm itself, up to its shoulder, and turns half its width below
         /// there).
         arm_tops: ArmTops = ArmTops::Shoulder; ""; (choice);
+        /// Causal temporal smoothing of what the rigid parts draw: "none" (each frame's
+        /// fit as it is) or "one_euro" (each part's rotation and the torso's position
+        /// through a one-euro filter, Casiez et al. 2012: while the performer holds
+        /// still the parts stop trembling with the camera's noise, while moving they lag
+        /// little). The fit itself goes on from the unsmoothed motions.
+        part_smoothing: Smoothing = Smoothing::OneEuro; ""; (choice);
+        /// The parts' one-euro minimum cut-off frequency (Nyquist = 0.5).
+        part_smoothing_min_cutoff_per_frame: f64 = 0.1; "cycles/frame"; (range 0.0001, 0.5);
+        /// The rise of a part's cut-off with its turning speed.
+        part_smoothing_beta_per_rad: f64 = 100.0; "cycles per radian"; (range 0.0, 1e4);
+        /// The rise of the torso position's cut-off with its speed.
+        part_smoothing_beta_per_height: f64 = 200.0; "cycles per performer height"; (range 0.0, 1e4);
+        /// The parts' one-euro cut-off of the speed estimate.
+        part_smoothing_derivative_cutoff_per_frame: f64 = 0.03; "cycles/frame"; (range 0.0001, 0.5);
         /// Samples per contour for the order-preserving alignment of the two contours.
         samples: usize = 512; "samples"; (range 32, 2048);
         /// Sakoe-Chiba band of the alignment: sample i of one contour may only match

@@ -13,7 +13,7 @@ use super::filter::{OneEuro, OneEuroParams};
 use super::limbs::{place_about_hip, BodyMotion};
 use super::parts::{rigid_parts, PartScratch};
 use super::ring::{follow_ring, RingFrame, RingScratch};
-use super::skeleton::{LimbRules, PartModel};
+use super::skeleton::{LimbRules, PartModel, PartSmoothing};
 use super::unfold::{unfold, UnfoldScratch};
 use super::{MotionModel, RetargetConfig, RetargetError, Smoothing, SubjectDtm, Transfer};
 use crate::dtm::{branches_into, Branch, BranchScratch, DtmFrame};
@@ -508,6 +508,19 @@ fn part_model(
     )
 }
 
+/// The rigid parts' smoothing (`retarget.part_smoothing` and its parameters).
+fn part_smoothing(cfg: &RetargetConfig) -> Option<PartSmoothing> {
+    let with_beta = |beta| OneEuroParams {
+        min_cutoff: cfg.part_smoothing_min_cutoff_per_frame,
+        beta,
+        d_cutoff: cfg.part_smoothing_derivative_cutoff_per_frame,
+    };
+    (cfg.part_smoothing == Smoothing::OneEuro).then(|| PartSmoothing {
+        angle: with_beta(cfg.part_smoothing_beta_per_rad),
+        position: with_beta(cfg.part_smoothing_beta_per_height),
+    })
+}
+
 impl Retargeter {
     /// Builds the subject's DTM ([`correspond`](super::correspond)) and a retargeter
     /// for it. `reference` is the performer's reference DTM
@@ -550,6 +563,7 @@ impl Retargeter {
                     arm_tops: cfg.arm_tops,
                 };
                 part_model(reference, performer, subject, &live, k, limbs)
+                    .map(|m| m.smoothed_by(part_smoothing(cfg)))
             })
             .flatten();
         Ok(Self {

@@ -31,6 +31,7 @@ use std::sync::Arc;
 
 use image::GrayImage;
 
+use super::filter::{OneEuro, OneEuroParams};
 use super::parts::Similarity;
 use super::{ArmTops, LimbBases, LimbJoints};
 use crate::dtm::{branches_into, Branch, BranchScratch};
@@ -159,6 +160,26 @@ pub(crate) struct LimbRules {
     pub arm_tops: ArmTops,
 }
 
+/// The one-euro filters' parameters for what the rigid parts draw
+/// (`retarget.part_smoothing`): each part's rotation (radians) and the torso's position
+/// (performer heights).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct PartSmoothing {
+    pub angle: OneEuroParams,
+    pub position: OneEuroParams,
+}
+
+/// The smoothed motion of the parts: one filter per part's rotation, two for the torso's
+/// position, and what they gave this frame.
+#[derive(Clone, Debug)]
+struct Smoothed {
+    params: PartSmoothing,
+    angle_filters: Vec<OneEuro>,
+    position_filters: [OneEuro; 2],
+    angles: Vec<f64>,
+    pivot: Point,
+}
+
 /// One body's parts: its label image, its axes, the torso pivot.
 #[derive(Clone, Debug)]
 struct Body {
@@ -193,6 +214,10 @@ pub(crate) struct PartModel {
     cover: Cover,
     /// The torso template's pixels at the rotation being shifted ([`placed_cells`]).
     cells: Vec<[i64; 2]>,
+    /// The performer's height at the reference, pixels.
+    height: f64,
+    /// What is drawn, when it is smoothed (`retarget.part_smoothing`).
+    smoothed: Option<Smoothed>,
 }
 
 /// The cells (squares of the templates' step) one candidate part covers, stamped with a
@@ -750,7 +775,21 @@ impl PartModel {
             k,
             angles: vec![0.0; n_parts],
             groups: vec![Vec::new(); n_parts],
+            height,
+            smoothed: None,
         })
+    }
+
+    /// The model with what it draws smoothed by `params` (`None`: drawn as fitted).
+    pub(crate) fn smoothed_by(mut self, params: Option<PartSmoothing>) -> PartModel {
+        self.smoothed = params.map(|params| Smoothed {
+            params,
+            angle_filters: vec![OneEuro::default(); self.angles.len()],
+            position_filters: [OneEuro::default(); 2],
+            angles: self.angles.clone(),
+            pivot: self.pivot_now,
+        });
+        self
     }
 
     /// Per frame: the parts' motions from the performer's vertices at the reference
@@ -770,16 +809,23 @@ impl PartModel {
             Some(mask) => self.fit_limbs(mask, &last),
             None => self.pivot_now = self.pivot_dtm,
         }
+        let (angles, pivot) = match &mut self.smoothed {
+            Some(sm) => {
+                sm.filter(&self.angles, self.pivot_now, self.height);
+                (&sm.angles, sm.pivot)
+            }
+            None => (&self.angles, self.pivot_now),
+        };
         let lay = &self.layout;
         let mut motions: Vec<PartMotion> = Vec::with_capacity(lay.parts.len());
         let torso = lay.parts[0].joint_still;
-        let shift = (self.pivot_now - self.performer.pivot) * self.k;
+        let shift = (pivot - self.performer.pivot) * self.k;
         motions.push(PartMotion {
-            angle_rad: self.angles[0],
+            angle_rad: angles[0],
             pivot_still: torso,
             pivot_now: torso + shift,
         });
-        for (spec, &angle) in lay.parts.iter().zip(&self.angles).skip(1) {
+        for (spec, &angle) in lay.parts.iter().zip(angles).skip(1) {
             let parent = motions[spec.parent.unwrap_or(0)];
             motions.push(PartMotion {
                 angle_rad: angle,
@@ -824,6 +870,40 @@ impl PartModel {
                     self.performer.pivot + (s.apply(&s.src_centroid()) - s.src_centroid());
             }
         }
+    }
+}
+
+impl Smoothed {
+    /// This frame's fitted rotations `angles` and torso pivot `pivot` (a body `height`
+    /// pixels tall) through the filters. A rotation is filtered unwrapped, as the last
+    /// output plus its wrapped difference from it.
+    fn filter(&mut self, angles: &[f64], pivot: Point, height: f64) {
+        for ((f, out), &raw) in self
+            .angle_filters
+            .iter_mut()
+            .zip(&mut self.angles)
+            .zip(angles)
+        {
+            let x = if f.is_init() {
+                f.value() + wrap(raw - f.value())
+            } else {
+                raw
+            };
+            let y = f.filter(x, &self.params.angle);
+            *out = if y.abs() <= std::f64::consts::PI {
+                y
+            } else {
+                wrap(y)
+            };
+        }
+        // In pixels, the speed coefficient per height made per pixel: a held position
+        // passes exactly.
+        let per_px = OneEuroParams {
+            beta: self.params.position.beta / height.max(1.0),
+            ..self.params.position
+        };
+        let [fx, fy] = &mut self.position_filters;
+        self.pivot = pt(fx.filter(pivot.x, &per_px), fy.filter(pivot.y, &per_px));
     }
 }
 
@@ -1151,6 +1231,68 @@ fn wrap(a: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn smoothed(n: usize, beta: f64) -> Smoothed {
+        let p = OneEuroParams {
+            min_cutoff: 0.1,
+            beta,
+            d_cutoff: 0.03,
+        };
+        Smoothed {
+            params: PartSmoothing {
+                angle: p,
+                position: p,
+            },
+            angle_filters: vec![OneEuro::default(); n],
+            position_filters: [OneEuro::default(); 2],
+            angles: vec![0.0; n],
+            pivot: Point::origin(),
+        }
+    }
+
+    #[test]
+    fn smoothing_keeps_a_held_pose_and_damps_a_trembling_one() {
+        // Without the speed term: a low-pass at 0.1 cycles/frame, which passes a
+        // frame-to-frame alternation at 0.39 / (2 - 0.39) of its amplitude.
+        let mut s = smoothed(2, 0.0);
+        let held = [0.3, -1.2];
+        for _ in 0..5 {
+            s.filter(&held, pt(100.0, 50.0), 300.0);
+            assert_eq!(s.angles, held);
+            assert_eq!(s.pivot, pt(100.0, 50.0));
+        }
+        // One degree and one pixel back and forth, as a fit on a noisy silhouette.
+        // The raw values spread over 2 px and 2 degrees; what is drawn, under half that.
+        let (mut px, mut deg) = ([f64::MAX, f64::MIN], [f64::MAX, f64::MIN]);
+        for i in 0..40 {
+            let e = if i % 2 == 0 { 1.0 } else { -1.0 };
+            let angles = [0.3 + e * 1f64.to_radians(), -1.2];
+            s.filter(&angles, pt(100.0 + e, 50.0), 300.0);
+            if i >= 20 {
+                px = [px[0].min(s.pivot.x), px[1].max(s.pivot.x)];
+                let d = s.angles[0].to_degrees();
+                deg = [deg[0].min(d), deg[1].max(d)];
+            }
+        }
+        assert!(px[1] - px[0] < 1.0, "{px:?}");
+        assert!(deg[1] - deg[0] < 1.0, "{deg:?}");
+        assert!((s.pivot.y - 50.0).abs() < 1e-9 && s.angles[1] == -1.2);
+    }
+
+    #[test]
+    fn smoothing_follows_a_turn_across_a_half_turn_the_short_way() {
+        let mut s = smoothed(1, 100.0);
+        let mut a = 170f64.to_radians();
+        for _ in 0..30 {
+            s.filter(&[wrap(a)], Point::origin(), 300.0);
+            // Never the long way round through 0.
+            assert!(s.angles[0].abs() > 160f64.to_radians(), "{}", s.angles[0]);
+            a += 1f64.to_radians();
+        }
+        // 200 degrees is -160; a turn this slow is followed to within a few degrees.
+        let lag = wrap(a - 1f64.to_radians() - s.angles[0]).to_degrees();
+        assert!((0.0..5.0).contains(&lag), "{lag}");
+    }
 
     fn axis(base: Point, tip: Point) -> Axis {
         Axis {

@@ -509,6 +509,46 @@ fn smoothing_follows_a_held_motion() {
     assert!((last.x - 20.0 * rt.size_ratio()).abs() < 0.05, "{last:?}");
 }
 
+#[test]
+fn smoothed_rigid_parts_stay_rigid_and_reach_a_held_motion() {
+    let a = sil(&cross_mask(200, 200, 100.0, 90.0, 5.0));
+    let b = sil(&cross_mask(300, 300, 100.0, 150.0, 6.0));
+    let (_, reference) = reference_of(&a);
+    let mut rt = Retargeter::new(&RetargetConfig::default(), &reference, &a, &b).unwrap();
+    rt.update(&reference);
+    let c = pt(100.0, 90.0);
+    let r = Matrix2::new(0.3f64.cos(), -0.3f64.sin(), 0.3f64.sin(), 0.3f64.cos());
+    let m = Affine {
+        a: r,
+        t: Vector2::new(12.0, -8.0) + c.coords - r * c.coords,
+    };
+    let f = moved(&reference, &m);
+    let rigid = |pose: &SubjectPose| {
+        let (s, q) = (&pose.still, &pose.now);
+        (1..s.len()).all(|j| ((s[j] - s[0]).norm() - (q[j] - q[0]).norm()).abs() < 1e-6)
+    };
+    let first = rt.update(&f).clone();
+    assert!(rigid(&first));
+    let far = (1..first.still.len())
+        .max_by(|&i, &j| {
+            let d = |k: usize| (first.still[k] - first.still[0]).norm();
+            d(i).total_cmp(&d(j))
+        })
+        .unwrap();
+    let turn = |pose: &SubjectPose| {
+        let (u, v) = (pose.still[far] - pose.still[0], pose.now[far] - pose.now[0]);
+        (u.x * v.y - u.y * v.x).atan2(u.dot(&v))
+    };
+    // Part of the way on the first frame, all of it once held.
+    assert!(turn(&first) > 0.0 && turn(&first) < 0.3, "{}", turn(&first));
+    for _ in 0..100 {
+        rt.update(&f);
+    }
+    let last = rt.pose().clone();
+    assert!(rigid(&last));
+    assert!((turn(&last) - 0.3).abs() < 1e-3, "{}", turn(&last));
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
 
@@ -524,7 +564,9 @@ proptest! {
         let a = sil(&cross_mask(200, 200, 100.0, 90.0, 5.0));
         let b = sil(&cross_mask(300, 300, cx, 150.0, 5.0 * scale));
         let (_, reference) = reference_of(&a);
-        let mut rt = Retargeter::new(&RetargetConfig::default(), &reference, &a, &b).unwrap();
+        // The fit itself: unsmoothed (smoothing is tested on its own).
+        let cfg = RetargetConfig { part_smoothing: Smoothing::None, ..RetargetConfig::default() };
+        let mut rt = Retargeter::new(&cfg, &reference, &a, &b).unwrap();
         let pose = rt.update(&reference).clone();
         prop_assert!(pose.parts.is_some());
         prop_assert_eq!(&pose.now, &pose.still);
