@@ -212,6 +212,19 @@ pub enum ArmTops {
     Shoulder,
 }
 
+/// Whether the rigid parts' legs keep their sides while fitted (`retarget.leg_sides`).
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum LegSides {
+    /// Each leg fitted wherever the silhouette is (`"free"`).
+    Free,
+    /// A foot does not cross to the other leg's side of the point between the hips
+    /// by more than half its leg's width (`"kept"`): legs that touch are not taken for
+    /// each other.
+    #[default]
+    Kept,
+}
+
 /// Causal temporal smoothing (`retarget.smoothing`: of the decomposed motion
 /// parameters; `retarget.part_smoothing`: of the rigid parts' motions).
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
@@ -237,6 +250,7 @@ param_choices!(Smoothing { None => "none", OneEuro => "one_euro" });
 param_choices!(LimbJoints { Half => "half", EdgeChecked => "edge_checked" });
 param_choices!(LimbBases { Seam => "seam", Farther => "farther" });
 param_choices!(ArmTops { Seam => "seam", Shoulder => "shoulder" });
+param_choices!(LegSides { Free => "free", Kept => "kept" });
 
 crate::params! {
     /// Correspondence (the performer's reference DTM carried onto the subject's contour
@@ -277,6 +291,11 @@ crate::params! {
         /// as on the arm itself, up to its shoulder, and turns half its width below
         /// there).
         arm_tops: ArmTops = ArmTops::Shoulder; ""; (choice);
+        /// Whether the rigid parts' legs keep their sides: "free" (each leg fitted
+        /// wherever the silhouette is) or "kept" (a leg's foot does not cross the point
+        /// between the hips, across the torso, by more than half its leg's width: where
+        /// the legs touch, the first leg fitted does not take the other's pixels).
+        leg_sides: LegSides = LegSides::Kept; ""; (choice);
         /// Causal temporal smoothing of what the rigid parts draw: "none" (each frame's
         /// fit as it is) or "one_euro" (each part's rotation and the torso's position
         /// through a one-euro filter, Casiez et al. 2012: while the performer holds

@@ -561,6 +561,7 @@ impl Retargeter {
                     joints: cfg.limb_joints,
                     bases: cfg.limb_bases,
                     arm_tops: cfg.arm_tops,
+                    leg_sides: cfg.leg_sides,
                 };
                 part_model(reference, performer, subject, &live, k, limbs)
                     .map(|m| m.smoothed_by(part_smoothing(cfg)))

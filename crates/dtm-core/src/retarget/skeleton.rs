@@ -33,7 +33,7 @@ use image::GrayImage;
 
 use super::filter::{OneEuro, OneEuroParams};
 use super::parts::Similarity;
-use super::{ArmTops, LimbBases, LimbJoints};
+use super::{ArmTops, LegSides, LimbBases, LimbJoints};
 use crate::dtm::{branches_into, Branch, BranchScratch};
 use crate::geom::{floor_i64 as floor, pt, Point};
 use crate::warp::{PartLayout, PartMotion, PartSpec, RigidParts, NO_PART};
@@ -152,12 +152,14 @@ impl Axis {
     }
 }
 
-/// The rules of the limbs' parts (`retarget.limb_joints`, `limb_bases`, `arm_tops`).
+/// The rules of the limbs' parts (`retarget.limb_joints`, `limb_bases`, `arm_tops`,
+/// `leg_sides`).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct LimbRules {
     pub joints: LimbJoints,
     pub bases: LimbBases,
     pub arm_tops: ArmTops,
+    pub leg_sides: LegSides,
 }
 
 /// The one-euro filters' parameters for what the rigid parts draw
@@ -178,6 +180,16 @@ struct Smoothed {
     position_filters: [OneEuro; 2],
     angles: Vec<f64>,
     pivot: Point,
+}
+
+/// Which side of the body a leg's foot is on, kept while it is fitted: its tip on the
+/// performer at the reference, the side (+1 right, −1 left of the point between the
+/// hips, across the torso) and how far across it may reach (half the leg's width).
+#[derive(Clone, Copy, Debug)]
+struct LegSide {
+    tip: Point,
+    side: f64,
+    margin: f64,
 }
 
 /// One body's parts: its label image, its axes, the torso pivot.
@@ -214,6 +226,10 @@ pub(crate) struct PartModel {
     cover: Cover,
     /// The torso template's pixels at the rotation being shifted ([`placed_cells`]).
     cells: Vec<[i64; 2]>,
+    /// Per proximal part of a leg (when there are two), its foot's side; and the point
+    /// between the hips on the performer at the reference.
+    leg_sides: Vec<Option<LegSide>>,
+    hips_mid: Point,
     /// The performer's height at the reference, pixels.
     height: f64,
     /// What is drawn, when it is smoothed (`retarget.part_smoothing`).
@@ -760,7 +776,13 @@ impl PartModel {
                 parents[d] = Some(l.proximal);
             }
         }
+        let (leg_sides, hips_mid) = match rules.leg_sides {
+            LegSides::Kept => leg_sides(&limbs, &performer, &joints_ref, n_parts),
+            LegSides::Free => (vec![None; n_parts], performer.pivot),
+        };
         Some(PartModel {
+            leg_sides,
+            hips_mid,
             step,
             templates,
             joints_ref,
@@ -907,6 +929,44 @@ impl Smoothed {
     }
 }
 
+impl LegSide {
+    /// Whether this foot, its part moved by `md`, lies farther than the margin on the
+    /// other side of `hips_mid` (at the reference) moved by `torso`, across the torso.
+    fn crosses(&self, hips_mid: Point, md: &PartMotion, torso: &PartMotion) -> bool {
+        let d = md.apply(&self.tip) - torso.apply(&hips_mid);
+        let (s, c) = torso.angle_rad.sin_cos();
+        self.side * (c * d.x + s * d.y) < -self.margin
+    }
+}
+
+/// The legs' sides ([`LegSide`]) when there are two, and the point between their hips.
+fn leg_sides(
+    limbs: &[Limb],
+    performer: &Body,
+    joints_ref: &[Point],
+    n_parts: usize,
+) -> (Vec<Option<LegSide>>, Point) {
+    let mut sides = vec![None; n_parts];
+    let legs: Vec<&Limb> = limbs.iter().filter(|l| l.kind == Kind::Leg).collect();
+    let [a, b] = legs[..] else {
+        return (sides, performer.pivot);
+    };
+    let (ha, hb) = (joints_ref[a.proximal], joints_ref[b.proximal]);
+    let mid = pt((ha.x + hb.x) / 2.0, (ha.y + hb.y) / 2.0);
+    for l in [a, b] {
+        let axis = &performer.axes[l.branch];
+        let side = (axis.tip.x - mid.x).signum();
+        if axis.tip.x != mid.x {
+            sides[l.proximal] = Some(LegSide {
+                tip: axis.tip,
+                side,
+                margin: axis.width / 2.0,
+            });
+        }
+    }
+    (sides, mid)
+}
+
 /// Every `step`-th pixel of each part's label.
 fn templates_of(labels: &GrayImage, n_parts: usize, step: u32) -> Vec<Vec<Point>> {
     let mut t = vec![Vec::new(); n_parts];
@@ -1013,6 +1073,13 @@ fn claim(template: &[Point], m: &PartMotion, step: u32, claimed: &mut GrayImage)
 }
 
 impl PartModel {
+    /// Whether the leg whose proximal part is `p`, its distal part moved by `md`, has
+    /// its foot farther than its margin across the point between the hips, across the
+    /// torso moved by `torso`: legs that touch are not taken for each other.
+    fn crosses_over(&self, p: usize, md: &PartMotion, torso: &PartMotion) -> bool {
+        self.leg_sides[p].is_some_and(|leg| leg.crosses(self.hips_mid, md, torso))
+    }
+
     /// The performer's motion of `part` by `angle`, hanging from `parent`.
     fn performer_motion(&self, part: usize, angle: f64, parent: &PartMotion) -> PartMotion {
         let j = self.joints_ref[part];
@@ -1093,6 +1160,9 @@ impl PartModel {
             cover.mark(tp, &mp, g);
             for b in bs {
                 let md = self.performer_motion(d, b, &mp);
+                if self.crosses_over(p, &md, parent) {
+                    continue;
+                }
                 let sd = score(td, &md, mask, &self.claimed, Some((&*cover, g)));
                 let v = (sp + sd) / n - cost(a, b);
                 if v > best.0 {
@@ -1333,6 +1403,46 @@ mod tests {
     }
 
     /// The torso's shift search against the plain score of each shifted motion.
+    #[test]
+    fn a_foot_may_not_cross_the_hips_by_more_than_its_margin() {
+        // The right leg: hip (110, 100), foot (115, 200); the hips' midpoint (100, 100).
+        let (mid, hip) = (pt(100.0, 100.0), pt(110.0, 100.0));
+        let leg = LegSide {
+            tip: pt(115.0, 200.0),
+            side: 1.0,
+            margin: 6.0,
+        };
+        let still = PartMotion {
+            angle_rad: 0.0,
+            pivot_still: mid,
+            pivot_now: mid,
+        };
+        let swung = |deg: f64| PartMotion {
+            angle_rad: deg.to_radians(),
+            pivot_still: hip,
+            pivot_now: hip,
+        };
+        // Swung outward, or inward to touch the other leg (a positive angle turns x
+        // towards y, the picture's down: the foot inward): allowed.
+        assert!(!leg.crosses(mid, &swung(-30.0), &still));
+        assert!(!leg.crosses(mid, &swung(5.0), &still));
+        // Swung across, past the other leg.
+        assert!(leg.crosses(mid, &swung(15.0), &still));
+        // The body lying on its side (turned 90°) with the leg where it was on the body:
+        // what counts is across the torso, not across the picture.
+        let turned = PartMotion {
+            angle_rad: 90f64.to_radians(),
+            ..still
+        };
+        let on_body = |deg: f64| PartMotion {
+            angle_rad: (90.0 + deg).to_radians(),
+            pivot_still: hip,
+            pivot_now: turned.apply(&hip),
+        };
+        assert!(!leg.crosses(mid, &on_body(5.0), &turned));
+        assert!(leg.crosses(mid, &on_body(15.0), &turned));
+    }
+
     #[test]
     fn shifting_placed_cells_scores_as_the_shifted_motion() {
         let mask = GrayImage::from_fn(40, 30, |x, y| {
