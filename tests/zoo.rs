@@ -77,7 +77,7 @@ fn bend_dots() {
 
 #[test]
 fn desk_onearm() {
-    // measured 0.861, 20.13 dB, 0.000 px: the webcam framing is the zoo's weak spot
+    // measured 0.861, 20.12 dB, 0.000 px: the webcam framing is the zoo's weak spot
     // (below the still left unchanged, 21.28 dB)
-    check("desk-onearm", 0.841, 19.13, 0.5);
+    check("desk-onearm", 0.841, 19.12, 0.5);
 }

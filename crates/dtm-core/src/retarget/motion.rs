@@ -478,6 +478,7 @@ fn part_model(
     live: &HashMap<u32, Live>,
     k: f64,
     limbs: LimbRules,
+    smoothing: Option<PartSmoothing>,
 ) -> Option<PartModel> {
     let ids: Vec<u32> = reference
         .vertices
@@ -505,6 +506,7 @@ fn part_model(
         &tris,
         k,
         limbs,
+        smoothing,
     )
 }
 
@@ -563,8 +565,8 @@ impl Retargeter {
                     arm_tops: cfg.arm_tops,
                     leg_sides: cfg.leg_sides,
                 };
-                part_model(reference, performer, subject, &live, k, limbs)
-                    .map(|m| m.smoothed_by(part_smoothing(cfg)))
+                let smoothing = part_smoothing(cfg);
+                part_model(reference, performer, subject, &live, k, limbs, smoothing)
             })
             .flatten();
         Ok(Self {

@@ -172,7 +172,7 @@ pub(crate) struct PartSmoothing {
 }
 
 /// The smoothed motion of the parts: one filter per part's rotation, two for the torso's
-/// position, and what they gave this frame.
+/// position (its parameters per pixel), and what they gave this frame.
 #[derive(Clone, Debug)]
 struct Smoothed {
     params: PartSmoothing,
@@ -182,12 +182,14 @@ struct Smoothed {
     pivot: Point,
 }
 
-/// Which side of the body a leg's foot is on, kept while it is fitted: its tip on the
-/// performer at the reference, the side (+1 right, −1 left of the point between the
-/// hips, across the torso) and how far across it may reach (half the leg's width).
+/// Which side of the body a leg's foot is on, kept while it is fitted: its tip and the
+/// point between the hips on the performer at the reference, the side (+1 right, −1
+/// left of that point, across the torso) and how far across it may reach (half the
+/// leg's width).
 #[derive(Clone, Copy, Debug)]
 struct LegSide {
     tip: Point,
+    hips_mid: Point,
     side: f64,
     margin: f64,
 }
@@ -226,12 +228,8 @@ pub(crate) struct PartModel {
     cover: Cover,
     /// The torso template's pixels at the rotation being shifted ([`placed_cells`]).
     cells: Vec<[i64; 2]>,
-    /// Per proximal part of a leg (when there are two), its foot's side; and the point
-    /// between the hips on the performer at the reference.
+    /// Per proximal part of a leg (when there are two), its foot's side.
     leg_sides: Vec<Option<LegSide>>,
-    hips_mid: Point,
-    /// The performer's height at the reference, pixels.
-    height: f64,
     /// What is drawn, when it is smoothed (`retarget.part_smoothing`).
     smoothed: Option<Smoothed>,
 }
@@ -696,15 +694,16 @@ fn set_bboxes(labels: &GrayImage, parts: &mut [PartSpec]) {
 impl PartModel {
     /// The model of a reference pose: the performer's vertices `perf` and the
     /// subject's `subj` (the same vertices, one index space), the shared triangles
-    /// `tris`, both silhouettes' masks, the size ratio `k`, where the limbs' joints and
-    /// the performer's limb bases lie. `None` when the
-    /// performer's mask is empty or there are more parts than labels.
+    /// `tris`, both silhouettes' masks, the size ratio `k`, the limbs' rules (`rules`)
+    /// and how what is drawn is smoothed (`smoothing`, `None`: drawn as fitted). `None`
+    /// when the performer's mask is empty or there are more parts than labels.
     pub(crate) fn new(
         perf: (&GrayImage, &[Point]),
         subj: (&GrayImage, &[Point]),
         tris: &[[usize; 3]],
         k: f64,
         rules: LimbRules,
+        smoothing: Option<PartSmoothing>,
     ) -> Option<PartModel> {
         let mut branches = Vec::new();
         branches_into(tris, &mut BranchScratch::default(), &mut branches);
@@ -776,13 +775,13 @@ impl PartModel {
                 parents[d] = Some(l.proximal);
             }
         }
-        let (leg_sides, hips_mid) = match rules.leg_sides {
+        let leg_sides = match rules.leg_sides {
             LegSides::Kept => leg_sides(&limbs, &performer, &joints_ref, n_parts),
-            LegSides::Free => (vec![None; n_parts], performer.pivot),
+            LegSides::Free => vec![None; n_parts],
         };
         Some(PartModel {
             leg_sides,
-            hips_mid,
+            smoothed: smoothing.map(|p| Smoothed::new(p, n_parts, height)),
             step,
             templates,
             joints_ref,
@@ -797,21 +796,7 @@ impl PartModel {
             k,
             angles: vec![0.0; n_parts],
             groups: vec![Vec::new(); n_parts],
-            height,
-            smoothed: None,
         })
-    }
-
-    /// The model with what it draws smoothed by `params` (`None`: drawn as fitted).
-    pub(crate) fn smoothed_by(mut self, params: Option<PartSmoothing>) -> PartModel {
-        self.smoothed = params.map(|params| Smoothed {
-            params,
-            angle_filters: vec![OneEuro::default(); self.angles.len()],
-            position_filters: [OneEuro::default(); 2],
-            angles: self.angles.clone(),
-            pivot: self.pivot_now,
-        });
-        self
     }
 
     /// Per frame: the parts' motions from the performer's vertices at the reference
@@ -833,7 +818,7 @@ impl PartModel {
         }
         let (angles, pivot) = match &mut self.smoothed {
             Some(sm) => {
-                sm.filter(&self.angles, self.pivot_now, self.height);
+                sm.filter(&self.angles, self.pivot_now);
                 (&sm.angles, sm.pivot)
             }
             None => (&self.angles, self.pivot_now),
@@ -896,10 +881,27 @@ impl PartModel {
 }
 
 impl Smoothed {
-    /// This frame's fitted rotations `angles` and torso pivot `pivot` (a body `height`
-    /// pixels tall) through the filters. A rotation is filtered unwrapped, as the last
-    /// output plus its wrapped difference from it.
-    fn filter(&mut self, angles: &[f64], pivot: Point, height: f64) {
+    /// Filters for `n_parts` parts of a performer `height` pixels tall: the position's
+    /// speed coefficient per height made per pixel, so that the position is filtered in
+    /// pixels and a held one passes exactly.
+    fn new(params: PartSmoothing, n_parts: usize, height: f64) -> Smoothed {
+        let position = OneEuroParams {
+            beta: params.position.beta / height.max(1.0),
+            ..params.position
+        };
+        Smoothed {
+            params: PartSmoothing { position, ..params },
+            angle_filters: vec![OneEuro::default(); n_parts],
+            position_filters: [OneEuro::default(); 2],
+            angles: vec![0.0; n_parts],
+            pivot: Point::origin(),
+        }
+    }
+
+    /// This frame's fitted rotations `angles` and torso pivot `pivot` through the
+    /// filters. A rotation is filtered unwrapped, as the last output plus its wrapped
+    /// difference from it.
+    fn filter(&mut self, angles: &[f64], pivot: Point) {
         for ((f, out), &raw) in self
             .angle_filters
             .iter_mut()
@@ -911,45 +913,35 @@ impl Smoothed {
             } else {
                 raw
             };
-            let y = f.filter(x, &self.params.angle);
-            *out = if y.abs() <= std::f64::consts::PI {
-                y
-            } else {
-                wrap(y)
-            };
+            *out = wrap(f.filter(x, &self.params.angle));
         }
-        // In pixels, the speed coefficient per height made per pixel: a held position
-        // passes exactly.
-        let per_px = OneEuroParams {
-            beta: self.params.position.beta / height.max(1.0),
-            ..self.params.position
-        };
+        let p = &self.params.position;
         let [fx, fy] = &mut self.position_filters;
-        self.pivot = pt(fx.filter(pivot.x, &per_px), fy.filter(pivot.y, &per_px));
+        self.pivot = pt(fx.filter(pivot.x, p), fy.filter(pivot.y, p));
     }
 }
 
 impl LegSide {
     /// Whether this foot, its part moved by `md`, lies farther than the margin on the
-    /// other side of `hips_mid` (at the reference) moved by `torso`, across the torso.
-    fn crosses(&self, hips_mid: Point, md: &PartMotion, torso: &PartMotion) -> bool {
-        let d = md.apply(&self.tip) - torso.apply(&hips_mid);
+    /// other side of the point between the hips moved by `torso`, across the torso.
+    fn crosses(&self, md: &PartMotion, torso: &PartMotion) -> bool {
+        let d = md.apply(&self.tip) - torso.apply(&self.hips_mid);
         let (s, c) = torso.angle_rad.sin_cos();
         self.side * (c * d.x + s * d.y) < -self.margin
     }
 }
 
-/// The legs' sides ([`LegSide`]) when there are two, and the point between their hips.
+/// The legs' sides ([`LegSide`]), per proximal part, when there are two legs.
 fn leg_sides(
     limbs: &[Limb],
     performer: &Body,
     joints_ref: &[Point],
     n_parts: usize,
-) -> (Vec<Option<LegSide>>, Point) {
+) -> Vec<Option<LegSide>> {
     let mut sides = vec![None; n_parts];
     let legs: Vec<&Limb> = limbs.iter().filter(|l| l.kind == Kind::Leg).collect();
     let [a, b] = legs[..] else {
-        return (sides, performer.pivot);
+        return sides;
     };
     let (ha, hb) = (joints_ref[a.proximal], joints_ref[b.proximal]);
     let mid = pt((ha.x + hb.x) / 2.0, (ha.y + hb.y) / 2.0);
@@ -959,12 +951,13 @@ fn leg_sides(
         if axis.tip.x != mid.x {
             sides[l.proximal] = Some(LegSide {
                 tip: axis.tip,
+                hips_mid: mid,
                 side,
                 margin: axis.width / 2.0,
             });
         }
     }
-    (sides, mid)
+    sides
 }
 
 /// Every `step`-th pixel of each part's label.
@@ -1077,7 +1070,7 @@ impl PartModel {
     /// its foot farther than its margin across the point between the hips, across the
     /// torso moved by `torso`: legs that touch are not taken for each other.
     fn crosses_over(&self, p: usize, md: &PartMotion, torso: &PartMotion) -> bool {
-        self.leg_sides[p].is_some_and(|leg| leg.crosses(self.hips_mid, md, torso))
+        self.leg_sides[p].is_some_and(|leg| leg.crosses(md, torso))
     }
 
     /// The performer's motion of `part` by `angle`, hanging from `parent`.
@@ -1289,6 +1282,9 @@ impl PartModel {
 
 /// `a` wrapped into (−π, π].
 fn wrap(a: f64) -> f64 {
+    if a > -std::f64::consts::PI && a <= std::f64::consts::PI {
+        return a;
+    }
     let t = std::f64::consts::TAU;
     let r = a.rem_euclid(t);
     if r > std::f64::consts::PI {
@@ -1308,16 +1304,15 @@ mod tests {
             beta,
             d_cutoff: 0.03,
         };
-        Smoothed {
-            params: PartSmoothing {
+        // A performer 300 px tall.
+        Smoothed::new(
+            PartSmoothing {
                 angle: p,
                 position: p,
             },
-            angle_filters: vec![OneEuro::default(); n],
-            position_filters: [OneEuro::default(); 2],
-            angles: vec![0.0; n],
-            pivot: Point::origin(),
-        }
+            n,
+            300.0,
+        )
     }
 
     #[test]
@@ -1327,7 +1322,7 @@ mod tests {
         let mut s = smoothed(2, 0.0);
         let held = [0.3, -1.2];
         for _ in 0..5 {
-            s.filter(&held, pt(100.0, 50.0), 300.0);
+            s.filter(&held, pt(100.0, 50.0));
             assert_eq!(s.angles, held);
             assert_eq!(s.pivot, pt(100.0, 50.0));
         }
@@ -1337,7 +1332,7 @@ mod tests {
         for i in 0..40 {
             let e = if i % 2 == 0 { 1.0 } else { -1.0 };
             let angles = [0.3 + e * 1f64.to_radians(), -1.2];
-            s.filter(&angles, pt(100.0 + e, 50.0), 300.0);
+            s.filter(&angles, pt(100.0 + e, 50.0));
             if i >= 20 {
                 px = [px[0].min(s.pivot.x), px[1].max(s.pivot.x)];
                 let d = s.angles[0].to_degrees();
@@ -1354,7 +1349,7 @@ mod tests {
         let mut s = smoothed(1, 100.0);
         let mut a = 170f64.to_radians();
         for _ in 0..30 {
-            s.filter(&[wrap(a)], Point::origin(), 300.0);
+            s.filter(&[wrap(a)], Point::origin());
             // Never the long way round through 0.
             assert!(s.angles[0].abs() > 160f64.to_radians(), "{}", s.angles[0]);
             a += 1f64.to_radians();
@@ -1409,6 +1404,7 @@ mod tests {
         let (mid, hip) = (pt(100.0, 100.0), pt(110.0, 100.0));
         let leg = LegSide {
             tip: pt(115.0, 200.0),
+            hips_mid: mid,
             side: 1.0,
             margin: 6.0,
         };
@@ -1424,10 +1420,10 @@ mod tests {
         };
         // Swung outward, or inward to touch the other leg (a positive angle turns x
         // towards y, the picture's down: the foot inward): allowed.
-        assert!(!leg.crosses(mid, &swung(-30.0), &still));
-        assert!(!leg.crosses(mid, &swung(5.0), &still));
+        assert!(!leg.crosses(&swung(-30.0), &still));
+        assert!(!leg.crosses(&swung(5.0), &still));
         // Swung across, past the other leg.
-        assert!(leg.crosses(mid, &swung(15.0), &still));
+        assert!(leg.crosses(&swung(15.0), &still));
         // The body lying on its side (turned 90°) with the leg where it was on the body:
         // what counts is across the torso, not across the picture.
         let turned = PartMotion {
@@ -1439,8 +1435,8 @@ mod tests {
             pivot_still: hip,
             pivot_now: turned.apply(&hip),
         };
-        assert!(!leg.crosses(mid, &on_body(5.0), &turned));
-        assert!(leg.crosses(mid, &on_body(15.0), &turned));
+        assert!(!leg.crosses(&on_body(5.0), &turned));
+        assert!(leg.crosses(&on_body(15.0), &turned));
     }
 
     #[test]
