@@ -107,6 +107,74 @@ mod tests {
         }
     }
 
+    /// Appends a strip of `n` triangles hanging by the edge `(a, b)`, each sharing an
+    /// edge with the one before; returns the edge its last triangle leaves free for
+    /// another to hang by.
+    fn strip(
+        tris: &mut Vec<[usize; 3]>,
+        next: &mut usize,
+        (a, b): (usize, usize),
+        n: usize,
+    ) -> (usize, usize) {
+        let (mut p, mut q) = (a, b);
+        for _ in 0..n {
+            let v = *next;
+            *next += 1;
+            tris.push([p, q, v]);
+            (p, q) = (q, v);
+        }
+        (p, q)
+    }
+
+    /// A junction with two long chains and an arm of 3 triangles, which ends in a
+    /// second junction holding a hand of 2 triangles and a notch of 1: the vertices of
+    /// the hand and the notch beyond the arm, and the arm's own.
+    fn arm_with_a_notch() -> (Vec<[usize; 3]>, Vec<usize>, Vec<usize>) {
+        let mut tris = vec![[0, 1, 2]];
+        let mut next = 3;
+        strip(&mut tris, &mut next, (0, 1), 4);
+        strip(&mut tris, &mut next, (1, 2), 4);
+        let arm0 = next;
+        let (x, y) = strip(&mut tris, &mut next, (2, 0), 3);
+        let w = next;
+        next += 1;
+        tris.push([x, y, w]);
+        let arm: Vec<usize> = (arm0..next).collect();
+        let hand0 = next;
+        strip(&mut tris, &mut next, (y, w), 2);
+        strip(&mut tris, &mut next, (w, x), 1);
+        (tris, arm, (hand0..next).collect())
+    }
+
+    #[test]
+    fn pruning_the_notches_finds_the_arm_they_hid() {
+        let (tris, arm, hand) = arm_with_a_notch();
+        let (mut s, mut plain, mut pruned) = (BranchScratch::default(), Vec::new(), Vec::new());
+        branches_into(&tris, &mut s, &mut plain);
+        // The two chains; the arm lies between two junctions, the hand and the notch
+        // are too short.
+        assert_eq!(plain.len(), 2);
+        assert!(plain
+            .iter()
+            .all(|b| b.verts.iter().all(|v| !arm.contains(v))));
+        pruned_branches_into(&tris, &mut s, &mut pruned);
+        assert_eq!(pruned.len(), 3);
+        for b in &plain {
+            assert!(pruned.contains(b), "a plain branch is kept as it was");
+        }
+        let found = pruned.iter().find(|b| !plain.contains(b)).unwrap();
+        assert_eq!(found.chord, [0, 2]);
+        let mut whole: Vec<usize> = arm.iter().chain(&hand).copied().collect();
+        whole.sort_unstable();
+        assert_eq!(found.verts, whole, "the arm with its hand and notch");
+        // Without the junction at its end the arm is a plain branch, and pruning
+        // changes nothing.
+        branches_into(&tris[..12], &mut s, &mut plain);
+        pruned_branches_into(&tris[..12], &mut s, &mut pruned);
+        assert_eq!(plain.len(), 3);
+        assert_eq!(plain, pruned);
+    }
+
     #[test]
     fn fan_root_and_hysteresis() {
         let vs: Vec<Vertex> = (0..6)
@@ -170,6 +238,12 @@ pub(crate) struct BranchScratch {
     comp: Vec<bool>,
     stack: Vec<usize>,
     members: Vec<usize>,
+    /// Whether each triangle is pruned as a bump, the triangle it hung from, each
+    /// triangle's degree without the pruned ones, and its branch (`NO`: none).
+    pruned: Vec<bool>,
+    owner: Vec<usize>,
+    live: Vec<usize>,
+    branch_of: Vec<usize>,
 }
 
 const NO: usize = usize::MAX;
@@ -177,8 +251,31 @@ const NO: usize = usize::MAX;
 /// The branches of `tris` (vertex indices). Triangles sharing an edge are neighbours;
 /// an edge shared by more than two triangles (a folded DTM) links none of them.
 pub(crate) fn branches_into(tris: &[[usize; 3]], s: &mut BranchScratch, out: &mut Vec<Branch>) {
-    // `out`'s entries (and their vertex lists) are reused frame after frame.
-    let mut found = 0;
+    link_triangles(tris, s);
+    s.pruned.clear();
+    s.pruned.resize(tris.len(), false);
+    s.live.clone_from(&s.degree);
+    collect_branches(tris, s, out);
+}
+
+/// [`branches_into`] after the outline's bumps are pruned: a chain of fewer than
+/// [`MIN_BRANCH_TRIANGLES`] triangles hanging off a junction (a notch of a noisy
+/// silhouette, a tuft of hair) is taken away, again and again, so that the junction it
+/// hung from joins the chain it lies on: an arm with a notch beside its hand is still
+/// a branch. Each pruned triangle's vertices go to the branch it hung from, if any.
+pub(crate) fn pruned_branches_into(
+    tris: &[[usize; 3]],
+    s: &mut BranchScratch,
+    out: &mut Vec<Branch>,
+) {
+    link_triangles(tris, s);
+    prune_bumps(s);
+    collect_branches(tris, s, out);
+    give_pruned_to_branches(tris, s, out);
+}
+
+/// The neighbours of each triangle (`s.adj`, `s.degree`).
+fn link_triangles(tris: &[[usize; 3]], s: &mut BranchScratch) {
     let nt = tris.len();
     s.keys.clear();
     for (k, t) in tris.iter().enumerate() {
@@ -210,10 +307,85 @@ pub(crate) fn branches_into(tris: &[[usize; 3]], s: &mut BranchScratch, out: &mu
         }
         i = j;
     }
+}
+
+/// The neighbours of triangle `k` not pruned.
+fn live_neighbours(
+    s: &BranchScratch,
+    k: usize,
+) -> impl Iterator<Item = (usize, usize, usize)> + '_ {
+    s.adj[k]
+        .iter()
+        .take(s.degree[k].min(3))
+        .copied()
+        .filter(|&(j, _, _)| !s.pruned[j])
+}
+
+/// Prunes the short chains hanging off junctions until none is left; `s.owner` holds
+/// the triangle each pruned one hung from, `s.live` the degrees without them.
+fn prune_bumps(s: &mut BranchScratch) {
+    let nt = s.degree.len();
+    s.pruned.clear();
+    s.pruned.resize(nt, false);
+    s.live.clone_from(&s.degree);
+    s.owner.clear();
+    s.owner.extend(0..nt);
+    let mut changed = true;
+    while changed {
+        changed = false;
+        for start in 0..nt {
+            if s.pruned[start] || s.live[start] != 1 {
+                continue;
+            }
+            let Some(junction) = short_chain(s, start) else {
+                continue;
+            };
+            for &t in &s.members {
+                s.pruned[t] = true;
+                s.owner[t] = junction;
+            }
+            s.live[junction] -= 1;
+            changed = true;
+        }
+    }
+    for t in 0..nt {
+        let mut o = s.owner[t];
+        while s.pruned[o] && s.owner[o] != o {
+            o = s.owner[o];
+        }
+        s.owner[t] = o;
+    }
+}
+
+/// The chain from the end triangle `start` into `s.members`; the junction it hangs
+/// from when it has fewer than [`MIN_BRANCH_TRIANGLES`] triangles.
+fn short_chain(s: &mut BranchScratch, start: usize) -> Option<usize> {
+    s.members.clear();
+    let (mut prev, mut k) = (NO, start);
+    loop {
+        s.members.push(k);
+        if s.members.len() >= MIN_BRANCH_TRIANGLES {
+            return None;
+        }
+        let next = live_neighbours(s, k).map(|e| e.0).find(|&j| j != prev)?;
+        if s.live[next] >= 3 {
+            return Some(next);
+        }
+        (prev, k) = (k, next);
+    }
+}
+
+/// The branches of the triangles not pruned, by their degrees `s.live`.
+fn collect_branches(tris: &[[usize; 3]], s: &mut BranchScratch, out: &mut Vec<Branch>) {
+    // `out`'s entries (and their vertex lists) are reused frame after frame.
+    let mut found = 0;
+    let nt = tris.len();
     s.comp.clear();
     s.comp.resize(nt, false);
+    s.branch_of.clear();
+    s.branch_of.resize(nt, NO);
     for start in 0..nt {
-        if s.degree[start] >= 3 || s.comp[start] {
+        if s.live[start] >= 3 || s.comp[start] || s.pruned[start] {
             continue;
         }
         s.stack.clear();
@@ -224,8 +396,12 @@ pub(crate) fn branches_into(tris: &[[usize; 3]], s: &mut BranchScratch, out: &mu
         let mut chords = 0;
         while let Some(k) = s.stack.pop() {
             s.members.push(k);
-            for &(j, a, b) in s.adj[k].iter().take(s.degree[k].min(3)) {
-                if s.degree[j] >= 3 {
+            let row = s.adj[k];
+            for &(j, a, b) in row.iter().take(s.degree[k].min(3)) {
+                if s.pruned[j] {
+                    continue;
+                }
+                if s.live[j] >= 3 {
                     chords += 1;
                     chord = Some([a, b]);
                 } else if !s.comp[j] {
@@ -241,6 +417,9 @@ pub(crate) fn branches_into(tris: &[[usize; 3]], s: &mut BranchScratch, out: &mu
         if found == out.len() {
             out.push(Branch::default());
         }
+        for &k in &s.members {
+            s.branch_of[k] = found;
+        }
         let b = &mut out[found];
         found += 1;
         b.chord = chord;
@@ -255,4 +434,24 @@ pub(crate) fn branches_into(tris: &[[usize; 3]], s: &mut BranchScratch, out: &mu
         b.verts.dedup();
     }
     out.truncate(found);
+}
+
+/// Adds each pruned triangle's vertices to the branch of the triangle it hung from.
+fn give_pruned_to_branches(tris: &[[usize; 3]], s: &BranchScratch, out: &mut [Branch]) {
+    let mut grown = false;
+    for t in (0..tris.len()).filter(|&t| s.pruned[t]) {
+        let b = s.branch_of[s.owner[t]];
+        if let Some(br) = out.get_mut(b) {
+            let chord = br.chord;
+            br.verts
+                .extend(tris[t].iter().filter(|v| !chord.contains(v)));
+            grown = true;
+        }
+    }
+    if grown {
+        for br in out.iter_mut() {
+            br.verts.sort_unstable();
+            br.verts.dedup();
+        }
+    }
 }

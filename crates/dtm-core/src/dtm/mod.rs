@@ -30,7 +30,7 @@ mod triangulate;
 
 pub use critical::{critical_points, critical_points_into, CriticalScratch};
 pub use graph::stick_figure;
-pub(crate) use graph::{branches_into, Branch, BranchScratch};
+pub(crate) use graph::{branches_into, pruned_branches_into, Branch, BranchScratch};
 pub use track::DtmTracker;
 pub use triangulate::{is_simple, triangulate};
 

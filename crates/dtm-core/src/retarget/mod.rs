@@ -198,6 +198,35 @@ pub enum LimbBases {
     Farther,
 }
 
+/// Which of the reference DTM's branches can be the rigid parts' limbs
+/// (`retarget.limb_branches`).
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum LimbBranches {
+    /// The DTM's branches as they are (`"plain"`): a limb with a notch of the
+    /// outline near its end is no branch, and stays with the torso.
+    Plain,
+    /// Those, and each branch found once the outline's short chains (bumps) are
+    /// pruned that shares no vertex with them (`"bumps_pruned"`).
+    #[default]
+    BumpsPruned,
+}
+
+/// How the rigid parts' branches are told apart as head, arms and legs
+/// (`retarget.limb_kinds`).
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum LimbKinds {
+    /// By where they leave the torso (`"base"`): the head holds the topmost vertex
+    /// and leaves above the centroid; legs leave below it, pointing down.
+    Base,
+    /// That, and by where they reach (`"reach"`): the head also points up, and a
+    /// branch pointing down whose tip lies a quarter of the body's height below the
+    /// centroid is a leg wherever it leaves.
+    #[default]
+    Reach,
+}
+
 /// Where the rigid parts' arms begin on each body (`retarget.arm_tops`).
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
@@ -249,6 +278,8 @@ param_choices!(MotionModel { Mesh => "mesh", RigidParts => "rigid_parts" });
 param_choices!(Smoothing { None => "none", OneEuro => "one_euro" });
 param_choices!(LimbJoints { Half => "half", EdgeChecked => "edge_checked" });
 param_choices!(LimbBases { Seam => "seam", Farther => "farther" });
+param_choices!(LimbBranches { Plain => "plain", BumpsPruned => "bumps_pruned" });
+param_choices!(LimbKinds { Base => "base", Reach => "reach" });
 param_choices!(ArmTops { Seam => "seam", Shoulder => "shoulder" });
 param_choices!(LegSides { Free => "free", Kept => "kept" });
 
@@ -273,6 +304,19 @@ crate::params! {
         /// vertices move by the transfer and the warp interpolates the still between
         /// them). docs/PAPER.md and docs/RESULTS.md compare them.
         motion: MotionModel = MotionModel::RigidParts; ""; (choice);
+        /// Which of the reference DTM's branches can be the rigid parts' limbs: "plain"
+        /// (its branches as they are: a limb with a notch of a noisy outline beside
+        /// its end is no branch and stays with the torso) or "bumps_pruned" (those, and
+        /// each branch found once the outline's chains of fewer than 3 triangles are
+        /// pruned, again and again, that shares no vertex with them).
+        limb_branches: LimbBranches = LimbBranches::BumpsPruned; ""; (choice);
+        /// How the rigid parts' branches are told apart: "base" (the head holds the
+        /// topmost vertex and leaves the torso above the centroid; legs leave below it
+        /// pointing down; the rest are arms) or "reach" (the same, except that the head
+        /// must point up, so a silhouette that lost its head to the background keeps
+        /// its arms, and a branch pointing down whose tip lies a quarter of the body's
+        /// height below the centroid is a leg even where it leaves above the centroid).
+        limb_kinds: LimbKinds = LimbKinds::Reach; ""; (choice);
         /// Where the rigid parts cut each limb into its upper and lower part: "half"
         /// (half its length on each body) or "edge_checked" (the same, except on a limb
         /// the picture's edge cuts on one body only, such as an arm below a

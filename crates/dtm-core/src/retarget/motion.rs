@@ -560,6 +560,8 @@ impl Retargeter {
             .then(|| {
                 let k = c.dtm.size_ratio;
                 let limbs = LimbRules {
+                    branches: cfg.limb_branches,
+                    kinds: cfg.limb_kinds,
                     joints: cfg.limb_joints,
                     bases: cfg.limb_bases,
                     arm_tops: cfg.arm_tops,

@@ -33,8 +33,8 @@ use image::GrayImage;
 
 use super::filter::{OneEuro, OneEuroParams};
 use super::parts::Similarity;
-use super::{ArmTops, LegSides, LimbBases, LimbJoints};
-use crate::dtm::{branches_into, Branch, BranchScratch};
+use super::{ArmTops, LegSides, LimbBases, LimbBranches, LimbJoints, LimbKinds};
+use crate::dtm::{branches_into, pruned_branches_into, Branch, BranchScratch};
 use crate::geom::{floor_i64 as floor, pt, Point};
 use crate::warp::{PartLayout, PartMotion, PartSpec, RigidParts, NO_PART};
 
@@ -59,6 +59,10 @@ const HEAD: u8 = NO_PART - 1;
 /// A silhouette whose bottom row holds a run of pixels this wide (as a fraction of its
 /// height) is cut at the hips: it shows no legs.
 const CUT_TRUNK_FRAC_HEIGHT: f64 = 0.15;
+/// A branch pointing down whose tip lies this far (a fraction of the body's height)
+/// below the centroid is a leg: a hand hanging down reaches about the centroid, a foot
+/// half a height below it.
+const LEG_TIP_BELOW_FRAC_HEIGHT: f64 = 0.25;
 /// Fewest vertices from which a part's rotation is measured.
 const MIN_FIT_VERTICES: usize = 3;
 /// How far (pixels) a vertex looks for a labelled pixel around its position.
@@ -152,10 +156,12 @@ impl Axis {
     }
 }
 
-/// The rules of the limbs' parts (`retarget.limb_joints`, `limb_bases`, `arm_tops`,
-/// `leg_sides`).
+/// The rules of the limbs' parts (`retarget.limb_branches`, `limb_kinds`,
+/// `limb_joints`, `limb_bases`, `arm_tops`, `leg_sides`).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct LimbRules {
+    pub branches: LimbBranches,
+    pub kinds: LimbKinds,
     pub joints: LimbJoints,
     pub bases: LimbBases,
     pub arm_tops: ArmTops,
@@ -303,26 +309,69 @@ fn centroid_height(mask: &GrayImage) -> Option<(Point, f64)> {
     (n > 0.0).then(|| (pt(sx / n, sy / n), y1 - y0 + 1.0))
 }
 
+/// The branches of the reference DTM `tris` that can be limbs: the plain branches,
+/// and with `LimbBranches::BumpsPruned` also each branch found once the outline's bumps
+/// are pruned that shares no vertex with them (an arm whose notch beside the hand
+/// hides it from the plain branches).
+fn limb_branches(tris: &[[usize; 3]], mode: LimbBranches) -> Vec<Branch> {
+    let mut scratch = BranchScratch::default();
+    let mut branches = Vec::new();
+    branches_into(tris, &mut scratch, &mut branches);
+    if mode == LimbBranches::BumpsPruned {
+        let mut pruned = Vec::new();
+        pruned_branches_into(tris, &mut scratch, &mut pruned);
+        for b in pruned {
+            if branches.iter().all(|o| disjoint(&b, o)) {
+                branches.push(b);
+            }
+        }
+    }
+    branches
+}
+
+/// Whether no vertex beyond either branch's chord lies on the other branch (two limbs
+/// may hang by chords that share a vertex).
+fn disjoint(a: &Branch, b: &Branch) -> bool {
+    let reaches = |x: &Branch, y: &Branch| {
+        x.verts
+            .iter()
+            .any(|v| y.verts.binary_search(v).is_ok() || y.chord.contains(v))
+    };
+    !reaches(a, b) && !reaches(b, a)
+}
+
 /// The kinds of the branches, from their axes on the performer at the reference: the
 /// head is the branch that holds the topmost vertex (`top`), leaving the torso above
-/// the centroid; legs leave below the centroid and point down; the rest are arms.
+/// the centroid; legs leave below the centroid and point down; the rest are arms. With
+/// `LimbKinds::Reach` the head also points up (a silhouette whose head is lost to the
+/// background keeps its arms), and a branch pointing down whose tip lies
+/// [`LEG_TIP_BELOW_FRAC_HEIGHT`] of the body's `height` below the centroid is a leg
+/// wherever it leaves (a hip above the centroid of a headless silhouette).
 fn classify(
     branches: &[Branch],
     axes: &[Axis],
     centroid: Point,
     top: usize,
-    legs_in_view: bool,
+    (legs_in_view, height): (bool, f64),
+    kinds: LimbKinds,
 ) -> Vec<Kind> {
+    let by_base = kinds == LimbKinds::Base;
     let dir = |a: &Axis| {
         let d = a.tip - a.base;
         d / d.norm().max(1e-9)
     };
+    let up = |a: &Axis| dir(a).y < -0.5;
+    let reaches = |a: &Axis| !by_base && a.tip.y > centroid.y + LEG_TIP_BELOW_FRAC_HEIGHT * height;
     branches
         .iter()
         .zip(axes)
         .map(|(b, a)| match () {
-            _ if a.base.y < centroid.y && b.verts.contains(&top) => Kind::Head,
-            _ if legs_in_view && a.base.y > centroid.y && dir(a).y > 0.5 => Kind::Leg,
+            _ if a.base.y < centroid.y && b.verts.contains(&top) && (by_base || up(a)) => {
+                Kind::Head
+            }
+            _ if legs_in_view && dir(a).y > 0.5 && (a.base.y > centroid.y || reaches(a)) => {
+                Kind::Leg
+            }
             _ => Kind::Arm,
         })
         .collect()
@@ -705,15 +754,21 @@ impl PartModel {
         rules: LimbRules,
         smoothing: Option<PartSmoothing>,
     ) -> Option<PartModel> {
-        let mut branches = Vec::new();
-        branches_into(tris, &mut BranchScratch::default(), &mut branches);
+        let mut branches = limb_branches(tris, rules.branches);
         branches.retain(|b| !b.verts.is_empty());
         let (centroid, height) = centroid_height(perf.0)?;
         let top = (0..perf.1.len()).min_by(|&a, &b| perf.1[a].y.total_cmp(&perf.1[b].y))?;
         let legs = !cut_at_the_hips(perf.0, height);
         let build = |branches: &[Branch]| {
             let perf_axes: Vec<Axis> = branches.iter().map(|b| Axis::of(b, perf.1)).collect();
-            let (limbs, n_parts) = limbs_of(&classify(branches, &perf_axes, centroid, top, legs));
+            let (limbs, n_parts) = limbs_of(&classify(
+                branches,
+                &perf_axes,
+                centroid,
+                top,
+                (legs, height),
+                rules.kinds,
+            ));
             let tri_branch = triangle_branches(tris, branches, perf.1.len());
             let body = |mask: &GrayImage, pts: &[Point]| {
                 let mut axes: Vec<Axis> = branches.iter().map(|br| Axis::of(br, pts)).collect();
@@ -1366,6 +1421,70 @@ mod tests {
             width: 10.0,
             joint_at: JOINT_AT,
         }
+    }
+
+    #[test]
+    fn kinds_by_reach_keep_a_headless_bodys_arm_and_find_a_high_hip() {
+        let branch = |v: usize| Branch {
+            chord: [100, 101],
+            verts: vec![v],
+        };
+        let branches = [branch(0), branch(1), branch(2)];
+        // A body 200 px tall, its centroid at y = 100, no head in view: the topmost
+        // vertex (0) is on an arm hanging down to the left; a leg leaves just above
+        // the centroid and reaches the feet; an arm hangs down to the centroid.
+        let axes = [
+            axis(pt(80.0, 40.0), pt(40.0, 100.0)),
+            axis(pt(90.0, 95.0), pt(85.0, 195.0)),
+            axis(pt(120.0, 40.0), pt(135.0, 100.0)),
+        ];
+        let kinds = |k| classify(&branches, &axes, pt(100.0, 100.0), 0, (true, 200.0), k);
+        use Kind::{Arm, Head, Leg};
+        assert_eq!(kinds(LimbKinds::Base), vec![Head, Arm, Arm]);
+        assert_eq!(kinds(LimbKinds::Reach), vec![Arm, Leg, Arm]);
+        // An upright head is the head either way; legs need the legs in view.
+        let axes = [axis(pt(100.0, 30.0), pt(100.0, 2.0)), axes[1], axes[2]];
+        let kinds = |legs| {
+            classify(
+                &branches,
+                &axes,
+                pt(100.0, 100.0),
+                0,
+                (legs, 200.0),
+                LimbKinds::Reach,
+            )
+        };
+        assert_eq!(kinds(true), vec![Head, Leg, Arm]);
+        assert_eq!(kinds(false), vec![Head, Arm, Arm]);
+    }
+
+    #[test]
+    fn bumps_pruned_adds_only_limbs_the_plain_branches_miss() {
+        let mut tris = vec![[0, 1, 2]];
+        let mut next = 3;
+        let mut strip = |tris: &mut Vec<[usize; 3]>, (a, b): (usize, usize), n: usize| {
+            let (mut p, mut q) = (a, b);
+            for _ in 0..n {
+                tris.push([p, q, next]);
+                (p, q) = (q, next);
+                next += 1;
+            }
+            (p, q)
+        };
+        strip(&mut tris, (0, 1), 4);
+        strip(&mut tris, (1, 2), 4);
+        // An arm of 3 triangles ending in a junction with a hand and a notch.
+        let (x, y) = strip(&mut tris, (2, 0), 3);
+        tris.push([x, y, 99]);
+        strip(&mut tris, (y, 99), 2);
+        strip(&mut tris, (99, x), 1);
+        let plain = limb_branches(&tris, LimbBranches::Plain);
+        let pruned = limb_branches(&tris, LimbBranches::BumpsPruned);
+        assert_eq!(plain.len(), 2);
+        assert_eq!(pruned.len(), 3);
+        assert_eq!(pruned[..2], plain[..]);
+        assert_eq!(pruned[2].chord, [0, 2]);
+        assert!(pruned[2].verts.contains(&99));
     }
 
     fn body(axes: Vec<Axis>, w: u32, h: u32) -> Body {
