@@ -94,7 +94,7 @@ pub(crate) fn stick_figure_with(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::geom::Affine;
 
@@ -129,7 +129,7 @@ mod tests {
     /// A junction with two long chains and an arm of 3 triangles, which ends in a
     /// second junction holding a hand of 2 triangles and a notch of 1: the vertices of
     /// the hand and the notch beyond the arm, and the arm's own.
-    fn arm_with_a_notch() -> (Vec<[usize; 3]>, Vec<usize>, Vec<usize>) {
+    pub(crate) fn arm_with_a_notch() -> (Vec<[usize; 3]>, Vec<usize>, Vec<usize>) {
         let mut tris = vec![[0, 1, 2]];
         let mut next = 3;
         strip(&mut tris, &mut next, (0, 1), 4);
@@ -252,9 +252,7 @@ const NO: usize = usize::MAX;
 /// an edge shared by more than two triangles (a folded DTM) links none of them.
 pub(crate) fn branches_into(tris: &[[usize; 3]], s: &mut BranchScratch, out: &mut Vec<Branch>) {
     link_triangles(tris, s);
-    s.pruned.clear();
-    s.pruned.resize(tris.len(), false);
-    s.live.clone_from(&s.degree);
+    unprune(s);
     collect_branches(tris, s, out);
 }
 
@@ -309,6 +307,13 @@ fn link_triangles(tris: &[[usize; 3]], s: &mut BranchScratch) {
     }
 }
 
+/// No triangle pruned: the live degrees are the degrees.
+fn unprune(s: &mut BranchScratch) {
+    s.pruned.clear();
+    s.pruned.resize(s.degree.len(), false);
+    s.live.clone_from(&s.degree);
+}
+
 /// The neighbours of triangle `k` not pruned.
 fn live_neighbours(
     s: &BranchScratch,
@@ -325,9 +330,7 @@ fn live_neighbours(
 /// the triangle each pruned one hung from, `s.live` the degrees without them.
 fn prune_bumps(s: &mut BranchScratch) {
     let nt = s.degree.len();
-    s.pruned.clear();
-    s.pruned.resize(nt, false);
-    s.live.clone_from(&s.degree);
+    unprune(s);
     s.owner.clear();
     s.owner.extend(0..nt);
     let mut changed = true;

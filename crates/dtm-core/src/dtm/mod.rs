@@ -30,6 +30,8 @@ mod triangulate;
 
 pub use critical::{critical_points, critical_points_into, CriticalScratch};
 pub use graph::stick_figure;
+#[cfg(test)]
+pub(crate) use graph::tests::arm_with_a_notch;
 pub(crate) use graph::{branches_into, pruned_branches_into, Branch, BranchScratch};
 pub use track::DtmTracker;
 pub use triangulate::{is_simple, triangulate};

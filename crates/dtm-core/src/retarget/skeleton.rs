@@ -1460,31 +1460,14 @@ mod tests {
 
     #[test]
     fn bumps_pruned_adds_only_limbs_the_plain_branches_miss() {
-        let mut tris = vec![[0, 1, 2]];
-        let mut next = 3;
-        let mut strip = |tris: &mut Vec<[usize; 3]>, (a, b): (usize, usize), n: usize| {
-            let (mut p, mut q) = (a, b);
-            for _ in 0..n {
-                tris.push([p, q, next]);
-                (p, q) = (q, next);
-                next += 1;
-            }
-            (p, q)
-        };
-        strip(&mut tris, (0, 1), 4);
-        strip(&mut tris, (1, 2), 4);
-        // An arm of 3 triangles ending in a junction with a hand and a notch.
-        let (x, y) = strip(&mut tris, (2, 0), 3);
-        tris.push([x, y, 99]);
-        strip(&mut tris, (y, 99), 2);
-        strip(&mut tris, (99, x), 1);
+        let (tris, arm, _) = crate::dtm::arm_with_a_notch();
         let plain = limb_branches(&tris, LimbBranches::Plain);
         let pruned = limb_branches(&tris, LimbBranches::BumpsPruned);
         assert_eq!(plain.len(), 2);
         assert_eq!(pruned.len(), 3);
         assert_eq!(pruned[..2], plain[..]);
         assert_eq!(pruned[2].chord, [0, 2]);
-        assert!(pruned[2].verts.contains(&99));
+        assert!(arm.iter().all(|v| pruned[2].verts.contains(v)));
     }
 
     fn body(axes: Vec<Axis>, w: u32, h: u32) -> Body {
