@@ -355,21 +355,19 @@ fn classify(
     (legs_in_view, height): (bool, f64),
     kinds: LimbKinds,
 ) -> Vec<Kind> {
-    let by_base = kinds == LimbKinds::Base;
+    let by_reach = kinds == LimbKinds::Reach;
     let dir = |a: &Axis| {
         let d = a.tip - a.base;
         d / d.norm().max(1e-9)
     };
-    let up = |a: &Axis| dir(a).y < -0.5;
-    let reaches = |a: &Axis| !by_base && a.tip.y > centroid.y + LEG_TIP_BELOW_FRAC_HEIGHT * height;
+    let head_up = |a: &Axis| !by_reach || dir(a).y < -0.5;
+    let foot_low = |a: &Axis| by_reach && a.tip.y > centroid.y + LEG_TIP_BELOW_FRAC_HEIGHT * height;
     branches
         .iter()
         .zip(axes)
         .map(|(b, a)| match () {
-            _ if a.base.y < centroid.y && b.verts.contains(&top) && (by_base || up(a)) => {
-                Kind::Head
-            }
-            _ if legs_in_view && dir(a).y > 0.5 && (a.base.y > centroid.y || reaches(a)) => {
+            _ if a.base.y < centroid.y && b.verts.contains(&top) && head_up(a) => Kind::Head,
+            _ if legs_in_view && dir(a).y > 0.5 && (a.base.y > centroid.y || foot_low(a)) => {
                 Kind::Leg
             }
             _ => Kind::Arm,
