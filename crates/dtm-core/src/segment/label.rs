@@ -262,13 +262,16 @@ pub enum Choice {
     /// The one whose centroid is nearest to this point (pixels), at any distance.
     Nearest([f64; 2]),
     /// The one that continues a track: among the components of at least the minimum
-    /// area whose centroid is within `max_jump` pixels of `centre`, or whose bounding
-    /// box covers at least half of `bbox` with [`GROWN_FACTOR`] times `area` or more,
-    /// the one whose bounding box overlaps `bbox` most, else the nearest; none
-    /// otherwise.
+    /// area whose centroid is within `max_jump` pixels of `centre` or of `last`, or
+    /// whose bounding box covers at least half of `bbox` with [`GROWN_FACTOR`] times
+    /// `area` or more, the one whose bounding box overlaps `bbox` most, else the
+    /// nearest to `centre`; none otherwise.
     Continue {
         /// Where the tracked silhouette's centroid is expected, pixels.
         centre: [f64; 2],
+        /// Where it was last seen, pixels (the expectation extrapolates a velocity,
+        /// which a limb joining or leaving the silhouette makes a jump).
+        last: [f64; 2],
         /// The tracked silhouette's last inclusive bounding box `[x0, y0, x1, y1]`
         /// (`None`: match by the centroid only).
         bbox: Option<[u32; 4]>,
@@ -335,20 +338,26 @@ fn choose(l: &Labeler, stats: &[CompStats], min_area: u32, choice: Choice) -> Op
             .map(|(i, _)| i as u32),
         Choice::Continue {
             centre,
+            last,
             bbox,
             max_jump,
             area,
         } => {
-            // Near the prediction, or covering most of the last box while several
-            // times its area: the followed silhouette was a fragment of a person and
-            // is now whole. (Two people of like size merging move the centroid by
-            // half their distance and must pass the prediction test.)
+            // Near the prediction or the last place (a limb joining or leaving the
+            // silhouette moves its centroid at once, and the velocity extrapolates that
+            // jump), or covering most of the last box while several times its area:
+            // the followed silhouette was a fragment of a person and is now whole.
+            // (Two people of like size merging move the centroid by half their
+            // distance and must pass the prediction test.)
             let covers = move |c: &CompStats| {
                 bbox.is_some_and(|b| 2 * overlap(&c.bbox, &b) >= overlap(&b, &b))
                     && u64::from(c.area) >= u64::from(GROWN_FACTOR) * u64::from(area)
             };
-            let near =
-                || candidates().filter(move |(_, c)| dist(c, centre) <= max_jump || covers(c));
+            let near = || {
+                candidates().filter(move |(_, c)| {
+                    dist(c, centre) <= max_jump || dist(c, last) <= max_jump || covers(c)
+                })
+            };
             let best = near()
                 .map(|(i, c)| (i, bbox.map_or(0, |b| overlap(&c.bbox, &b))))
                 .filter(|&(_, o)| o > 0)

@@ -115,9 +115,10 @@ crate::params! {
         /// lower it for people further away.
         min_area_fraction: f64 = 0.003; "fraction of the frame's area"; (range 0.0, 1.0);
         /// Follow one performer: each frame takes the component that continues the
-        /// previous frame's silhouette (the most overlap of the bounding boxes, else the
-        /// nearest centroid within half the silhouette's size), not the largest one; a
-        /// second person entering does not take over. When the followed person leaves,
+        /// previous frame's silhouette (among those whose centroid lies within a fifth
+        /// of its size of where it was or of where it was heading, the most overlap of
+        /// the bounding boxes, else the nearest), not the largest one; a second person
+        /// entering does not take over. When the followed person leaves,
         /// nobody is taken (state lost) for reacquire_after_frames, then the person
         /// nearest to where it left. false: the largest component every frame.
         follow: bool = true; ""; (any);
@@ -252,6 +253,7 @@ impl Follow {
                 let size = f64::from((bbox[2] - bbox[0]).max(bbox[3] - bbox[1]) + 1);
                 label::Choice::Continue {
                     centre: [c[0] + v[0] * k, c[1] + v[1] * k],
+                    last: c,
                     bbox: (self.lost == 0).then_some(bbox),
                     max_jump: MAX_JUMP_FRACTION * size + f64::from(self.lost) * 0.02 * size,
                     area,

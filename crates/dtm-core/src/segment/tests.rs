@@ -406,6 +406,44 @@ fn a_walking_performer_is_followed_past_a_standing_one() {
     }
 }
 
+#[test]
+fn an_arm_that_joins_and_leaves_the_silhouette_does_not_lose_the_performer() {
+    // A tall body with an arm held out; frame by frame the background model loses
+    // the shoulder and finds it again, so the arm joins the body's component and
+    // leaves it. Each time the centroid moves 4 px at once (a jump may be 7.2 px, a
+    // fifth of the 36 px box), and the velocity taken from one such move predicts
+    // the next 8 px away on the wrong side.
+    let body = [5, 2, 14, 37];
+    let joined = boxes(&[body, [15, 2, 40, 5]]);
+    let split = boxes(&[body, [16, 2, 40, 5]]);
+    let frames = [&joined, &joined, &split, &joined, &split, &joined].map(|m| m.clone());
+    let xs = follow_xs(&raw(), &frames, None);
+    let (j, s) = (Some(22.5), Some(9.5));
+    assert_eq!(xs, [j, j, s, j, s, j]);
+}
+
+#[test]
+fn a_performer_hidden_for_a_few_frames_is_found_where_it_was() {
+    // One step of 3 px right gives a velocity that, extrapolated over the hidden
+    // frames, ends far from where the performer reappears: back where it stood.
+    let at = |x: u32| boxes(&[[x, 10, x + 7, 30], [45, 5, 58, 35]]);
+    let other = || boxes(&[[45, 5, 58, 35]]);
+    let frames = vec![at(5), at(5), at(8), other(), other(), other(), at(5)];
+    let xs = follow_xs(&raw(), &frames, Some([8.0, 20.0]));
+    assert_eq!(
+        xs,
+        [
+            Some(8.5),
+            Some(8.5),
+            Some(11.5),
+            None,
+            None,
+            None,
+            Some(8.5)
+        ]
+    );
+}
+
 /// Each frame's miss reason and merge flag through one scratch.
 fn misses(cfg: &SilhouetteConfig, frames: &[GrayImage]) -> Vec<(Option<Miss>, bool)> {
     let mut scratch = SilhouetteScratch::new();
