@@ -38,15 +38,17 @@ def summary_rows(runs):
 
 def scene_rows(runs):
     rows = [
-        "| scene | half | IoU | IoU min | PSNR dB | still IoU | still dB | jitter px | ms r+w |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| scene | half | IoU | IoU min | PSNR dB | still IoU | still dB | jitter px | ms r+w "
+        "| sil IoU | off px |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for run in runs:
         for s in run["scenes"]:
             rows.append(
                 f"| {s['name']} | {s['split']} | {s['iou']:.3f} | {s['iou_min']:.3f} "
                 f"| {s['psnr_db']:.2f} | {s['still_iou']:.3f} | {s['still_psnr_db']:.2f} "
-                f"| {s['jitter_px']:.2f} | {s['retarget_warp_ms']:.1f} |"
+                f"| {s['jitter_px']:.2f} | {s['retarget_warp_ms']:.1f} "
+                f"| {s['silhouette_iou']:.3f} | {s['centroid_offset_px']:.1f} |"
             )
     return rows
 

@@ -237,7 +237,7 @@ fn eval(o: &EvalOpts) -> Result<()> {
         std::fs::create_dir_all(d).with_context(|| format!("--sheets {}", d.display()))?;
     }
     println!(
-        "{:<18} {:<5} {:>7} {:>7} {:>8} {:>9} {:>8} {:>8} {:>7} {:>7}",
+        "{:<18} {:<5} {:>7} {:>7} {:>8} {:>9} {:>8} {:>8} {:>7} {:>7} {:>7} {:>6} {:>5}",
         "scene",
         "split",
         "IoU",
@@ -247,7 +247,10 @@ fn eval(o: &EvalOpts) -> Result<()> {
         "still dB",
         "jitter",
         "ms r+w",
-        "ms dtm"
+        "ms dtm",
+        "sil IoU",
+        "off px",
+        "area"
     );
     let sheet_at: Vec<u32> = (0..5)
         .map(|k| zoo::EMPTY_FRAMES + zoo::SETTLE_FRAMES + 8 + k * 27)
@@ -256,7 +259,7 @@ fn eval(o: &EvalOpts) -> Result<()> {
     for s in &scenes {
         let (score, frames) = evaluate(s, &cfg, &work.join(s.name), &sheet_at)?;
         println!(
-            "{:<18} {:<5} {:>7.3} {:>7.3} {:>8.2} {:>9.3} {:>8.2} {:>8.3} {:>7.2} {:>7.2}",
+            "{:<18} {:<5} {:>7.3} {:>7.3} {:>8.2} {:>9.3} {:>8.2} {:>8.3} {:>7.2} {:>7.2} {:>7.3} {:>6.2} {:>5.2}",
             score.name,
             score.split,
             score.iou,
@@ -266,7 +269,10 @@ fn eval(o: &EvalOpts) -> Result<()> {
             score.still_psnr_db,
             score.jitter_px,
             score.retarget_warp_ms,
-            score.dtm_ms
+            score.dtm_ms,
+            score.silhouette_iou,
+            score.centroid_offset_px,
+            score.area_ratio
         );
         if let Some(d) = &o.sheets {
             let p = d.join(format!("{}.png", s.name));
@@ -289,8 +295,8 @@ fn eval(o: &EvalOpts) -> Result<()> {
         let summary = summarise(scores);
         for (label, v) in [("mean", &summary.mean), ("worst", &summary.worst)] {
             println!(
-                "{:<18} {:<5} {:>7.3} {:>7.3} {:>8.2} {:>9.3} {:>8.2} {:>8.3} {:>7.2} {:>7.2}",
-                label, half, v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7]
+                "{:<18} {:<5} {:>7.3} {:>7.3} {:>8.2} {:>9.3} {:>8.2} {:>8.3} {:>7.2} {:>7.2} {:>7.3} {:>6.2} {:>5.2}",
+                label, half, v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10]
             );
         }
         summaries.insert(
@@ -304,7 +310,7 @@ fn eval(o: &EvalOpts) -> Result<()> {
             "split": o.split,
             "scenes": all,
             "summary": summaries,
-            "columns": ["iou", "iou_min", "psnr_db", "still_iou", "still_psnr_db", "jitter_px", "retarget_warp_ms", "dtm_ms"],
+            "columns": ["iou", "iou_min", "psnr_db", "still_iou", "still_psnr_db", "jitter_px", "retarget_warp_ms", "dtm_ms", "silhouette_iou", "centroid_offset_px", "area_ratio"],
         });
         std::fs::write(p, serde_json::to_string_pretty(&doc)?)
             .with_context(|| format!("cannot write {}", p.display()))?;
@@ -313,24 +319,21 @@ fn eval(o: &EvalOpts) -> Result<()> {
 }
 
 struct Summary {
-    mean: [f64; 8],
-    worst: [f64; 8],
+    mean: [f64; 11],
+    worst: [f64; 11],
 }
+
+/// Which columns of a score are better high (IoU, PSNR) and which low (jitter, time).
+/// The area ratio's "worst" is its largest (it is a diagnosis, read with its mean).
+const HIGHER_IS_BETTER: [bool; 11] = [
+    true, true, true, true, true, false, false, false, true, false, false,
+];
 
 /// Mean and worst of each column (worst: lowest IoU and PSNR, highest jitter and time).
 fn summarise(all: &[dtm_retarget::pipeline::evaluate::SceneScore]) -> Summary {
     let n = all.len().max(1) as f64;
-    let mut mean = [0.0; 8];
-    let mut worst = [
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::INFINITY,
-        0.0,
-        0.0,
-        0.0,
-    ];
+    let mut mean = [0.0; 11];
+    let mut worst = HIGHER_IS_BETTER.map(|b| if b { f64::INFINITY } else { 0.0 });
     for s in all {
         let c = [
             s.iou,
@@ -341,10 +344,13 @@ fn summarise(all: &[dtm_retarget::pipeline::evaluate::SceneScore]) -> Summary {
             s.jitter_px,
             s.retarget_warp_ms,
             s.dtm_ms,
+            s.silhouette_iou,
+            s.centroid_offset_px,
+            s.area_ratio,
         ];
-        for k in 0..8 {
+        for k in 0..11 {
             mean[k] += c[k] / n;
-            worst[k] = if k < 5 {
+            worst[k] = if HIGHER_IS_BETTER[k] {
                 worst[k].min(c[k])
             } else {
                 worst[k].max(c[k])

@@ -51,6 +51,14 @@ pub struct SceneScore {
     pub retarget_warp_ms: f64,
     /// The dtm stage's mean CPU time per frame in that run, ms.
     pub dtm_ms: f64,
+    /// Mean IoU of the background model's performer silhouette against the performer's
+    /// true mask over the motion frames (diagnosis: how much the input limits the rest).
+    pub silhouette_iou: f64,
+    /// Mean distance between the output matte's centroid and the truth's over the motion
+    /// frames, pixels (diagnosis: placement against shape).
+    pub centroid_offset_px: f64,
+    /// Mean ratio of the output matte's area to the truth's over the motion frames.
+    pub area_ratio: f64,
 }
 
 /// Errors of an evaluation.
@@ -194,6 +202,11 @@ struct Collector {
     still_rgb_blurred: Vec<f32>,
     still_matte: GrayImage,
     still_ious: Vec<f64>,
+    silhouette_ious: Vec<f64>,
+    offsets: Vec<f64>,
+    area_ratios: Vec<f64>,
+    performer_mask: GrayImage,
+    performer_rgb: RgbImage,
     n_still: f64,
     sheet_at: Vec<u32>,
     sheet: Vec<SheetFrame>,
@@ -228,6 +241,11 @@ impl Collector {
             still_rgb_blurred: blur.apply(&still_rgb),
             still_matte,
             still_ious: Vec::new(),
+            silhouette_ious: Vec::new(),
+            offsets: Vec::new(),
+            area_ratios: Vec::new(),
+            performer_mask: GrayImage::new(1, 1),
+            performer_rgb: RgbImage::new(1, 1),
             n_still: 0.0,
             sheet_at: sheet.to_vec(),
             sheet: Vec::new(),
@@ -262,7 +280,13 @@ impl Collector {
             return;
         };
         if self.scene.is_motion_frame(i) {
+            self.score_silhouette(i, f);
             self.ious.push(iou(&matte, &tmask));
+            let (got, want) = (moments(&matte), moments(&tmask));
+            if got.0 > 0.0 && want.0 > 0.0 {
+                self.offsets.push((got.1 - want.1).hypot(got.2 - want.2));
+                self.area_ratios.push(got.0 / want.0);
+            }
             let region = dilate(&union(&matte, &tmask), 3);
             let bt = self.blur.apply(&truth);
             let (se, n) = masked_se(&self.blur.apply(&rgb), &bt, &region);
@@ -277,6 +301,31 @@ impl Collector {
         if self.sheet_at.contains(&i) {
             self.sheet.push((i, (*f.image).clone(), rgb, truth));
         }
+    }
+
+    /// The performer's silhouette against its true mask.
+    fn score_silhouette(&mut self, i: u32, f: &Frame) {
+        let Some(pose) = self.performer.pose_at(i) else {
+            return;
+        };
+        let (w, h) = f.image.dimensions();
+        if self.performer_mask.dimensions() != (w, h) {
+            self.performer_mask = GrayImage::new(w, h);
+            self.performer_rgb = RgbImage::new(w, h);
+        }
+        self.performer_mask.fill(0);
+        let figure = &self.performer.config().figure;
+        crate::scene::render_figure(
+            figure,
+            &pose,
+            &mut self.performer_rgb,
+            &mut self.performer_mask,
+        );
+        let got = match f.silhouette.as_deref() {
+            Some(s) => iou(&s.mask, &self.performer_mask),
+            None => 0.0,
+        };
+        self.silhouette_ious.push(got);
     }
 
     fn track_jitter(&mut self, i: u32, f: &Frame) {
@@ -326,6 +375,9 @@ impl Collector {
             frames: self.ious.len() as u32,
             retarget_warp_ms,
             dtm_ms,
+            silhouette_iou: mean(&self.silhouette_ious),
+            centroid_offset_px: mean(&self.offsets),
+            area_ratio: mean(&self.area_ratios),
         }
     }
 }
@@ -352,6 +404,20 @@ pub fn iou(a: &GrayImage, b: &GrayImage) -> f64 {
     } else {
         inter as f64 / uni as f64
     }
+}
+
+/// A mask's area and centroid (x, y); the centroid is 0 for an empty mask.
+fn moments(m: &GrayImage) -> (f64, f64, f64) {
+    let (mut n, mut sx, mut sy) = (0.0, 0.0, 0.0);
+    for (x, y, p) in m.enumerate_pixels() {
+        if p.0[0] >= 128 {
+            n += 1.0;
+            sx += f64::from(x);
+            sy += f64::from(y);
+        }
+    }
+    let d = if n > 0.0 { n } else { 1.0 };
+    (n, sx / d, sy / d)
 }
 
 fn union(a: &GrayImage, b: &GrayImage) -> GrayImage {
@@ -508,6 +574,17 @@ mod tests {
         p.put_pixel(5, 5, image::Luma([255]));
         let d = dilate(&p, 3);
         assert_eq!(d.pixels().filter(|v| v.0[0] > 0).count(), 29);
+    }
+
+    #[test]
+    fn moments_give_the_area_and_the_centroid() {
+        let mut m = GrayImage::new(10, 8);
+        for (x, y) in [(2, 3), (4, 3), (3, 6)] {
+            m.put_pixel(x, y, image::Luma([255]));
+        }
+        m.put_pixel(9, 0, image::Luma([127])); // below the matte's threshold
+        assert_eq!(moments(&m), (3.0, 3.0, 4.0));
+        assert_eq!(moments(&GrayImage::new(4, 4)), (0.0, 0.0, 0.0));
     }
 
     #[test]
