@@ -230,6 +230,8 @@ pub struct Region {
     pub start: [u32; 2],
     /// The component's centroid (before its holes are filled), pixels.
     pub centroid: [f64; 2],
+    /// The component's root label in the scratch's labelling ([`near_fragments`]).
+    pub root: u32,
 }
 
 /// Scratch for [`largest_filled`].
@@ -241,6 +243,9 @@ pub struct FillScratch {
     /// The runs of the filled region (the component's runs, then the holes' runs).
     pub filled_runs: Vec<Run>,
     stats: Vec<CompStats>,
+    /// Per row, the chosen component's runs `[first, end)` in `comp.runs` order
+    /// ([`near_fragments`]).
+    rows: Vec<(u32, u32)>,
 }
 
 impl FillScratch {
@@ -443,7 +448,75 @@ pub fn chosen_filled(
         bbox: [bx0, by0, bx1, by1],
         start,
         centroid: [c.sx / f64::from(c.area), c.sy / f64::from(c.area)],
+        root,
     })
+}
+
+/// The runs, into `out`, of the other components of the last [`chosen_filled`] call
+/// that come within `gap` pixels of `region` (some pixel of theirs within that distance
+/// of one of its own) and have at least `gap`² pixels: the parts of the chosen person
+/// the clean-up left apart from it, such as an arm whose shoulder matched the
+/// background. Nothing for `gap` 0.
+pub fn near_fragments(s: &mut FillScratch, region: &Region, gap: u32, out: &mut Vec<Run>) {
+    out.clear();
+    if gap == 0 {
+        return;
+    }
+    let root = region.root;
+    let [bx0, by0, bx1, by1] = region.bbox;
+    s.rows.clear();
+    s.rows.resize(by1 as usize + 1, (0, 0));
+    for (i, (r, &p)) in s.comp.runs.iter().zip(&s.comp.parent).enumerate() {
+        if p == root {
+            let e = &mut s.rows[r.y as usize];
+            *e = if e.1 == 0 {
+                (i as u32, i as u32 + 1)
+            } else {
+                (e.0, i as u32 + 1)
+            };
+        }
+    }
+    let g = i64::from(gap);
+    let near_run = |r: &Run| {
+        let y0 = (i64::from(r.y) - g).max(i64::from(by0));
+        let y1 = (i64::from(r.y) + g).min(i64::from(by1));
+        (y0..=y1).any(|y| {
+            let (a, b) = s.rows[y as usize];
+            let dy = y - i64::from(r.y);
+            s.comp.runs[a as usize..b as usize]
+                .iter()
+                .zip(&s.comp.parent[a as usize..b as usize])
+                .any(|(c, &p)| {
+                    let dx = (i64::from(c.x0) - i64::from(r.x1) + 1)
+                        .max(i64::from(r.x0) - i64::from(c.x1) + 1)
+                        .max(0);
+                    p == root && dx * dx + dy * dy <= g * g
+                })
+        })
+    };
+    let min_area = gap * gap;
+    let reach = |c: &CompStats| {
+        c.bbox[0] <= bx1 + gap
+            && c.bbox[2] + gap >= bx0
+            && c.bbox[1] <= by1 + gap
+            && c.bbox[3] + gap >= by0
+    };
+    for (q, c) in s.stats.iter().enumerate() {
+        let q = q as u32;
+        if q == root || c.area < min_area || !reach(c) {
+            continue;
+        }
+        let runs = || {
+            s.comp
+                .runs
+                .iter()
+                .zip(&s.comp.parent)
+                .filter(|(_, &p)| p == q)
+        };
+        if runs().any(|(r, _)| near_run(r)) {
+            out.extend(runs().map(|(r, _)| *r));
+        }
+    }
 }
 
 /// Plain reference implementations (flood fill), for tests.

@@ -122,6 +122,14 @@ crate::params! {
         /// nobody is taken (state lost) for reacquire_after_frames, then the person
         /// nearest to where it left. false: the largest component every frame.
         follow: bool = true; ""; (any);
+        /// Pieces of the performer that the clean-up left apart from its silhouette
+        /// (an arm whose shoulder matched the wall) within this fraction of the
+        /// silhouette's height of it, and at least that distance squared in area, are
+        /// added to its mask: the rigid parts' fit sees them, the outline (and so the
+        /// DTM) does not. 0 = none (the default: on the zoo's dev half 0.04 gained
+        /// 0.001 IoU and cost one scene's hold jitter 0.02 → 0.39 px; see
+        /// docs/notes/fragments.md).
+        join_gap_frac_height: f64 = 0.0; "fraction of the silhouette's height"; (range 0.0, 0.2);
         /// Frames without the followed performer before anybody else may be taken.
         reacquire_after_frames: u32 = 15; "frames"; (range 0, 100_000);
         /// Whom to follow first: the person nearest to this point [x, y] of the input
@@ -166,13 +174,14 @@ impl SilhouetteConfig {
 /// The performer's silhouette in one frame: one simple region without holes.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Silhouette {
-    /// 255 inside the silhouette, 0 elsewhere; the frame's size.
+    /// 255 inside the silhouette and the pieces joined to it
+    /// (`silhouette.join_gap_frac_height`), 0 elsewhere; the frame's size.
     pub mask: GrayImage,
     /// The outer boundary (see [`Contour`] for its convention).
     pub contour: Contour,
-    /// Number of pixels inside.
+    /// Number of pixels inside the outline (the joined pieces not counted).
     pub area: u32,
-    /// Bounding box `[x0, y0, x1, y1]`, inclusive.
+    /// Bounding box `[x0, y0, x1, y1]` of the outline, inclusive.
     pub bbox: [u32; 4],
 }
 
@@ -195,6 +204,8 @@ pub struct SilhouetteScratch {
     filled: BitMask,
     morph: MorphScratch,
     fill: FillScratch,
+    /// The runs of the pieces joined to the silhouette's mask (`join_gap_frac_height`).
+    fragments: Vec<label::Run>,
     follow: Follow,
     miss: Option<Miss>,
     grew: bool,
@@ -375,8 +386,11 @@ impl SilhouetteScratch {
         } else {
             out.mask.fill(0);
         }
+        let gap = (cfg.join_gap_frac_height * f64::from(region.bbox[3] - region.bbox[1] + 1))
+            .round() as u32;
+        label::near_fragments(&mut self.fill, &region, gap, &mut self.fragments);
         let buf: &mut [u8] = &mut out.mask;
-        for r in &self.fill.filled_runs {
+        for r in self.fill.filled_runs.iter().chain(&self.fragments) {
             let s = r.y as usize * w as usize;
             buf[s + r.x0 as usize..s + r.x1 as usize].fill(255);
         }

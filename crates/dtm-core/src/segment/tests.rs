@@ -18,12 +18,13 @@ fn gray(rows: &[&str]) -> GrayImage {
     m
 }
 
-/// No clean-up, no minimum area: the plain region logic.
+/// No clean-up, no minimum area, no pieces joined: the plain region logic.
 fn raw() -> SilhouetteConfig {
     SilhouetteConfig {
         open_radius_px: 0,
         close_radius_px: 0,
         min_area_fraction: 0.0,
+        join_gap_frac_height: 0.0,
         ..SilhouetteConfig::default()
     }
 }
@@ -282,7 +283,7 @@ proptest! {
         ro in 0u32..3, rc in 0u32..3,
     ) {
         let m = random_mask(w, h, seed, blobs);
-        let cfg = SilhouetteConfig { open_radius_px: ro, close_radius_px: rc, min_area_fraction: 0.0, ..SilhouetteConfig::default() };
+        let cfg = SilhouetteConfig { open_radius_px: ro, close_radius_px: rc, ..raw() };
         if let Some(s) = Silhouette::from_mask(&m, &cfg) {
             check_contour(&s);
             let count = s.mask.pixels().filter(|p| p[0] == 255).count() as u32;
@@ -296,15 +297,93 @@ proptest! {
     }
 
     #[test]
+    fn joined_fragments_match_a_plain_reference(
+        w in 1u32..70, h in 1u32..40, seed in any::<u64>(), blobs in 0usize..14,
+        frac in 0.0f64..0.2,
+    ) {
+        let m = random_mask(w, h, seed, blobs);
+        let cfg = SilhouetteConfig { join_gap_frac_height: frac, ..raw() };
+        let v: Vec<bool> = m.pixels().map(|p| p[0] != 0).collect();
+        let got = Silhouette::from_mask(&m, &cfg)
+            .map(|s| s.mask.pixels().map(|p| p[0] == 255).collect::<Vec<_>>());
+        prop_assert_eq!(got, joined_reference(&v, w as usize, h as usize, frac));
+    }
+
+    #[test]
     fn optimised_extraction_matches_reference(w in 1u32..70, h in 1u32..40, seed in any::<u64>(), blobs in 0usize..10) {
         let m = random_mask(w, h, seed, blobs);
-        let cfg = SilhouetteConfig { open_radius_px: 1, close_radius_px: 1, min_area_fraction: 0.0, ..SilhouetteConfig::default() };
+        let cfg = SilhouetteConfig { open_radius_px: 1, close_radius_px: 1, ..raw() };
         let v: Vec<bool> = m.pixels().map(|p| p[0] != 0).collect();
         let cleaned = cleanup::reference::open_close(&v, w as usize, h as usize, 1, 1);
         let want = label::reference::largest_filled(&cleaned, w as usize, h as usize);
         let got = Silhouette::from_mask(&m, &cfg).map(|s| s.mask.pixels().map(|p| p[0] == 255).collect::<Vec<_>>());
         prop_assert_eq!(got, want);
     }
+}
+
+/// The largest component filled, with every other component of at least gap² pixels
+/// that has a pixel within gap (the fraction `frac` of the region's height) of one of
+/// the largest's: by brute force.
+fn joined_reference(v: &[bool], w: usize, h: usize, frac: f64) -> Option<Vec<bool>> {
+    let filled = label::reference::largest_filled(v, w, h)?;
+    let (lab, areas) = label::reference::flood_labels(v, w, h, true);
+    let chosen = (0..w * h)
+        .filter(|&i| filled[i] && v[i])
+        .map(|i| lab[i])
+        .max_by_key(|&l| areas[l as usize])?;
+    let rows: Vec<usize> = (0..h)
+        .filter(|&y| filled[y * w..(y + 1) * w].contains(&true))
+        .collect();
+    let gap = (frac * (rows[rows.len() - 1] - rows[0] + 1) as f64).round() as i64;
+    let mut out = filled.clone();
+    if gap == 0 {
+        return Some(out);
+    }
+    let lab = &lab[..];
+    let pixels = |l: u32| (0..w * h).filter(move |&i| lab[i] == l);
+    let xy = |i: usize| ((i % w) as i64, (i / w) as i64);
+    for q in 1..areas.len() as u32 {
+        if q == chosen || i64::from(areas[q as usize]) < gap * gap {
+            continue;
+        }
+        let near = pixels(q).any(|i| {
+            pixels(chosen).any(|j| {
+                let ((x, y), (a, b)) = (xy(i), xy(j));
+                (x - a).pow(2) + (y - b).pow(2) <= gap * gap
+            })
+        });
+        if near {
+            pixels(q).for_each(|i| out[i] = true);
+        }
+    }
+    Some(out)
+}
+
+#[test]
+fn an_arm_cut_off_at_the_shoulder_is_joined_to_the_mask_not_the_outline() {
+    // 60×40: a body 30 px tall and an arm 3 px from it; a speck 2 px from the body
+    // (under gap² pixels); a blob 12 px away.
+    let body = [5, 5, 14, 34];
+    let arm = [17, 8, 40, 10];
+    let frames = boxes(&[body, arm, [5, 37, 5, 38], [27, 20, 35, 30]]);
+    let alone = Silhouette::from_mask(&frames, &raw()).unwrap();
+    let cfg = SilhouetteConfig {
+        join_gap_frac_height: 0.1,
+        ..raw()
+    };
+    let joined = Silhouette::from_mask(&frames, &cfg).unwrap();
+    let set = |s: &Silhouette, x, y| s.mask.get_pixel(x, y).0[0] == 255;
+    assert!(
+        !set(&alone, 30, 9) && set(&joined, 30, 9),
+        "the arm is joined"
+    );
+    assert!(!set(&joined, 5, 37), "a speck smaller than gap² is not");
+    assert!(!set(&joined, 30, 25), "a blob farther than the gap is not");
+    assert_eq!(
+        joined.contour, alone.contour,
+        "the outline is the body's alone"
+    );
+    assert_eq!((joined.area, joined.bbox), (alone.area, alone.bbox));
 }
 
 /// A 60×40 mask with filled boxes `[x0, y0, x1, y1]` (inclusive).
