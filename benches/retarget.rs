@@ -3,7 +3,8 @@
 //! renderer's true silhouettes):
 //! - `rigid_parts/…` (the default): the parts fitted to the silhouette
 //!   (`Retargeter::update_seen`) and drawn (`render_parts`), plus the matte's
-//!   sharpening;
+//!   sharpening; `rigid_parts/render` draws the same frames' parts alone (fitted
+//!   beforehand);
 //! - `mesh/…`: the mesh's transfer (`Retargeter::update`) and the texture mapping
 //!   (`Warper::warp_into`, the default piecewise-affine warp).
 //!
@@ -131,6 +132,32 @@ fn bench(c: &mut Criterion) {
             let (s, f) = next(&scenes);
             let (frame, sil) = &scenes[s].frames[f];
             black_box(parts[s].update_seen(frame, Some(sil)).now.len())
+        })
+    });
+    // Every tracked frame's parts, fitted once (a retargeter of its own per scene).
+    let poses: Vec<(usize, dtm_retarget::warp::RigidParts)> = {
+        let mut fit = retargeters(MotionModel::RigidParts);
+        let mut poses = Vec::new();
+        for (s, t) in scenes.iter().enumerate() {
+            for (frame, sil) in &t.frames {
+                poses.extend(
+                    fit[s]
+                        .update_seen(frame, Some(sil))
+                        .parts
+                        .clone()
+                        .map(|p| (s, p)),
+                );
+            }
+        }
+        poses
+    };
+    let mut k = 0;
+    group.bench_function("rigid_parts/render", |b| {
+        b.iter(|| {
+            let (s, p) = &poses[k];
+            k = (k + 1) % poses.len();
+            render_parts(soft[*s].as_ref().unwrap_or(&scenes[*s].still), p, &mut out);
+            black_box(out.get_pixel(320, 240)[3])
         })
     });
     group.bench_function("mesh/retarget+warp", |b| {

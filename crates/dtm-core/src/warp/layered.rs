@@ -119,9 +119,9 @@ impl RigidParts {
     }
 
     /// Which part draws the output pixel `q`, and where in the still: the front-most
-    /// part whose inverse motion lands on its own pixels; failing that, the front-most
-    /// part that lands, within its joint radius of a joint it shares, on the pixels of
-    /// the part across that joint. `inv[k]` is the inverse of the `k`-th part drawn.
+    /// part whose inverse motion lands on its own pixels of the still; failing that,
+    /// [`RigidParts::lent_source`]. `inv[k]` is the inverse of the `k`-th part drawn.
+    #[cfg(test)]
     fn source_of(&self, q: &Point, inv: &[Inverse], joints: &[(Point, f64)]) -> Option<Point> {
         let lay = &self.layout;
         for (&p, m) in lay.order.iter().zip(inv).filter(|(_, m)| m.reaches(q)) {
@@ -130,6 +130,14 @@ impl RigidParts {
                 return Some(s);
             }
         }
+        self.lent_source(q, inv, joints)
+    }
+
+    /// Where in the still the output pixel `q`, which no part draws with its own
+    /// pixels, is lent from: the front-most part that lands, within its joint radius of
+    /// a joint it shares, on the pixels of the part across that joint.
+    fn lent_source(&self, q: &Point, inv: &[Inverse], joints: &[(Point, f64)]) -> Option<Point> {
+        let lay = &self.layout;
         // A wedge is filled only near a joint (where it is now).
         if !joints.iter().any(|(j, r)| (q - j).norm_squared() <= r * r) {
             return None;
@@ -195,6 +203,62 @@ impl Inverse {
     fn reaches(&self, q: &Point) -> bool {
         let [x0, y0, x1, y1] = self.reach;
         q.x >= x0 && q.x <= x1 && q.y >= y0 && q.y <= y1
+    }
+
+    /// The output pixels of row `y`, within `[x0, x1]`, that this part may draw with
+    /// the still's pixels of `bbox` (`[x0, y0, x1, y1]`, inclusive; a side on the
+    /// still's `w × h` edge goes on beyond it, as [`RigidParts::label_at`] clamps):
+    /// those it reaches whose inverse lands within half a pixel of the box, widened
+    /// by a pixel each way against rounding. `None`: no pixel of the row.
+    fn span(
+        &self,
+        bbox: [u32; 4],
+        (w, h): (u32, u32),
+        y: u32,
+        [x0, x1]: [u32; 2],
+    ) -> Option<[u32; 2]> {
+        let q = f64::from(y);
+        let [rx0, ry0, rx1, ry1] = self.reach;
+        if !(q >= ry0 && q <= ry1) {
+            return None;
+        }
+        let side = |v: u32, edge: u32, out: f64| if v == edge { out } else { f64::from(v) };
+        let (lo_x, hi_x) = (
+            side(bbox[0], 0, f64::NEG_INFINITY),
+            side(bbox[2], w - 1, f64::INFINITY),
+        );
+        let (lo_y, hi_y) = (
+            side(bbox[1], 0, f64::NEG_INFINITY),
+            side(bbox[3], h - 1, f64::INFINITY),
+        );
+        // Along the row the inverse is s(x) = a + b x, each coordinate.
+        let (cos, sin) = if self.sin == 0.0 && self.cos == 1.0 {
+            (1.0, 0.0)
+        } else {
+            (self.cos, self.sin)
+        };
+        let dy = q - self.from.y;
+        let ax = self.to.x - cos * self.from.x + sin * dy;
+        let ay = self.to.y + sin * self.from.x + cos * dy;
+        let mut lo = rx0.max(f64::from(x0));
+        let mut hi = rx1.min(f64::from(x1));
+        for (a, b, l, u) in [(ax, cos, lo_x, hi_x), (ay, -sin, lo_y, hi_y)] {
+            let (l, u) = (l - 0.5, u + 0.5);
+            if !(a.is_finite() && b.is_finite()) {
+                return None;
+            }
+            if b.abs() < 1e-12 {
+                if !(a >= l - 1e-6 && a <= u + 1e-6) {
+                    return None;
+                }
+                continue;
+            }
+            let (t0, t1) = ((l - a) / b, (u - a) / b);
+            lo = lo.max(t0.min(t1) - 1.0);
+            hi = hi.min(t0.max(t1) + 1.0);
+        }
+        let (lo, hi) = (lo.ceil(), hi.floor());
+        (lo <= hi && hi >= 0.0).then(|| [lo.max(0.0) as u32, hi as u32])
     }
 
     /// Same as [`PartMotion::invert`].
@@ -288,19 +352,88 @@ pub fn render_parts_in(
         .filter(|(spec, _)| spec.parent.is_some())
         .map(|(spec, m)| (m.apply(&spec.joint_still), spec.joint_radius_px + 0.5))
         .collect();
+    let sample = |s: Point| {
+        let (u, v) = ((s.x * 256.0).round() as i32, (s.y * 256.0).round() as i32);
+        src.sample_clamped(u, v).to_ne_bytes()
+    };
+    let mut drawn = vec![false; (x1 - x0 + 1) as usize];
+    let mut near = vec![false; drawn.len()];
     for y in y0..=y1 {
-        for x in x0..=x1 {
-            let px = match parts.source_of(&pt(f64::from(x), f64::from(y)), &inv, &joints) {
-                Some(s) => {
-                    let (u, v) = ((s.x * 256.0).round() as i32, (s.y * 256.0).round() as i32);
-                    src.sample_clamped(u, v).to_ne_bytes()
-                }
-                None => [0; 4],
+        drawn.fill(false);
+        mark_near_joints(&joints, y, x0, &mut near);
+        // Front to back, each part over the pixels its own still pixels may cover.
+        for (&p, m) in parts.layout.order.iter().zip(&inv) {
+            let bbox = parts.layout.parts[p].bbox;
+            let Some([a, b]) = m.span(bbox, (w, h), y, [x0, x1]) else {
+                continue;
             };
-            out.get_pixel_mut(x, y).0 = px;
+            for x in a..=b {
+                let d = &mut drawn[(x - x0) as usize];
+                if *d {
+                    continue;
+                }
+                let s = m.apply(&pt(f64::from(x), f64::from(y)));
+                if usize::from(parts.label_at(&s)) == p {
+                    *d = true;
+                    out.get_pixel_mut(x, y).0 = sample(s);
+                }
+            }
+        }
+        for x in (x0..=x1).filter(|x| !drawn[(x - x0) as usize]) {
+            let lent = near[(x - x0) as usize]
+                .then(|| parts.lent_source(&pt(f64::from(x), f64::from(y)), &inv, &joints))
+                .flatten();
+            out.get_pixel_mut(x, y).0 = lent.map_or([0; 4], sample);
         }
     }
     Some([x0, y0, x1, y1])
+}
+
+/// Marks in `near` (row `y`'s pixels from `x0` on) those within a pixel of a joint's
+/// disk `(centre, radius)`: the only ones [`RigidParts::lent_source`] may fill.
+fn mark_near_joints(joints: &[(Point, f64)], y: u32, x0: u32, near: &mut [bool]) {
+    near.fill(false);
+    let y = f64::from(y);
+    for (j, r) in joints {
+        let h2 = r * r - (y - j.y).powi(2);
+        if !(h2 >= 0.0) {
+            continue;
+        }
+        let h = h2.sqrt() + 1.0;
+        let (a, b) = (
+            (j.x - h).ceil() - f64::from(x0),
+            (j.x + h).floor() - f64::from(x0),
+        );
+        if !(b >= 0.0 && a < near.len() as f64) {
+            continue;
+        }
+        let (a, b) = (a.max(0.0) as usize, (b as usize).min(near.len() - 1));
+        near[a..=b].fill(true);
+    }
+}
+
+/// [`render_parts_in`] pixel by pixel, each asking every part in turn (the plain
+/// reference of its per-row spans).
+#[cfg(test)]
+fn render_parts_per_pixel(still: &RgbaImage, parts: &RigidParts, out: &mut RgbaImage) {
+    let (w, h) = still.dimensions();
+    let inv: Vec<Inverse> = (parts.layout.order.iter())
+        .map(|&p| Inverse::of(&parts.motions[p], &parts.layout.parts[p]))
+        .collect();
+    let joints: Vec<(Point, f64)> = (parts.layout.parts.iter().zip(&parts.motions))
+        .filter(|(spec, _)| spec.parent.is_some())
+        .map(|(spec, m)| (m.apply(&spec.joint_still), spec.joint_radius_px + 0.5))
+        .collect();
+    let src = Src::new(still.as_raw(), w, h).unwrap();
+    for (x, y, px) in out.enumerate_pixels_mut() {
+        px.0 = match parts.source_of(&pt(f64::from(x), f64::from(y)), &inv, &joints) {
+            Some(s) => {
+                let (u, v) = ((s.x * 256.0).round() as i32, (s.y * 256.0).round() as i32);
+                src.sample_clamped(u, v).to_ne_bytes()
+            }
+            None => [0; 4],
+        };
+    }
 }
 
 #[cfg(test)]
@@ -524,6 +657,84 @@ mod tests {
             for (x, y, p) in out.enumerate_pixels() {
                 prop_assert_eq!(p, plain.get_pixel(x, y), "({}, {})", x, y);
             }
+        }
+    }
+
+    /// [`fixture`]'s subject cut by the still's left and bottom edges: x ∈ [0, 30),
+    /// y ∈ [5, 30), the left part x < 20.
+    fn fixture_cut() -> (RgbaImage, Arc<PartLayout>) {
+        let (_, mut layout) = fixture();
+        let inside = |x: u32, y: u32| x < 30 && y >= 5;
+        let still = RgbaImage::from_fn(40, 30, |x, y| {
+            let a = if inside(x, y) { 255 } else { 0 };
+            Rgba([(x * 7) as u8, (y * 9) as u8, ((x + y) * 3) as u8, a])
+        });
+        let lay = Arc::make_mut(&mut layout);
+        lay.labels = GrayImage::from_fn(40, 30, |x, y| {
+            Luma([match (inside(x, y), x < 20) {
+                (false, _) => NO_PART,
+                (true, true) => 0,
+                (true, false) => 1,
+            }])
+        });
+        lay.parts[0].bbox = [0, 5, 19, 29];
+        lay.parts[1].bbox = [20, 5, 29, 29];
+        (still, layout)
+    }
+
+    /// Both parts of `layout` moved: the torso by `a0` and `(tx, ty)`, the limb by `a1`
+    /// about its joint.
+    fn moved(layout: Arc<PartLayout>, a0: f64, a1: f64, (tx, ty): (f64, f64)) -> RigidParts {
+        let torso = PartMotion {
+            angle_rad: a0,
+            pivot_still: layout.parts[0].joint_still,
+            pivot_now: layout.parts[0].joint_still + Vector2::new(tx, ty),
+        };
+        let j = layout.parts[1].joint_still;
+        let limb = PartMotion {
+            angle_rad: a1,
+            pivot_still: j,
+            pivot_now: torso.apply(&j),
+        };
+        RigidParts {
+            layout,
+            motions: vec![torso, limb],
+        }
+    }
+
+    /// The per-row spans draw what asking every part at every pixel draws, over the
+    /// whole picture (garbage outside the reach box is overwritten by both).
+    fn assert_spans_match(still: &RgbaImage, parts: &RigidParts) -> Result<(), TestCaseError> {
+        let (mut fast, mut plain) = (RgbaImage::new(40, 30), RgbaImage::new(40, 30));
+        render_parts(still, parts, &mut fast);
+        render_parts_per_pixel(still, parts, &mut plain);
+        for (x, y, p) in fast.enumerate_pixels() {
+            prop_assert_eq!(p, plain.get_pixel(x, y), "({}, {})", x, y);
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn spans_hold_at_right_angles_where_a_row_keeps_one_still_column() {
+        for (still, layout) in [fixture(), fixture_cut()] {
+            for a in [0.5, 1.0, -0.5, -1.0, 2.0].map(|k: f64| k * std::f64::consts::PI) {
+                let parts = moved(layout.clone(), a, -a, (0.3, -1.7));
+                assert_spans_match(&still, &parts).unwrap();
+            }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+        #[test]
+        fn drawing_by_row_spans_equals_asking_every_part_at_every_pixel(
+            cut in any::<bool>(),
+            a0 in -3.2f64..3.2, a1 in -3.2f64..3.2,
+            tx in -12.0f64..12.0, ty in -12.0f64..12.0,
+        ) {
+            let (still, layout) = if cut { fixture_cut() } else { fixture() };
+            assert_spans_match(&still, &moved(layout, a0, a1, (tx, ty)))?;
         }
     }
 
