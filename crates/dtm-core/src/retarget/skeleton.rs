@@ -1037,6 +1037,22 @@ fn score(
     claimed: &GrayImage,
     cover: Option<(&Cover, u8)>,
 ) -> f64 {
+    score_unless_below(template, m, mask, claimed, cover, f64::NEG_INFINITY)
+}
+
+/// Template pixels [`score_unless_below`] scores between two checks of its bound.
+const SCORE_CHUNK: usize = 64;
+
+/// [`score`], or −∞ as soon as it is sure to stay below `need` (the pixels left could
+/// add one each at most).
+fn score_unless_below(
+    template: &[Point],
+    m: &PartMotion,
+    mask: &GrayImage,
+    claimed: &GrayImage,
+    cover: Option<(&Cover, u8)>,
+    need: f64,
+) -> f64 {
     let (w, h) = (i64::from(mask.width()), i64::from(mask.height()));
     let (mask, claimed) = (mask.as_raw(), claimed.as_raw());
     if claimed.len() != mask.len() || cover.is_some_and(|(c, _)| (c.width, c.height) != (w, h)) {
@@ -1048,16 +1064,22 @@ fn score(
     let ox = pn.x - c * ps.x + s * ps.y + 0.5;
     let oy = pn.y - s * ps.x - c * ps.y + 0.5;
     let mut sum = 0i64;
-    for p in template {
-        let (x, y) = (floor(ox + c * p.x - s * p.y), floor(oy + s * p.x + c * p.y));
-        if x < 0 || y < 0 || x >= w || y >= h {
-            continue; // outside the picture: unknown
+    for (k, chunk) in template.chunks(SCORE_CHUNK).enumerate() {
+        let left = (template.len() - k * SCORE_CHUNK) as i64;
+        if ((sum + left) as f64) < need {
+            return f64::NEG_INFINITY;
         }
-        let i = (y * w + x) as usize;
-        if mask[i] == 0 {
-            sum -= 1;
-        } else if claimed[i] == 0 && !cover.is_some_and(|(c, g)| c.covered(x, y, g)) {
-            sum += 1;
+        for p in chunk {
+            let (x, y) = (floor(ox + c * p.x - s * p.y), floor(oy + s * p.x + c * p.y));
+            if x < 0 || y < 0 || x >= w || y >= h {
+                continue; // outside the picture: unknown
+            }
+            let i = (y * w + x) as usize;
+            if mask[i] == 0 {
+                sum -= 1;
+            } else if claimed[i] == 0 && !cover.is_some_and(|(c, g)| c.covered(x, y, g)) {
+                sum += 1;
+            }
         }
     }
     sum as f64
@@ -1209,7 +1231,11 @@ impl PartModel {
                 if self.crosses_over(p, &md, parent) {
                     continue;
                 }
-                let sd = score(td, &md, mask, &self.claimed, Some((&*cover, g)));
+                // Only a child score above `need` can beat the best (less a margin
+                // far beyond rounding, so that the choice is the full search's).
+                let need = (best.0 + cost(a, b)) * n - sp - 1e-6;
+                let cov = Some((&*cover, g));
+                let sd = score_unless_below(td, &md, mask, &self.claimed, cov, need);
                 let v = (sp + sd) / n - cost(a, b);
                 if v > best.0 {
                     *best = (v, a, b);
@@ -1579,6 +1605,32 @@ mod tests {
                     score(&template, &shifted, &mask, &none, None),
                     "angle {angle}, shift ({dx}, {dy})"
                 );
+            }
+        }
+    }
+
+    proptest::proptest! {
+        /// The bounded score is the full score whenever that reaches `need`, and gives
+        /// up (−∞) only when it does not: claimed pixels and the picture's edge
+        /// included, over templates longer than one chunk.
+        #[test]
+        fn the_bounded_score_gives_up_only_below_its_need(
+            angle in -3.2f64..3.2, nx in -20.0f64..60.0, ny in -20.0f64..50.0,
+            n in 1usize..300, need in -320.0f64..320.0, seed in 0u32..1000,
+        ) {
+            let hash = |x: u32, y: u32| (x * 7 + y * 13 + seed) % 11;
+            let mask = GrayImage::from_fn(40, 30, |x, y| image::Luma([255 * u8::from(hash(x, y) < 7)]));
+            let claimed = GrayImage::from_fn(40, 30, |x, y| image::Luma([255 * u8::from(hash(y, x) < 2)]));
+            let template: Vec<Point> = (0..n)
+                .map(|i| pt(f64::from((i % 17) as u32) * 1.5, f64::from((i / 17) as u32) * 1.5))
+                .collect();
+            let m = PartMotion { angle_rad: angle, pivot_still: pt(12.0, 12.0), pivot_now: pt(nx, ny) };
+            let full = score(&template, &m, &mask, &claimed, None);
+            let bounded = score_unless_below(&template, &m, &mask, &claimed, None, need);
+            if full >= need {
+                proptest::prop_assert_eq!(bounded, full);
+            } else {
+                proptest::prop_assert!(bounded == full || bounded == f64::NEG_INFINITY);
             }
         }
     }
