@@ -4,7 +4,8 @@
 //! - `rigid_parts/…` (the default): the parts fitted to the silhouette
 //!   (`Retargeter::update_seen`) and drawn (`render_parts`), plus the matte's
 //!   sharpening; `rigid_parts/render` draws the same frames' parts alone (fitted
-//!   beforehand);
+//!   beforehand); `rigid_parts/reference` builds a scene's retargeter (its part model
+//!   once per reference pose: the label images of both bodies);
 //! - `mesh/…`: the mesh's transfer (`Retargeter::update`) and the texture mapping
 //!   (`Warper::warp_into`, the default piecewise-affine warp).
 //!
@@ -132,6 +133,16 @@ fn bench(c: &mut Criterion) {
             let (s, f) = next(&scenes);
             let (frame, sil) = &scenes[s].frames[f];
             black_box(parts[s].update_seen(frame, Some(sil)).now.len())
+        })
+    });
+    let mut r = 0;
+    group.bench_function("rigid_parts/reference", |b| {
+        let rcfg = RetargetConfig::default();
+        b.iter(|| {
+            let t = &scenes[r];
+            r = (r + 1) % scenes.len();
+            let built = Retargeter::new(&rcfg, &t.reference.0, &t.reference.1, &t.subject);
+            black_box(built.is_ok())
         })
     });
     // Every tracked frame's parts, fitted once (a retargeter of its own per scene).

@@ -31,13 +31,53 @@ const EXTEND_MIN_ELONGATION: f64 = 3.0;
 /// less than half of what shows).
 const EXTEND_MAX_FRAC_LENGTH: f64 = 0.5;
 
-/// Chamfer (3-4) distance of every pixel to the nearest pixel where `seed` is true, in
-/// pixels (`f32::MAX` when there is none).
-fn chamfer(w: usize, h: usize, seed: impl Fn(usize) -> bool) -> Vec<f32> {
-    let big = f32::MAX / 2.0;
-    let mut d: Vec<f32> = (0..w * h)
-        .map(|i| if seed(i) { 0.0 } else { big })
+/// The box `[x0, y0, x1, y1]` (inclusive) of `mask`'s pixels grown by a pixel and
+/// clipped to the picture, or `None` for an empty mask: every pixel outside it is at
+/// least a pixel from the mask.
+pub(crate) fn mask_window(mask: &GrayImage) -> Option<[usize; 4]> {
+    let (w, h) = (mask.width() as usize, mask.height() as usize);
+    let raw = mask.as_raw();
+    let rows: Vec<usize> = (0..h)
+        .filter(|&y| raw[y * w..(y + 1) * w].iter().any(|&v| v > 0))
         .collect();
+    let (&y0, &y1) = (rows.first()?, rows.last()?);
+    let (mut x0, mut x1) = (w, 0);
+    for y in y0..=y1 {
+        let row = &raw[y * w..(y + 1) * w];
+        if let (Some(a), Some(b)) = (
+            row.iter().position(|&v| v > 0),
+            row.iter().rposition(|&v| v > 0),
+        ) {
+            (x0, x1) = (x0.min(a), x1.max(b));
+        }
+    }
+    Some([
+        x0.saturating_sub(1),
+        y0.saturating_sub(1),
+        (x1 + 1).min(w - 1),
+        (y1 + 1).min(h - 1),
+    ])
+}
+
+/// Chamfer (3-4) distance of every pixel of the box `win` (`[x0, y0, x1, y1]`,
+/// inclusive) to the nearest pixel of the box where `seed` is true, in pixels
+/// (`f32::MAX` when there is none); `outside` elsewhere. Unobstructed, the distance
+/// between two pixels of a box is that of a path inside it: within the box this is
+/// the whole picture's distance when every seed that matters lies in it.
+fn chamfer_in(
+    (w, h): (usize, usize),
+    [x0, y0, x1, y1]: [usize; 4],
+    seed: impl Fn(usize) -> bool,
+    outside: f32,
+) -> Vec<f32> {
+    let big = f32::MAX / 2.0;
+    let mut d = vec![outside * 3.0; w * h];
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            let i = y * w + x;
+            d[i] = if seed(i) { 0.0 } else { big };
+        }
+    }
     let pass = |d: &mut Vec<f32>, i: usize, j: Option<usize>, c: f32| {
         if let Some(j) = j {
             if d[j] + c < d[i] {
@@ -45,22 +85,22 @@ fn chamfer(w: usize, h: usize, seed: impl Fn(usize) -> bool) -> Vec<f32> {
             }
         }
     };
-    for y in 0..h {
-        for x in 0..w {
+    for y in y0..=y1 {
+        for x in x0..=x1 {
             let i = y * w + x;
-            pass(&mut d, i, (x > 0).then(|| i - 1), 3.0);
-            pass(&mut d, i, (y > 0).then(|| i - w), 3.0);
-            pass(&mut d, i, (x > 0 && y > 0).then(|| i - w - 1), 4.0);
-            pass(&mut d, i, (x + 1 < w && y > 0).then(|| i - w + 1), 4.0);
+            pass(&mut d, i, (x > x0).then(|| i - 1), 3.0);
+            pass(&mut d, i, (y > y0).then(|| i - w), 3.0);
+            pass(&mut d, i, (x > x0 && y > y0).then(|| i - w - 1), 4.0);
+            pass(&mut d, i, (x < x1 && y > y0).then(|| i - w + 1), 4.0);
         }
     }
-    for y in (0..h).rev() {
-        for x in (0..w).rev() {
+    for y in (y0..=y1).rev() {
+        for x in (x0..=x1).rev() {
             let i = y * w + x;
-            pass(&mut d, i, (x + 1 < w).then(|| i + 1), 3.0);
-            pass(&mut d, i, (y + 1 < h).then(|| i + w), 3.0);
-            pass(&mut d, i, (x + 1 < w && y + 1 < h).then(|| i + w + 1), 4.0);
-            pass(&mut d, i, (x > 0 && y + 1 < h).then(|| i + w - 1), 4.0);
+            pass(&mut d, i, (x < x1).then(|| i + 1), 3.0);
+            pass(&mut d, i, (y < y1).then(|| i + w), 3.0);
+            pass(&mut d, i, (x < x1 && y < y1).then(|| i + w + 1), 4.0);
+            pass(&mut d, i, (x > x0 && y < y1).then(|| i + w - 1), 4.0);
         }
     }
     d.iter().map(|v| v / 3.0).collect()
@@ -69,9 +109,13 @@ fn chamfer(w: usize, h: usize, seed: impl Fn(usize) -> bool) -> Vec<f32> {
 /// Every pixel's chamfer distance to the outside of `mask`, pixels (0 outside).
 pub(crate) fn inside_distance(mask: &GrayImage) -> Vec<f32> {
     let raw = mask.as_raw();
-    chamfer(mask.width() as usize, mask.height() as usize, |i| {
-        raw[i] == 0
-    })
+    let size = (mask.width() as usize, mask.height() as usize);
+    // Outside the mask's window every pixel is outside: 0. Inside it, the ring of
+    // outside pixels around the mask is as near as any outside pixel beyond.
+    match mask_window(mask) {
+        Some(win) => chamfer_in(size, win, |i| raw[i] == 0, 0.0),
+        None => vec![0.0; size.0 * size.1],
+    }
 }
 
 /// The thin pixels of `mask` (`inside` its [`inside_distance`]): inside it, and outside
@@ -80,7 +124,11 @@ pub(crate) fn thin_pixels(mask: &GrayImage, inside: &[f32]) -> Vec<bool> {
     let (w, h) = (mask.width() as usize, mask.height() as usize);
     let raw = mask.as_raw();
     let r = inside.iter().copied().fold(0.0f32, f32::max) * THIN_FRAC_OF_MAX_RADIUS as f32;
-    let from_core = chamfer(w, h, |i| raw[i] > 0 && inside[i] >= r);
+    let Some(win) = mask_window(mask) else {
+        return vec![false; w * h];
+    };
+    // Only the mask's pixels are asked, and every core pixel is one of them.
+    let from_core = chamfer_in((w, h), win, |i| raw[i] > 0 && inside[i] >= r, f32::MAX);
     (0..w * h).map(|i| raw[i] > 0 && from_core[i] > r).collect()
 }
 
@@ -103,10 +151,17 @@ pub(crate) fn grow_limbs_by_thinness(
     };
     let max_rings = (GROW_FRAC_HEIGHT * height).ceil() as usize;
     let lab = labels.as_mut();
-    let mut fronts: Vec<Vec<usize>> = parts
-        .iter()
-        .map(|&p| (0..w * h).filter(|&i| lab[i] == p).collect())
-        .collect();
+    // Each part's pixels, in order, found in one pass (parts listed once each).
+    let mut fronts: Vec<Vec<usize>> = vec![Vec::new(); parts.len()];
+    let mut slot = [usize::MAX; 256];
+    for (k, &p) in parts.iter().enumerate().rev() {
+        slot[usize::from(p)] = k;
+    }
+    for (i, &l) in lab.iter().enumerate() {
+        if let Some(f) = fronts.get_mut(slot[usize::from(l)]) {
+            f.push(i);
+        }
+    }
     for _ in 0..max_rings {
         let mut grew = false;
         for (front, &p) in fronts.iter_mut().zip(parts) {
@@ -136,26 +191,29 @@ pub(crate) fn grow_limbs_by_thinness(
 }
 
 /// Where limb `part` meets the torso: the centroid of its pixels next to a torso
-/// pixel, or `None` when it touches none.
-pub(crate) fn limb_base(labels: &GrayImage, part: u8) -> Option<Point> {
-    let (w, h) = (labels.width(), labels.height());
+/// pixel, or `None` when it touches none. Only the box `win` (`[x0, y0, x1, y1]`,
+/// inclusive; e.g. [`mask_window`]) is searched.
+pub(crate) fn limb_base(
+    labels: &GrayImage,
+    part: u8,
+    [x0, y0, x1, y1]: [usize; 4],
+) -> Option<Point> {
+    let (w, h) = (labels.width() as usize, labels.height() as usize);
+    let raw = labels.as_raw();
     let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
-    for (x, y, l) in labels.enumerate_pixels() {
-        if l.0[0] != part {
-            continue;
-        }
-        let touches = [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)]
-            .iter()
-            .any(|(dx, dy)| {
-                let (nx, ny) = (i64::from(x) + dx, i64::from(y) + dy);
-                nx >= 0
-                    && ny >= 0
-                    && nx < i64::from(w)
-                    && ny < i64::from(h)
-                    && labels.get_pixel(nx as u32, ny as u32).0[0] == 0
-            });
-        if touches {
-            (sx, sy, n) = (sx + f64::from(x), sy + f64::from(y), n + 1.0);
+    for y in y0..=y1.min(h.saturating_sub(1)) {
+        for x in x0..=x1.min(w.saturating_sub(1)) {
+            let i = y * w + x;
+            if raw[i] != part {
+                continue;
+            }
+            let touches = (x > 0 && raw[i - 1] == 0)
+                || (x + 1 < w && raw[i + 1] == 0)
+                || (y > 0 && raw[i - w] == 0)
+                || (y + 1 < h && raw[i + w] == 0);
+            if touches {
+                (sx, sy, n) = (sx + x as f64, sy + y as f64, n + 1.0);
+            }
         }
     }
     (n > 0.0).then(|| pt(sx / n, sy / n))
@@ -260,6 +318,77 @@ fn claim_strip(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    /// The plain reference of [`chamfer_in`]: the chamfer (3-4) distance of every pixel
+    /// of the whole picture to the nearest pixel where `seed` is true.
+    fn chamfer_full(w: usize, h: usize, seed: impl Fn(usize) -> bool) -> Vec<f32> {
+        let big = f32::MAX / 2.0;
+        let mut d: Vec<f32> = (0..w * h)
+            .map(|i| if seed(i) { 0.0 } else { big })
+            .collect();
+        let pass = |d: &mut Vec<f32>, i: usize, j: Option<usize>, c: f32| {
+            if let Some(j) = j {
+                if d[j] + c < d[i] {
+                    d[i] = d[j] + c;
+                }
+            }
+        };
+        for y in 0..h {
+            for x in 0..w {
+                let i = y * w + x;
+                pass(&mut d, i, (x > 0).then(|| i - 1), 3.0);
+                pass(&mut d, i, (y > 0).then(|| i - w), 3.0);
+                pass(&mut d, i, (x > 0 && y > 0).then(|| i - w - 1), 4.0);
+                pass(&mut d, i, (x + 1 < w && y > 0).then(|| i - w + 1), 4.0);
+            }
+        }
+        for y in (0..h).rev() {
+            for x in (0..w).rev() {
+                let i = y * w + x;
+                pass(&mut d, i, (x + 1 < w).then(|| i + 1), 3.0);
+                pass(&mut d, i, (y + 1 < h).then(|| i + w), 3.0);
+                pass(&mut d, i, (x + 1 < w && y + 1 < h).then(|| i + w + 1), 4.0);
+                pass(&mut d, i, (x > 0 && y + 1 < h).then(|| i + w - 1), 4.0);
+            }
+        }
+        d.iter().map(|v| v / 3.0).collect()
+    }
+
+    /// Up to five random disks and boxes in a 48×36 picture, some cut by its edges.
+    fn blobs() -> impl Strategy<Value = GrayImage> {
+        proptest::collection::vec((0u32..48, 0u32..36, 1u32..14, any::<bool>()), 0..5).prop_map(
+            |shapes| {
+                GrayImage::from_fn(48, 36, |x, y| {
+                    let inside = shapes.iter().any(|&(cx, cy, r, disk)| {
+                        let (dx, dy) = (x.abs_diff(cx), y.abs_diff(cy));
+                        if disk {
+                            dx * dx + dy * dy <= r * r
+                        } else {
+                            dx <= r && dy <= r / 2
+                        }
+                    });
+                    image::Luma([255 * u8::from(inside)])
+                })
+            },
+        )
+    }
+
+    proptest! {
+        /// The distances and the thin pixels found in the mask's window are the
+        /// whole picture's.
+        #[test]
+        fn the_masks_window_gives_the_whole_pictures_distances(mask in blobs()) {
+            let (w, h) = (48, 36);
+            let raw = mask.as_raw();
+            let inside = inside_distance(&mask);
+            prop_assert_eq!(&inside, &chamfer_full(w, h, |i| raw[i] == 0));
+            let r = inside.iter().copied().fold(0.0f32, f32::max) * THIN_FRAC_OF_MAX_RADIUS as f32;
+            let core = chamfer_full(w, h, |i| raw[i] > 0 && inside[i] >= r);
+            let thin: Vec<bool> = (0..w * h).map(|i| raw[i] > 0 && core[i] > r).collect();
+            prop_assert_eq!(thin_pixels(&mask, &inside), thin);
+        }
+    }
 
     /// A torso (x 40..80, y 20..100) with an arm (x 30..40, y 20..90) against its
     /// side, one region; the arm labelled (part 1) from `from_y` down.

@@ -39,7 +39,7 @@ use crate::geom::{floor_i64 as floor, pt, Point};
 use crate::warp::{PartLayout, PartMotion, PartSpec, RigidParts, NO_PART};
 
 use super::part_labels::{
-    extend_limb, grow_limbs_by_thinness, inside_distance, limb_base, split_limb,
+    extend_limb, grow_limbs_by_thinness, inside_distance, limb_base, mask_window, split_limb,
 };
 
 /// Where a limb is cut into its proximal and distal parts, as a fraction of the
@@ -484,8 +484,11 @@ fn label_image(
     for l in labels.iter_mut().filter(|l| **l == HEAD) {
         *l = 0;
     }
+    // Labels lie inside the mask, so its window holds them all.
+    let win = mask_window(mask).unwrap_or([0; 4]);
     for l in limbs.iter().filter(|l| l.kind != Kind::Head) {
-        axes[l.branch].base = limb_base(&labels, l.proximal as u8).unwrap_or(axes[l.branch].base);
+        let base = limb_base(&labels, l.proximal as u8, win);
+        axes[l.branch].base = base.unwrap_or(axes[l.branch].base);
     }
     if arm_tops == ArmTops::Shoulder {
         for l in limbs.iter().filter(|l| l.kind == Kind::Arm) {
