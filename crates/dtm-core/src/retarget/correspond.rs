@@ -224,6 +224,8 @@ struct Dtw<'a> {
     cost: &'a [f32],
     n: usize,
     band: usize,
+    /// The smallest cost, or 0 when none is negative ([`Dtw::run_below`]'s bound).
+    least: f64,
 }
 
 impl Dtw<'_> {
@@ -239,7 +241,14 @@ impl Dtw<'_> {
     /// holds the whole accumulated table (row-major, `2·band + 1` columns, column
     /// `j − i + band`); otherwise two rolling rows.
     fn run(&self, o: usize, table: &mut Vec<f64>, keep_all: bool) -> f64 {
-        let (n, b) = (self.n, self.band);
+        self.run_below(o, table, keep_all, f64::INFINITY)
+    }
+
+    /// [`Dtw::run`], or ∞ once a row shows that the total cannot come below `limit`:
+    /// every path crosses every row, and what the rows after add is at least their
+    /// count times the smallest cost (a margin far beyond rounding on top).
+    fn run_below(&self, o: usize, table: &mut Vec<f64>, keep_all: bool, limit: f64) -> f64 {
+        let (n, b, least) = (self.n, self.band, self.least);
         let w = 2 * b + 1;
         let rows = if keep_all { n } else { 2 };
         table.clear();
@@ -272,6 +281,13 @@ impl Dtw<'_> {
                     }
                 }
                 table[r * w + col] = best + c;
+            }
+            if limit.is_finite() {
+                let row_min = (lo..=hi).fold(f64::INFINITY, |m, j| m.min(table[r * w + j + b - i]));
+                let slack = (n - 1 - i) as f64 * least - 1e-9 * (1.0 + limit.abs());
+                if row_min + slack > limit {
+                    return f64::INFINITY;
+                }
             }
         }
         let r = if keep_all { n - 1 } else { (n - 1) % 2 };
@@ -506,6 +522,7 @@ fn align(pc: &Curve, sc: &Curve, cfg: &RetargetConfig) -> Alignment {
         cost: &cost_m,
         n,
         band,
+        least: cost_m.iter().fold(0f64, |m, &c| m.min(f64::from(c))),
     };
     let search = (cfg.start_search_frac * n as f64).round() as i64;
     let anchor_b = (up_index(&fs) + n - up_index(&fp)) % n;
@@ -517,15 +534,26 @@ fn align(pc: &Curve, sc: &Curve, cfg: &RetargetConfig) -> Alignment {
     }
     offsets.sort_unstable();
     offsets.dedup();
-    let mut best = (f64::INFINITY, 0usize);
+    // The least total, the smallest offset among equals; tried nearest the anchors
+    // first, so that a good total soon cuts the others short.
+    let from_anchor = |o: usize| {
+        let cyc = |a: usize| (o + n - a) % n;
+        [0, anchor_b]
+            .map(|a| cyc(a).min(n - cyc(a)))
+            .into_iter()
+            .min()
+    };
+    let mut order: Vec<usize> = offsets.clone();
+    order.sort_by_key(|&o| (from_anchor(o), o));
+    let mut best = (f64::INFINITY, usize::MAX);
     let mut rows = Vec::new();
-    for &o in &offsets {
-        let c = dtw.run(o, &mut rows, false);
-        if c < best.0 {
+    for &o in &order {
+        let c = dtw.run_below(o, &mut rows, false, best.0);
+        if c < best.0 || (c == best.0 && o < best.1) {
             best = (c, o);
         }
     }
-    let offset = best.1;
+    let offset = if best.1 == usize::MAX { 0 } else { best.1 };
     let path = dtw.path(offset);
     let shape_distance = path
         .iter()
@@ -825,5 +853,37 @@ impl Repair<'_> {
             }
         }
         self.bad(pos)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The bounded DTW gives the full total whenever that is below its limit, and
+        /// gives up (∞) only when it is not — costs a hair below zero included.
+        #[test]
+        fn the_bounded_dtw_gives_up_only_when_it_cannot_win(
+            n in 2usize..24, band_frac in 0.05f64..1.0, o in 0usize..24,
+            costs in proptest::collection::vec(-1e-7f32..4.0, 24 * 24),
+            limit_frac in 0.0f64..1.5,
+        ) {
+            let cost: Vec<f32> = costs[..n * n].to_vec();
+            let band = ((band_frac * n as f64).round() as usize).clamp(1, n - 1);
+            let least = cost.iter().fold(0f64, |m, &c| m.min(f64::from(c)));
+            let dtw = Dtw { cost: &cost, n, band, least };
+            let mut rows = Vec::new();
+            let full = dtw.run(o % n, &mut rows, false);
+            let limit = full * limit_frac;
+            let bounded = dtw.run_below(o % n, &mut rows, false, limit);
+            if full < limit {
+                prop_assert_eq!(bounded, full);
+            } else {
+                prop_assert!(bounded == full || bounded == f64::INFINITY);
+            }
+            prop_assert_eq!(dtw.run_below(o % n, &mut rows, false, f64::INFINITY), full);
+        }
     }
 }
