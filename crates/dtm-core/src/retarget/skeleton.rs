@@ -1103,21 +1103,33 @@ fn placed_cells(template: &[Point], m: &PartMotion, out: &mut Vec<[i64; 2]>) {
 }
 
 /// [`score`] with nothing claimed and no cover, of the cells [`placed_cells`] gave,
-/// shifted by whole pixels `(dx, dy)`: a shift of the part costs no trigonometry.
-fn score_shifted(cells: &[[i64; 2]], (dx, dy): (i64, i64), mask: &GrayImage) -> f64 {
+/// shifted by whole pixels `(dx, dy)` (a shift of the part costs no trigonometry), or
+/// −∞ as soon as it is sure to stay below `need`.
+fn score_shifted_unless_below(
+    cells: &[[i64; 2]],
+    (dx, dy): (i64, i64),
+    mask: &GrayImage,
+    need: f64,
+) -> f64 {
     let (w, h) = (i64::from(mask.width()), i64::from(mask.height()));
     let mask = mask.as_raw();
     let mut sum = 0i64;
-    for &[x, y] in cells {
-        let (x, y) = (x + dx, y + dy);
-        if x < 0 || y < 0 || x >= w || y >= h {
-            continue;
+    for (k, chunk) in cells.chunks(SCORE_CHUNK).enumerate() {
+        let left = (cells.len() - k * SCORE_CHUNK) as i64;
+        if ((sum + left) as f64) < need {
+            return f64::NEG_INFINITY;
         }
-        sum += if mask[(y * w + x) as usize] == 0 {
-            -1
-        } else {
-            1
-        };
+        for &[x, y] in chunk {
+            let (x, y) = (x + dx, y + dy);
+            if x < 0 || y < 0 || x >= w || y >= h {
+                continue;
+            }
+            sum += if mask[(y * w + x) as usize] == 0 {
+                -1
+            } else {
+                1
+            };
+        }
     }
     sum as f64
 }
@@ -1320,6 +1332,9 @@ impl PartModel {
         let none = &self.claimed;
         let n0 = self.templates[0].len().max(1) as f64;
         let sc = |m: &PartMotion| score(&self.templates[0], m, mask, none, None) / n0;
+        // Only a score above `need` (a fraction of the template) can beat the best,
+        // less a margin far beyond rounding, so that the choice is the full search's.
+        let need = |v: f64| v * n0 - 1e-6;
         let from = |p: Point| PartMotion {
             angle_rad: last,
             pivot_now: p,
@@ -1332,7 +1347,8 @@ impl PartModel {
             placed_cells(&self.templates[0], &m, cells);
             for dy in -TORSO_SHIFT_PX..=TORSO_SHIFT_PX {
                 for dx in -TORSO_SHIFT_PX..=TORSO_SHIFT_PX {
-                    let v = score_shifted(cells, (dx.into(), dy.into()), mask) / n0;
+                    let shift = (dx.into(), dy.into());
+                    let v = score_shifted_unless_below(cells, shift, mask, need(best.0)) / n0;
                     if v > best.0 {
                         let shift = nalgebra::Vector2::new(f64::from(dx), f64::from(dy));
                         let c = PartMotion {
@@ -1348,7 +1364,10 @@ impl PartModel {
                     angle_rad: last + f64::from(d).to_radians(),
                     ..best.1
                 };
-                let v = sc(&c) - TURN_COST_PER_DEG * f64::from(d.abs());
+                let turn = TURN_COST_PER_DEG * f64::from(d.abs());
+                let t = &self.templates[0];
+                let v =
+                    score_unless_below(t, &c, mask, none, None, need(best.0 + turn)) / n0 - turn;
                 if v > best.0 {
                     best = (v, c);
                 }
@@ -1568,6 +1587,11 @@ mod tests {
         assert!(leg.crosses(&on_body(15.0), &turned));
     }
 
+    /// [`score_shifted_unless_below`] in full.
+    fn score_shifted(cells: &[[i64; 2]], shift: (i64, i64), mask: &GrayImage) -> f64 {
+        score_shifted_unless_below(cells, shift, mask, f64::NEG_INFINITY)
+    }
+
     #[test]
     fn shifting_placed_cells_scores_as_the_shifted_motion() {
         let mask = GrayImage::from_fn(40, 30, |x, y| {
@@ -1630,6 +1654,17 @@ mod tests {
             let m = PartMotion { angle_rad: angle, pivot_still: pt(12.0, 12.0), pivot_now: pt(nx, ny) };
             let full = score(&template, &m, &mask, &claimed, None);
             let bounded = score_unless_below(&template, &m, &mask, &claimed, None, need);
+            if full >= need {
+                proptest::prop_assert_eq!(bounded, full);
+            } else {
+                proptest::prop_assert!(bounded == full || bounded == f64::NEG_INFINITY);
+            }
+            // The same for whole-pixel shifts of the placed cells.
+            let mut cells = Vec::new();
+            placed_cells(&template, &m, &mut cells);
+            let shift = ((seed % 7) as i64 - 3, (seed % 5) as i64 - 2);
+            let full = score_shifted(&cells, shift, &mask);
+            let bounded = score_shifted_unless_below(&cells, shift, &mask, need);
             if full >= need {
                 proptest::prop_assert_eq!(bounded, full);
             } else {
