@@ -57,6 +57,25 @@ pub fn floor_i64(v: f64) -> i64 {
     t.saturating_sub(i64::from((t as f64) > v))
 }
 
+/// `v.round() as i32` (halves away from zero, saturating, NaN gives 0), without a call
+/// into libm (see [`floor_i64`]).
+///
+/// ```
+/// use dtm_core::geom::round_i32;
+/// assert_eq!((round_i32(2.5), round_i32(-2.5), round_i32(0.49999999999999994)), (3, -3, 0));
+/// assert_eq!((round_i32(-1e30), round_i32(f64::NAN)), (i32::MIN, 0));
+/// ```
+#[inline(always)]
+pub fn round_i32(v: f64) -> i32 {
+    // The fraction left by truncation is exact (Sterbenz), so its halves are too.
+    let t = v as i64;
+    let f = v - t as f64;
+    let r = t
+        .saturating_add(i64::from(f >= 0.5))
+        .saturating_sub(i64::from(f <= -0.5));
+    r.clamp(i32::MIN.into(), i32::MAX.into()) as i32
+}
+
 /// Both coordinates of `p` are finite (no NaN, no ±∞).
 pub fn finite(p: &Point) -> bool {
     p.x.is_finite() && p.y.is_finite()
@@ -313,5 +332,23 @@ mod tests {
     fn degenerate_triangle_has_no_map() {
         let src = [pt(0.0, 0.0), pt(1.0, 1.0), pt(2.0, 2.0)];
         assert!(Affine::from_triangles(&src, &src).is_none());
+    }
+
+    proptest::proptest! {
+        /// [`round_i32`] is `f64::round` cast to `i32`: near halves, in the pixels'
+        /// range and far beyond it.
+        #[test]
+        fn rounding_without_libm_equals_round(
+            k in -2_000_000i64..2_000_000, e in -3i32..3, wide in proptest::num::f64::ANY,
+        ) {
+            let half = k as f64 * 0.5;
+            for v in [half, half + f64::from(e) * 1e-9, f64::from(e) * 0.25 + k as f64 / 256.0, wide] {
+                proptest::prop_assert_eq!(round_i32(v), v.round() as i32, "{}", v);
+            }
+            let (next_up, next_down) = (f64::from_bits(half.to_bits().wrapping_add(1)), f64::from_bits(half.to_bits().wrapping_sub(1)));
+            for v in [next_up, next_down] {
+                proptest::prop_assert_eq!(round_i32(v), v.round() as i32, "{}", v);
+            }
+        }
     }
 }

@@ -1322,3 +1322,14 @@ impl Retargeter {
         }
     }
 }
+
+#[cfg(test)]
+impl Retargeter {
+    /// Tests: the rigid parts' limbs searched by their plain reference (every candidate
+    /// scored in full, in the search's own order).
+    pub(crate) fn search_limbs_plainly(&mut self) {
+        if let Some(m) = &mut self.part_model {
+            m.plain_search = true;
+        }
+    }
+}

@@ -35,7 +35,7 @@ use super::filter::{OneEuro, OneEuroParams};
 use super::parts::Similarity;
 use super::{ArmTops, LegSides, LimbBases, LimbBranches, LimbJoints, LimbKinds};
 use crate::dtm::{branches_into, pruned_branches_into, Branch, BranchScratch};
-use crate::geom::{floor_i64 as floor, pt, Point};
+use crate::geom::{floor_i64 as floor, pt, round_i32, Point};
 use crate::warp::{PartLayout, PartMotion, PartSpec, RigidParts, NO_PART};
 
 use super::part_labels::{
@@ -233,11 +233,14 @@ pub(crate) struct PartModel {
     /// The pixels a candidate proximal part covers, while its child is searched.
     cover: Cover,
     /// The torso template's pixels at the rotation being shifted ([`placed_cells`]).
-    cells: Vec<[i64; 2]>,
+    cells: Placed,
     /// Per proximal part of a leg (when there are two), its foot's side.
     leg_sides: Vec<Option<LegSide>>,
     /// What is drawn, when it is smoothed (`retarget.part_smoothing`).
     smoothed: Option<Smoothed>,
+    /// Tests: the limbs searched by the plain reference ([`Self::fit_chain_plain`]).
+    #[cfg(test)]
+    pub(crate) plain_search: bool,
 }
 
 /// The cells (squares of the templates' step) one candidate part covers, stamped with a
@@ -636,7 +639,14 @@ fn label_near(labels: &GrayImage, p: &Point) -> usize {
     if far(p.x, w) || far(p.y, h) {
         return 0;
     }
-    let (cx, cy) = (p.x.round() as i64, p.y.round() as i64);
+    let (cx, cy) = (i64::from(round_i32(p.x)), i64::from(round_i32(p.y)));
+    // Its own pixel, when labelled, is the nearest.
+    if cx >= 0 && cy >= 0 && cx < w && cy < h {
+        let l = labels.as_raw()[(cy * w + cx) as usize];
+        if l != NO_PART {
+            return usize::from(l);
+        }
+    }
     let mut best = (i64::MAX, 0usize);
     for dy in -LABEL_SEARCH_PX..=LABEL_SEARCH_PX {
         for dx in -LABEL_SEARCH_PX..=LABEL_SEARCH_PX {
@@ -844,7 +854,7 @@ impl PartModel {
             parents,
             claimed: GrayImage::new(0, 0),
             cover: Cover::default(),
-            cells: Vec::new(),
+            cells: Placed::default(),
             pivot_now: performer.pivot,
             pivot_dtm: performer.pivot,
             layout: Arc::new(layout_of(&limbs, n_parts, &subject)),
@@ -852,6 +862,8 @@ impl PartModel {
             k,
             angles: vec![0.0; n_parts],
             groups: vec![Vec::new(); n_parts],
+            #[cfg(test)]
+            plain_search: false,
         })
     }
 
@@ -1088,24 +1100,82 @@ fn score_unless_below(
     sum as f64
 }
 
-/// The pixels [`score`] looks up for `template` moved by `m`, into `out`.
-fn placed_cells(template: &[Point], m: &PartMotion, out: &mut Vec<[i64; 2]>) {
+/// The pixels [`score`] looks up for a template moved by a motion ([`placed_cells`]),
+/// their box, and their indices in a picture `width` pixels wide.
+#[derive(Clone, Debug, Default)]
+struct Placed {
+    cells: Vec<[i64; 2]>,
+    index: Vec<i64>,
+    lo: [i64; 2],
+    hi: [i64; 2],
+    width: i64,
+}
+
+/// The pixels [`score`] looks up for `template` moved by `m`, in a picture `width`
+/// pixels wide, into `out`.
+fn placed_cells(template: &[Point], m: &PartMotion, width: u32, out: &mut Placed) {
     let (s, c) = m.angle_rad.sin_cos();
     let (ps, pn) = (m.pivot_still, m.pivot_now);
     let ox = pn.x - c * ps.x + s * ps.y + 0.5;
     let oy = pn.y - s * ps.x - c * ps.y + 0.5;
-    out.clear();
-    out.extend(
+    out.cells.clear();
+    out.cells.extend(
         template
             .iter()
             .map(|p| [floor(ox + c * p.x - s * p.y), floor(oy + s * p.x + c * p.y)]),
+    );
+    out.width = i64::from(width);
+    (out.lo, out.hi) = ([i64::MAX; 2], [i64::MIN; 2]);
+    for &[x, y] in &out.cells {
+        out.lo = [out.lo[0].min(x), out.lo[1].min(y)];
+        out.hi = [out.hi[0].max(x), out.hi[1].max(y)];
+    }
+    out.index.clear();
+    let w = out.width;
+    out.index.extend(
+        out.cells
+            .iter()
+            .map(|&[x, y]| y.saturating_mul(w).saturating_add(x)),
     );
 }
 
 /// [`score`] with nothing claimed and no cover, of the cells [`placed_cells`] gave,
 /// shifted by whole pixels `(dx, dy)` (a shift of the part costs no trigonometry), or
-/// −∞ as soon as it is sure to stay below `need`.
+/// −∞ as soon as it is sure to stay below `need`. Cells all inside the picture are
+/// looked up by their indices, without a check each.
 fn score_shifted_unless_below(
+    placed: &Placed,
+    (dx, dy): (i64, i64),
+    mask: &GrayImage,
+    need: f64,
+) -> f64 {
+    let (w, h) = (i64::from(mask.width()), i64::from(mask.height()));
+    let inside = placed.width == w
+        && placed.lo[0].saturating_add(dx) >= 0
+        && placed.lo[1].saturating_add(dy) >= 0
+        && placed.hi[0].saturating_add(dx) < w
+        && placed.hi[1].saturating_add(dy) < h;
+    if !inside {
+        return score_cells_unless_below(&placed.cells, (dx, dy), mask, need);
+    }
+    let (mask, off) = (mask.as_raw(), dy * w + dx);
+    let n = placed.index.len() as i64;
+    // The score is (pixels on the silhouette) − (pixels off it).
+    let mut on = 0i64;
+    for (k, chunk) in placed.index.chunks(SCORE_CHUNK).enumerate() {
+        let done = (k * SCORE_CHUNK) as i64;
+        if ((2 * on - done + (n - done)) as f64) < need {
+            return f64::NEG_INFINITY;
+        }
+        for &i in chunk {
+            on += i64::from(mask[(i + off) as usize] != 0);
+        }
+    }
+    (2 * on - n) as f64
+}
+
+/// [`score_shifted_unless_below`] of cells each checked against the picture's edges.
+fn score_cells_unless_below(
     cells: &[[i64; 2]],
     (dx, dy): (i64, i64),
     mask: &GrayImage,
@@ -1144,13 +1214,13 @@ fn claim(template: &[Point], m: &PartMotion, step: u32, claimed: &mut GrayImage)
         if !(q.x > -10.0 && q.y > -10.0 && q.x < (w + 10) as f64 && q.y < (h + 10) as f64) {
             continue;
         }
-        let (cx, cy) = (q.x.round() as i64, q.y.round() as i64);
-        for y in cy - r..=cy + r {
-            for x in cx - r..=cx + r {
-                if x >= 0 && y >= 0 && x < w && y < h {
-                    claimed.put_pixel(x as u32, y as u32, image::Luma([255]));
-                }
-            }
+        let (cx, cy) = (i64::from(round_i32(q.x)), i64::from(round_i32(q.y)));
+        let (xa, xb) = ((cx - r).max(0), (cx + r).min(w - 1));
+        if xa > xb {
+            continue;
+        }
+        for y in (cy - r).max(0)..=(cy + r).min(h - 1) {
+            claimed.as_mut()[(y * w + xa) as usize..=(y * w + xb) as usize].fill(255);
         }
     }
 }
@@ -1205,6 +1275,13 @@ impl PartModel {
             let d = part + 1;
             let parent = placed[self.parents[part].unwrap_or(0)];
             let mut cover = std::mem::take(&mut self.cover);
+            #[cfg(test)]
+            let (a, b) = if self.plain_search {
+                self.fit_chain_plain(mask, (part, d), &parent, last, &mut cover)
+            } else {
+                self.fit_chain(mask, (part, d), &parent, last, &mut cover)
+            };
+            #[cfg(not(test))]
             let (a, b) = self.fit_chain(mask, (part, d), &parent, last, &mut cover);
             self.cover = cover;
             self.angles[part] = wrap(a);
@@ -1222,7 +1299,130 @@ impl PartModel {
     /// the parent's turn — and around the DTM's measurement, then refined by single
     /// degrees around the best. The child scores only the pixels its parent does not
     /// cover, so that a child folded back onto its parent explains nothing new.
+    ///
+    /// The grid is tried nearest the last rotations first, so that the bounded scores
+    /// give up early on what cannot win; among equal values the earliest in the grid's
+    /// own order wins ([`Best`]), so the choice does not depend on that order.
     fn fit_chain(
+        &self,
+        mask: &GrayImage,
+        (p, d): (usize, usize),
+        parent: &PartMotion,
+        last: &[f64],
+        cover: &mut Cover,
+    ) -> (f64, f64) {
+        let (tp, td) = (&self.templates[p], &self.templates[d]);
+        let n = (tp.len() + td.len()).max(1) as f64;
+        let cost = |a: f64, b: f64| {
+            TURN_COST_PER_DEG * (wrap(a - last[p]).abs() + wrap(b - last[d]).abs()).to_degrees()
+        };
+        // The parent part's motion and score for `a`, then the child's for each `b`
+        // (with its place in the search's order).
+        let mut row = |a: f64, bs: &mut dyn Iterator<Item = (u32, f64)>, best: &mut Best| {
+            let mp = self.performer_motion(p, a, parent);
+            // No child can lift a parent score below `need` above the best: it adds
+            // one per pixel at most, and costs at least the parent's turn.
+            let least = TURN_COST_PER_DEG * wrap(a - last[p]).abs().to_degrees();
+            let need = (best.v + least) * n - td.len() as f64 - 1e-6;
+            let sp = score_unless_below(tp, &mp, mask, &self.claimed, None, need);
+            if sp == f64::NEG_INFINITY {
+                return;
+            }
+            let g = cover.next(mask.width(), mask.height(), self.step);
+            cover.mark(tp, &mp, g);
+            for (key, b) in bs {
+                let md = self.performer_motion(d, b, &mp);
+                if self.crosses_over(p, &md, parent) {
+                    continue;
+                }
+                // Only a child score above `need` can beat the best (less a margin
+                // far beyond rounding, so that the choice is the full search's).
+                let need = (best.v + cost(a, b)) * n - sp - 1e-6;
+                let cov = Some((&*cover, g));
+                let sd = score_unless_below(td, &md, mask, &self.claimed, cov, need);
+                best.offer((sp + sd) / n - cost(a, b), a, b, key);
+            }
+        };
+        let mut best = Best {
+            v: f64::NEG_INFINITY,
+            a: last[p],
+            b: last[d],
+            key: u32::MAX,
+        };
+        let step = f64::from(CHAIN_STEP_DEG).to_radians();
+        let (np, nd) = (
+            SEARCH_HALF_RANGE_DEG / CHAIN_STEP_DEG,
+            CHAIN_CHILD_RANGE_DEG / CHAIN_STEP_DEG,
+        );
+        let (cp, cd) = (last[p], last[d]);
+        let grid_key = |i: i32, j: i32| ((i + np) * (2 * nd + 1) + (j + nd)) as u32;
+        let coarse = |i: i32| {
+            let a = cp + f64::from(i) * step;
+            let bs = nearest_first(nd)
+                .map(move |j| (grid_key(i, j), cd + (a - cp) + f64::from(j) * step));
+            (a, bs)
+        };
+        let (a, mut bs) = coarse(0);
+        row(a, &mut bs, &mut best);
+        // The DTM's measurement (after the whole grid in the search's order).
+        let mut key = grid_key(np, nd) + 1;
+        let (mp, md) = (self.angles[p], self.angles[d]);
+        for i in -1..=1 {
+            let a = mp + f64::from(i) * step;
+            let k0 = key;
+            row(
+                a,
+                &mut (-1..=1).map(|j| (k0 + (j + 1) as u32, md + f64::from(j) * step)),
+                &mut best,
+            );
+            key += 3;
+        }
+        for i in nearest_first(np).filter(|&i| i != 0) {
+            let (a, mut bs) = coarse(i);
+            row(a, &mut bs, &mut best);
+        }
+        // From here on, tried in the search's order: each key is the next.
+        let mut next = || {
+            key += 1;
+            key
+        };
+        // Anywhere, when nothing near fits well: a lost limb is found again.
+        if best.v < GLOBAL_SEARCH_BELOW {
+            for i in 0..360 / GLOBAL_STEP_DEG {
+                let a = f64::from(i * GLOBAL_STEP_DEG).to_radians();
+                row(
+                    a,
+                    &mut (-2..=2).map(|j| (next(), a + f64::from(j * 30).to_radians())),
+                    &mut best,
+                );
+            }
+        }
+        // By single degrees around the best: the child, then the parent with it.
+        let one = 1f64.to_radians();
+        let r = CHAIN_STEP_DEG - 1;
+        for _ in 0..2 {
+            let (a0, b0) = (best.a, best.b);
+            row(
+                a0,
+                &mut (-r..=r).map(|j| (next(), b0 + f64::from(j) * one)),
+                &mut best,
+            );
+            for i in (-r..=r).filter(|&i| i != 0) {
+                let a = a0 + f64::from(i) * one;
+                row(
+                    a,
+                    &mut (-1..=1).map(|j| (next(), b0 + (a - a0) + f64::from(j) * one)),
+                    &mut best,
+                );
+            }
+        }
+        (best.a, best.b)
+    }
+
+    /// [`Self::fit_chain`]'s plain reference: the same candidates in the search's own
+    /// order, every one scored in full, the first of equal values kept.
+    #[cfg(test)]
+    fn fit_chain_plain(
         &self,
         mask: &GrayImage,
         (p, d): (usize, usize),
@@ -1246,11 +1446,7 @@ impl PartModel {
                 if self.crosses_over(p, &md, parent) {
                     continue;
                 }
-                // Only a child score above `need` can beat the best (less a margin
-                // far beyond rounding, so that the choice is the full search's).
-                let need = (best.0 + cost(a, b)) * n - sp - 1e-6;
-                let cov = Some((&*cover, g));
-                let sd = score_unless_below(td, &md, mask, &self.claimed, cov, need);
+                let sd = score(td, &md, mask, &self.claimed, Some((&*cover, g)));
                 let v = (sp + sd) / n - cost(a, b);
                 if v > best.0 {
                     *best = (v, a, b);
@@ -1316,6 +1512,31 @@ impl PartModel {
     }
 }
 
+/// A search's best candidate so far (value, parent and child rotations) and its place
+/// in the search's own order: among equal values the earliest wins, whatever order the
+/// candidates are tried in.
+#[derive(Clone, Copy, Debug)]
+struct Best {
+    v: f64,
+    a: f64,
+    b: f64,
+    key: u32,
+}
+
+impl Best {
+    /// Takes the candidate if it beats the best, or equals it and comes earlier.
+    fn offer(&mut self, v: f64, a: f64, b: f64, key: u32) {
+        if v > self.v || (v == self.v && v > f64::NEG_INFINITY && key < self.key) {
+            *self = Best { v, a, b, key };
+        }
+    }
+}
+
+/// `0, −1, 1, −2, 2, …, −r, r`: a grid's steps nearest its centre first.
+fn nearest_first(r: i32) -> impl Iterator<Item = i32> {
+    (0..=2 * r).map(|k| if k % 2 == 1 { -(k + 1) / 2 } else { k / 2 })
+}
+
 impl PartModel {
     /// The torso's motion that best explains the silhouette: from the last pivot or
     /// the DTM's, turned to the last rotation `last`, alternately the best shift
@@ -1326,7 +1547,7 @@ impl PartModel {
         mask: &GrayImage,
         start: PartMotion,
         last: f64,
-        cells: &mut Vec<[i64; 2]>,
+        cells: &mut Placed,
     ) -> PartMotion {
         // Nothing is claimed yet.
         let none = &self.claimed;
@@ -1344,7 +1565,7 @@ impl PartModel {
         let mut m = if sc(&b) > sc(&a) { b } else { a };
         for _ in 0..TORSO_ROUNDS {
             let mut best = (sc(&m), m);
-            placed_cells(&self.templates[0], &m, cells);
+            placed_cells(&self.templates[0], &m, mask.width(), cells);
             for dy in -TORSO_SHIFT_PX..=TORSO_SHIFT_PX {
                 for dx in -TORSO_SHIFT_PX..=TORSO_SHIFT_PX {
                     let shift = (dx.into(), dy.into());
@@ -1587,9 +1808,10 @@ mod tests {
         assert!(leg.crosses(&on_body(15.0), &turned));
     }
 
-    /// [`score_shifted_unless_below`] in full.
-    fn score_shifted(cells: &[[i64; 2]], shift: (i64, i64), mask: &GrayImage) -> f64 {
-        score_shifted_unless_below(cells, shift, mask, f64::NEG_INFINITY)
+    /// [`score_shifted_unless_below`] in full, each cell checked against the edges
+    /// (the plain reference of its lookups by index).
+    fn score_shifted(cells: &Placed, shift: (i64, i64), mask: &GrayImage) -> f64 {
+        score_cells_unless_below(&cells.cells, shift, mask, f64::NEG_INFINITY)
     }
 
     #[test]
@@ -1610,7 +1832,7 @@ mod tests {
             })
             .collect();
         let none = GrayImage::new(40, 30);
-        let mut cells = Vec::new();
+        let mut cells = Placed::default();
         for (angle, pivot) in [
             (0.0, pt(15.0, 12.0)),
             (0.4, pt(3.3, 27.6)),
@@ -1621,17 +1843,21 @@ mod tests {
                 pivot_still: pt(14.0, 11.0),
                 pivot_now: pivot,
             };
-            placed_cells(&template, &m, &mut cells);
+            placed_cells(&template, &m, 40, &mut cells);
             for (dx, dy) in [(0, 0), (3, -2), (-3, 3), (1, 1)] {
                 let shifted = PartMotion {
                     pivot_now: m.pivot_now + nalgebra::Vector2::new(f64::from(dx), f64::from(dy)),
                     ..m
                 };
+                let shift = (dx.into(), dy.into());
+                let want = score(&template, &shifted, &mask, &none, None);
                 assert_eq!(
-                    score_shifted(&cells, (dx.into(), dy.into()), &mask),
-                    score(&template, &shifted, &mask, &none, None),
+                    score_shifted(&cells, shift, &mask),
+                    want,
                     "angle {angle}, shift ({dx}, {dy})"
                 );
+                let fast = score_shifted_unless_below(&cells, shift, &mask, f64::NEG_INFINITY);
+                assert_eq!(fast, want, "angle {angle}, shift ({dx}, {dy})");
             }
         }
     }
@@ -1660,8 +1886,8 @@ mod tests {
                 proptest::prop_assert!(bounded == full || bounded == f64::NEG_INFINITY);
             }
             // The same for whole-pixel shifts of the placed cells.
-            let mut cells = Vec::new();
-            placed_cells(&template, &m, &mut cells);
+            let mut cells = Placed::default();
+            placed_cells(&template, &m, 40, &mut cells);
             let shift = ((seed % 7) as i64 - 3, (seed % 5) as i64 - 2);
             let full = score_shifted(&cells, shift, &mask);
             let bounded = score_shifted_unless_below(&cells, shift, &mask, need);

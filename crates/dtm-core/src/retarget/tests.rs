@@ -733,3 +733,38 @@ fn a_body_cut_by_the_bottom_edge_is_measured_by_its_height() {
         ratio_of(&headless, &ss, SizeMeasure::Height)
     );
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+
+    /// The limbs' search, tried nearest the last rotations first and giving up on what
+    /// cannot win, chooses exactly what its plain reference does (every candidate
+    /// scored in full, in the search's own order), on the renderer's performer moved
+    /// through random poses (near and far jumps, so the all-round search runs too).
+    #[test]
+    fn the_ordered_limb_search_chooses_what_the_plain_one_does(
+        moves in proptest::collection::vec((-1.6f64..1.6, -1.6f64..1.6, -0.5f64..0.5, -8.0f64..8.0), 1..5),
+    ) {
+        let (pp, ps, _, ss) = renderer_pair();
+        let (mut tracker, reference) = reference_of(&ps);
+        let cfg = RetargetConfig::default();
+        let mut fast = Retargeter::new(&cfg, &reference, &ps, &ss).unwrap();
+        let mut plain = Retargeter::new(&cfg, &reference, &ps, &ss).unwrap();
+        plain.search_limbs_plainly();
+        let mut pose = pp.clone();
+        for (arm, elbow, leg, dx) in moves {
+            let a = &mut pose.angles;
+            (a.left_shoulder, a.right_elbow) = (a.left_shoulder + arm, a.right_elbow + elbow);
+            (a.left_hip, a.right_knee) = (pp.angles.left_hip + leg, pp.angles.right_knee - leg);
+            pose.root.x = pp.root.x + dx;
+            let s = figure_sil(&FigureSpec::performer(), &pose, 320, 240);
+            let f = tracker.update(Some(&s)).clone();
+            let got = fast.update_seen(&f, Some(&s)).clone();
+            let want = plain.update_seen(&f, Some(&s)).clone();
+            prop_assert!(want.parts.is_some());
+            let motions = |p: &SubjectPose| p.parts.as_ref().map(|r| r.motions.clone());
+            prop_assert_eq!(motions(&got), motions(&want));
+            prop_assert_eq!(&got.now, &want.now);
+        }
+    }
+}
