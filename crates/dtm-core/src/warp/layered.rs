@@ -10,7 +10,7 @@ use image::{GrayImage, RgbaImage};
 use nalgebra::Vector2;
 
 use super::sample::Src;
-use crate::geom::{finite, floor_i64, pt, Point};
+use crate::geom::{finite, floor_i64, pt, round_i32, Point};
 
 /// The label of still pixels that belong to no part.
 pub const NO_PART: u8 = u8::MAX;
@@ -116,6 +116,23 @@ impl RigidParts {
             .get((y * w + x) as usize)
             .copied()
             .unwrap_or(NO_PART)
+    }
+
+    /// Whether `p` lies a pixel or more inside the still (where [`Self::label_at`]
+    /// clamps nothing).
+    #[inline(always)]
+    fn inside(&self, p: &Point) -> bool {
+        let (w, h) = self.layout.labels.dimensions();
+        p.x >= 1.0 && p.y >= 1.0 && p.x <= f64::from(w) - 2.0 && p.y <= f64::from(h) - 2.0
+    }
+
+    /// [`Self::label_at`] of a point on a segment whose ends are [`Self::inside`] the
+    /// still (the nearest pixel by truncation, its coordinates being positive).
+    #[inline(always)]
+    fn label_inside(&self, p: &Point) -> u8 {
+        let l = &self.layout.labels;
+        let (x, y) = ((p.x + 0.5) as usize, (p.y + 0.5) as usize);
+        l.as_raw()[y * l.width() as usize + x]
     }
 
     /// Which part draws the output pixel `q`, and where in the still: the front-most
@@ -353,12 +370,16 @@ pub fn render_parts_in(
         .map(|(spec, m)| (m.apply(&spec.joint_still), spec.joint_radius_px + 0.5))
         .collect();
     let sample = |s: Point| {
-        let (u, v) = ((s.x * 256.0).round() as i32, (s.y * 256.0).round() as i32);
+        let (u, v) = (round_i32(s.x * 256.0), round_i32(s.y * 256.0));
         src.sample_clamped(u, v).to_ne_bytes()
     };
     let mut drawn = vec![false; (x1 - x0 + 1) as usize];
     let mut near = vec![false; drawn.len()];
-    for y in y0..=y1 {
+    let stride = w as usize * 4;
+    for (y, row) in (y0..=y1).zip(out.as_mut().chunks_exact_mut(stride).skip(y0 as usize)) {
+        // Transparent where nothing lands; the parts then draw over it.
+        let row = &mut row[x0 as usize * 4..(x1 as usize + 1) * 4];
+        row.fill(0);
         drawn.fill(false);
         mark_near_joints(&joints, y, x0, &mut near);
         // Front to back, each part over the pixels its own still pixels may cover.
@@ -367,23 +388,30 @@ pub fn render_parts_in(
             let Some([a, b]) = m.span(bbox, (w, h), y, [x0, x1]) else {
                 continue;
             };
-            for x in a..=b {
-                let d = &mut drawn[(x - x0) as usize];
-                if *d {
-                    continue;
-                }
-                let s = m.apply(&pt(f64::from(x), f64::from(y)));
-                if usize::from(parts.label_at(&s)) == p {
+            let at = |x: usize| m.apply(&pt(f64::from(x0) + x as f64, f64::from(y)));
+            let (a, b) = ((a - x0) as usize, (b - x0) as usize);
+            // A span whose ends land a pixel inside the still needs no clamping.
+            let inside = parts.inside(&at(a)) && parts.inside(&at(b));
+            for (i, d) in drawn[a..=b].iter_mut().enumerate().filter(|(_, d)| !**d) {
+                let x = a + i;
+                let s = at(x);
+                let l = if inside {
+                    parts.label_inside(&s)
+                } else {
+                    parts.label_at(&s)
+                };
+                if usize::from(l) == p {
                     *d = true;
-                    out.get_pixel_mut(x, y).0 = sample(s);
+                    row[x * 4..x * 4 + 4].copy_from_slice(&sample(s));
                 }
             }
         }
-        for x in (x0..=x1).filter(|x| !drawn[(x - x0) as usize]) {
-            let lent = near[(x - x0) as usize]
-                .then(|| parts.lent_source(&pt(f64::from(x), f64::from(y)), &inv, &joints))
-                .flatten();
-            out.get_pixel_mut(x, y).0 = lent.map_or([0; 4], sample);
+        let wedge = near.iter().zip(&drawn).enumerate();
+        for (x, _) in wedge.filter(|(_, (&n, &d))| n && !d) {
+            let q = pt(f64::from(x0) + x as f64, f64::from(y));
+            if let Some(s) = parts.lent_source(&q, &inv, &joints) {
+                row[x * 4..x * 4 + 4].copy_from_slice(&sample(s));
+            }
         }
     }
     Some([x0, y0, x1, y1])
