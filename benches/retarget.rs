@@ -2,22 +2,28 @@
 //! together ≤ 3 ms), on DTM frames tracked beforehand from the zoo's dev scenes (the
 //! renderer's true silhouettes):
 //! - `rigid_parts/…` (the default): the parts fitted to the silhouette
-//!   (`Retargeter::update_seen`) and drawn (`render_parts`), plus the matte's
-//!   sharpening; `rigid_parts/render` draws the same frames' parts alone (fitted
+//!   (`Retargeter::update_seen`) and drawn as the warp stage draws them (the empty
+//!   frame copied, then `render_parts_in` and the matte's sharpening within the box
+//!   the parts reach); `rigid_parts/render` draws the same frames' parts alone (fitted
 //!   beforehand); `rigid_parts/reference` builds a scene's retargeter (its part model
 //!   once per reference pose: the label images of both bodies);
 //! - `mesh/…`: the mesh's transfer (`Retargeter::update`) and the texture mapping
 //!   (`Warper::warp_into`, the default piecewise-affine warp).
 //!
-//! `cargo bench --bench retarget`
+//! Each sample times every frame (they differ in how hard they are to fit) and
+//! reports the mean per frame. `cargo bench --bench retarget`
 
-use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use criterion::{black_box, criterion_group, criterion_main, Bencher, Criterion};
 use dtm_retarget::dtm::{DtmConfig, DtmFrame, DtmTracker, TrackState};
 use dtm_retarget::retarget::{MotionModel, RetargetConfig, Retargeter};
 use dtm_retarget::scene::{zoo, Scene};
 use dtm_retarget::segment::{Silhouette, SilhouetteConfig};
-use dtm_retarget::warp::{render_parts, sharpen_matte, soften_matte, WarpConfig, Warper};
+use dtm_retarget::warp::{
+    render_parts, render_parts_in, sharpen_matte, sharpen_matte_in, soften_matte, WarpConfig,
+    Warper,
+};
 use image::{GrayImage, RgbaImage};
+use std::time::Instant;
 
 /// One scene's reference (DTM frame and silhouette), subject silhouette and still, and
 /// its first [`FRAMES_PER_SCENE`] tracked frames with their silhouettes.
@@ -65,6 +71,20 @@ fn tracked(z: &zoo::ZooScene) -> Option<Tracked> {
     })
 }
 
+/// Times `f` over a sweep of `n` items (`f(0)`, …, `f(n − 1)`) per iteration and
+/// reports the mean per item.
+fn per_item<R>(b: &mut Bencher, n: usize, mut f: impl FnMut(usize) -> R) {
+    b.iter_custom(|iters| {
+        let t = Instant::now();
+        for _ in 0..iters {
+            for k in 0..n {
+                black_box(f(k));
+            }
+        }
+        t.elapsed() / n.max(1) as u32
+    });
+}
+
 fn bench(c: &mut Criterion) {
     // The dev half's scenes (photographs are not needed: the backdrops fall back).
     let photos = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/test-data/photos");
@@ -76,8 +96,10 @@ fn bench(c: &mut Criterion) {
     assert!(!scenes.is_empty(), "no scene tracked");
     let wcfg = WarpConfig::default();
     let mut group = c.benchmark_group("640x480");
-    group.sample_size(20);
+    group.sample_size(10);
+    group.measurement_time(std::time::Duration::from_secs(20));
     let mut out = RgbaImage::new(640, 480);
+    let empty = RgbaImage::new(640, 480);
     let soft: Vec<Option<RgbaImage>> = scenes
         .iter()
         .map(|t| soften_matte(&t.still, wcfg.matte_soften_px))
@@ -102,45 +124,42 @@ fn bench(c: &mut Criterion) {
         scenes.len(),
         scenes.iter().map(|t| t.frames.len()).sum::<usize>()
     );
-    let mut cursor = (0usize, 0usize);
-    let mut next = move |scenes: &[Tracked]| {
-        let (s, f) = cursor;
-        cursor = if f + 1 < scenes[s].frames.len() {
-            (s, f + 1)
-        } else {
-            ((s + 1) % scenes.len(), 0)
-        };
-        (s, f)
-    };
+    // Every tracked frame, scene by scene: each sample times all of them (they differ
+    // in how hard they are to fit) and reports the mean per frame.
+    let order: Vec<(usize, usize)> = (scenes.iter().enumerate())
+        .flat_map(|(s, t)| (0..t.frames.len()).map(move |f| (s, f)))
+        .collect();
     group.bench_function("rigid_parts/retarget+render", |b| {
-        b.iter(|| {
-            let (s, f) = next(&scenes);
+        per_item(b, order.len(), |k| {
+            let (s, f) = order[k];
             let t = &scenes[s];
             let (frame, sil) = &t.frames[f];
             let pose = parts[s].update_seen(frame, Some(sil));
             let img = soft[s].as_ref().unwrap_or(&t.still);
+            // As the warp stage draws: the empty frame, then the parts and the matte's
+            // sharpening within the box they reach.
+            out.copy_from_slice(empty.as_raw());
             if let Some(p) = &pose.parts {
-                render_parts(img, p, &mut out);
-                if soft[s].is_some() {
-                    sharpen_matte(&mut out);
+                if let Some(rect) = render_parts_in(img, p, &mut out) {
+                    if soft[s].is_some() {
+                        sharpen_matte_in(&mut out, rect);
+                    }
                 }
             }
             black_box(out.get_pixel(320, 240)[3])
         })
     });
     group.bench_function("rigid_parts/retarget", |b| {
-        b.iter(|| {
-            let (s, f) = next(&scenes);
+        per_item(b, order.len(), |k| {
+            let (s, f) = order[k];
             let (frame, sil) = &scenes[s].frames[f];
             black_box(parts[s].update_seen(frame, Some(sil)).now.len())
         })
     });
-    let mut r = 0;
     group.bench_function("rigid_parts/reference", |b| {
         let rcfg = RetargetConfig::default();
-        b.iter(|| {
+        per_item(b, scenes.len(), |r| {
             let t = &scenes[r];
-            r = (r + 1) % scenes.len();
             let built = Retargeter::new(&rcfg, &t.reference.0, &t.reference.1, &t.subject);
             black_box(built.is_ok())
         })
@@ -162,18 +181,16 @@ fn bench(c: &mut Criterion) {
         }
         poses
     };
-    let mut k = 0;
     group.bench_function("rigid_parts/render", |b| {
-        b.iter(|| {
+        per_item(b, poses.len(), |k| {
             let (s, p) = &poses[k];
-            k = (k + 1) % poses.len();
             render_parts(soft[*s].as_ref().unwrap_or(&scenes[*s].still), p, &mut out);
             black_box(out.get_pixel(320, 240)[3])
         })
     });
     group.bench_function("mesh/retarget+warp", |b| {
-        b.iter(|| {
-            let (s, f) = next(&scenes);
+        per_item(b, order.len(), |k| {
+            let (s, f) = order[k];
             let t = &scenes[s];
             let pose = mesh[s].update(&t.frames[f].0);
             let img = soft[s].as_ref().unwrap_or(&t.still);
@@ -188,8 +205,8 @@ fn bench(c: &mut Criterion) {
         })
     });
     group.bench_function("mesh/retarget", |b| {
-        b.iter(|| {
-            let (s, f) = next(&scenes);
+        per_item(b, order.len(), |k| {
+            let (s, f) = order[k];
             black_box(mesh[s].update(&scenes[s].frames[f].0).now.len())
         })
     });
