@@ -19,8 +19,8 @@ use dtm_retarget::retarget::{MotionModel, RetargetConfig, Retargeter};
 use dtm_retarget::scene::{zoo, Scene};
 use dtm_retarget::segment::{Silhouette, SilhouetteConfig};
 use dtm_retarget::warp::{
-    render_parts, render_parts_in, sharpen_matte, sharpen_matte_in, soften_matte, WarpConfig,
-    Warper,
+    render_parts, render_parts_in, sharpen_matte, sharpen_matte_in, soften_matte, PartsScratch,
+    WarpConfig, Warper,
 };
 use image::{GrayImage, RgbaImage};
 use std::time::Instant;
@@ -100,6 +100,7 @@ fn bench(c: &mut Criterion) {
     group.measurement_time(std::time::Duration::from_secs(20));
     let mut out = RgbaImage::new(640, 480);
     let empty = RgbaImage::new(640, 480);
+    let mut scratch = PartsScratch::default();
     let soft: Vec<Option<RgbaImage>> = scenes
         .iter()
         .map(|t| soften_matte(&t.still, wcfg.matte_soften_px))
@@ -140,7 +141,7 @@ fn bench(c: &mut Criterion) {
             // sharpening within the box they reach.
             out.copy_from_slice(empty.as_raw());
             if let Some(p) = &pose.parts {
-                if let Some(rect) = render_parts_in(img, p, &mut out) {
+                if let Some(rect) = render_parts_in(img, p, &mut scratch, &mut out) {
                     if soft[s].is_some() {
                         sharpen_matte_in(&mut out, rect);
                     }

@@ -473,6 +473,8 @@ pub struct WarpStage {
     ///
     /// [`soften_matte`]: crate::warp::soften_matte
     soft: Option<RgbaImage>,
+    /// What drawing the rigid parts works in, kept from frame to frame.
+    parts_scratch: crate::warp::PartsScratch,
     /// The unchanged still, composited: shown before the reference frame.
     still: Option<Arc<RgbaImage>>,
     last: Option<Arc<RgbaImage>>,
@@ -507,6 +509,7 @@ impl WarpStage {
             plate,
             empty: RgbaImage::new(0, 0),
             pool: Vec::new(),
+            parts_scratch: crate::warp::PartsScratch::default(),
             still: None,
             last: None,
             controls: None,
@@ -569,7 +572,8 @@ impl WarpStage {
             Some(parts) => {
                 // Only the parts' box changes; the rest is the empty output.
                 out.copy_from_slice(self.empty.as_raw());
-                if let Some(rect) = crate::warp::render_parts_in(still, parts, out) {
+                let scratch = &mut self.parts_scratch;
+                if let Some(rect) = crate::warp::render_parts_in(still, parts, scratch, out) {
                     if self.soft.is_some() {
                         crate::warp::sharpen_matte_in(out, rect);
                     }

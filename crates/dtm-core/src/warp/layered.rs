@@ -330,16 +330,28 @@ pub fn render_parts(still: &RgbaImage, parts: &RigidParts, out: &mut RgbaImage) 
         *out = RgbaImage::new(w, h);
     }
     out.as_mut().fill(0);
-    render_parts_in(still, parts, out);
+    render_parts_in(still, parts, &mut PartsScratch::default(), out);
+}
+
+/// What [`render_parts_in`] works in, kept from frame to frame: the parts' inverse
+/// motions and joints, and a row's flags.
+#[derive(Clone, Debug, Default)]
+pub struct PartsScratch {
+    inv: Vec<Inverse>,
+    joints: Vec<(Point, f64)>,
+    drawn: Vec<bool>,
+    near: Vec<bool>,
 }
 
 /// [`render_parts`] within the pixels the parts can reach only: writes those (each
 /// transparent where no part lands) and leaves the rest of `out` as it is. Returns the
 /// box written, `[x0, y0, x1, y1]` inclusive, or `None` (nothing written). `out` must
-/// have the still's size (else nothing is written).
+/// have the still's size (else nothing is written). `scratch` is reused from frame to
+/// frame.
 pub fn render_parts_in(
     still: &RgbaImage,
     parts: &RigidParts,
+    scratch: &mut PartsScratch,
     out: &mut RgbaImage,
 ) -> Option<[u32; 4]> {
     let (w, h) = still.dimensions();
@@ -351,39 +363,42 @@ pub fn render_parts_in(
     {
         return None;
     }
-    let inv: Vec<Inverse> = parts
-        .layout
-        .order
-        .iter()
-        .map(|&p| Inverse::of(&parts.motions[p], &parts.layout.parts[p]))
-        .collect();
-    let (Some(src), Some([x0, y0, x1, y1])) = (Src::new(still.as_raw(), w, h), reach(&inv, w, h))
+    let PartsScratch {
+        inv,
+        joints,
+        drawn,
+        near,
+    } = scratch;
+    inv.clear();
+    inv.extend(
+        (parts.layout.order.iter())
+            .map(|&p| Inverse::of(&parts.motions[p], &parts.layout.parts[p])),
+    );
+    let (Some(src), Some([x0, y0, x1, y1])) = (Src::new(still.as_raw(), w, h), reach(inv, w, h))
     else {
         return None;
     };
-    let joints: Vec<(Point, f64)> = parts
-        .layout
-        .parts
-        .iter()
-        .zip(&parts.motions)
-        .filter(|(spec, _)| spec.parent.is_some())
-        .map(|(spec, m)| (m.apply(&spec.joint_still), spec.joint_radius_px + 0.5))
-        .collect();
+    joints.clear();
+    joints.extend(
+        (parts.layout.parts.iter().zip(&parts.motions))
+            .filter(|(spec, _)| spec.parent.is_some())
+            .map(|(spec, m)| (m.apply(&spec.joint_still), spec.joint_radius_px + 0.5)),
+    );
     let sample = |s: Point| {
         let (u, v) = (round_i32(s.x * 256.0), round_i32(s.y * 256.0));
         src.sample_clamped(u, v).to_ne_bytes()
     };
-    let mut drawn = vec![false; (x1 - x0 + 1) as usize];
-    let mut near = vec![false; drawn.len()];
+    drawn.resize((x1 - x0 + 1) as usize, false);
+    near.resize(drawn.len(), false);
     let stride = w as usize * 4;
     for (y, row) in (y0..=y1).zip(out.as_mut().chunks_exact_mut(stride).skip(y0 as usize)) {
         // Transparent where nothing lands; the parts then draw over it.
         let row = &mut row[x0 as usize * 4..(x1 as usize + 1) * 4];
         row.fill(0);
         drawn.fill(false);
-        mark_near_joints(&joints, y, x0, &mut near);
+        mark_near_joints(joints, y, x0, near);
         // Front to back, each part over the pixels its own still pixels may cover.
-        for (&p, m) in parts.layout.order.iter().zip(&inv) {
+        for (&p, m) in parts.layout.order.iter().zip(inv.iter()) {
             let bbox = parts.layout.parts[p].bbox;
             let Some([a, b]) = m.span(bbox, (w, h), y, [x0, x1]) else {
                 continue;
@@ -406,10 +421,10 @@ pub fn render_parts_in(
                 }
             }
         }
-        let wedge = near.iter().zip(&drawn).enumerate();
+        let wedge = near.iter().zip(drawn.iter()).enumerate();
         for (x, _) in wedge.filter(|(_, (&n, &d))| n && !d) {
             let q = pt(f64::from(x0) + x as f64, f64::from(y));
-            if let Some(s) = parts.lent_source(&q, &inv, &joints) {
+            if let Some(s) = parts.lent_source(&q, inv, joints) {
                 row[x * 4..x * 4 + 4].copy_from_slice(&sample(s));
             }
         }
@@ -597,6 +612,9 @@ mod tests {
             layout,
             motions: vec![torso, bent],
         };
+        // The scratch holds another frame's state first (kept from frame to frame).
+        let mut scratch = PartsScratch::default();
+        render_parts_in(&still, &parts, &mut scratch, &mut RgbaImage::new(40, 30));
         parts.shift(Vector2::new(4.0, 3.0));
         let plate = image::RgbImage::from_fn(40, 30, |x, y| image::Rgb([x as u8, y as u8, 77]));
         for bd in [Backdrop::Image(&plate), Backdrop::Color([9, 99, 199])] {
@@ -605,7 +623,7 @@ mod tests {
             sharpen_matte(&mut plain);
             composite(&mut plain, bd);
             let mut fast = empty_output(bd, 40, 30);
-            let rect = render_parts_in(&still, &parts, &mut fast).expect("a box");
+            let rect = render_parts_in(&still, &parts, &mut scratch, &mut fast).expect("a box");
             assert!(rect != [0, 0, 39, 29], "the box is not the whole picture");
             sharpen_matte_in(&mut fast, rect);
             composite_in(&mut fast, bd, rect);

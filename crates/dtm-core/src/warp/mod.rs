@@ -56,7 +56,8 @@ use crate::param_choices;
 
 pub use composite::{composite, composite_in, empty_output, Backdrop};
 pub use layered::{
-    render_parts, render_parts_in, PartLayout, PartMotion, PartSpec, RigidParts, NO_PART,
+    render_parts, render_parts_in, PartLayout, PartMotion, PartSpec, PartsScratch, RigidParts,
+    NO_PART,
 };
 pub use matte::{is_binary_matte, sharpen_matte, sharpen_matte_in, soften_matte};
 pub use plate::{clean_plate, cover};
