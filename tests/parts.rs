@@ -112,9 +112,15 @@ fn rigid_parts_follow_the_true_silhouettes_and_the_vertices_are_what_is_drawn() 
         scores.extend(half(a));
         scores.extend(other.join().expect("the other half"));
     });
+    // A vertex may lie in a gap between an arm and the torso that the silhouette's
+    // clean-up closes and the still's alpha leaves open: up to that gap's width from
+    // the drawn matte. Measured 3.16 px at worst (2026-12-22, `arm_pivots =
+    // "shoulder_top"`, where such a vertex goes with the torso; under 2.5 px with
+    // "seam", where it went with the arm); a vertex left behind by its part lies
+    // 15 px or more off.
     for (name, _, far) in &scores {
         assert!(
-            *far <= 3.0,
+            *far <= 4.0,
             "{name}: a subject vertex lies {far:.1} px from the drawn matte"
         );
     }
@@ -122,7 +128,9 @@ fn rigid_parts_follow_the_true_silhouettes_and_the_vertices_are_what_is_drawn() 
     let mean = scores.iter().map(|s| s.1).sum::<f64>() / scores.len() as f64;
     let worst = scores.iter().map(|s| s.1).fold(1.0, f64::min);
     eprintln!("rigid parts on true silhouettes: mean IoU {mean:.3}, worst {worst:.3}: {scores:?}");
-    // Measured 0.897 and 0.832 (2026-12-17, 320×240); the bounds leave ≥ 0.03.
-    assert!(mean >= 0.86, "mean IoU {mean:.3}");
-    assert!(worst >= 0.80, "worst IoU {worst:.3}");
+    // Measured 0.919 and 0.825 (kick-logo) (2026-12-22, 320×240, the arms turning
+    // from their shoulders' tops; 0.897 and 0.826 from their seams); the bounds leave
+    // ≥ 0.03.
+    assert!(mean >= 0.88, "mean IoU {mean:.3}");
+    assert!(worst >= 0.79, "worst IoU {worst:.3}");
 }

@@ -241,6 +241,23 @@ pub enum ArmTops {
     Shoulder,
 }
 
+/// Where the rigid parts' arms turn from the torso on each body (`retarget.arm_pivots`).
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ArmPivots {
+    /// At the arm's base: where its label meets the torso's, or its shoulder's end
+    /// (`"seam"`).
+    Seam,
+    /// Half the arm's width inside the top of its shoulder (`"shoulder_top"`): the upper
+    /// arm's own axis (its pixels beyond the first third from the base) followed back
+    /// to where it leaves the silhouette. A seam slanting from the armpit up to the
+    /// neck has its centre well below and inside the shoulder joint. The upper arm is
+    /// then what lies within 1.5 of its radii of its axis; the rest of its label (the
+    /// chest up to that seam) is the torso's.
+    #[default]
+    ShoulderTop,
+}
+
 /// Whether the rigid parts' legs keep their sides while fitted (`retarget.leg_sides`).
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
@@ -282,6 +299,7 @@ param_choices!(LimbBranches { Plain => "plain", BumpsPruned => "bumps_pruned" })
 param_choices!(LimbKinds { Base => "base", Reach => "reach" });
 param_choices!(ArmTops { Seam => "seam", Shoulder => "shoulder" });
 param_choices!(LegSides { Free => "free", Kept => "kept" });
+param_choices!(ArmPivots { Seam => "seam", ShoulderTop => "shoulder_top" });
 
 crate::params! {
     /// Correspondence (the performer's reference DTM carried onto the subject's contour
@@ -335,6 +353,13 @@ crate::params! {
         /// as on the arm itself, up to its shoulder, and turns half its width below
         /// there).
         arm_tops: ArmTops = ArmTops::Shoulder; ""; (choice);
+        /// Where the rigid parts' arms turn from the torso on each body: "seam" (at
+        /// the arm's base, where its label meets the torso's or its shoulder's end) or
+        /// "shoulder_top" (half the arm's width inside the top of its shoulder, on the
+        /// arm's own axis followed back to where it leaves the silhouette; the upper
+        /// arm is then what lies within 1.5 of its radii of that axis, the chest beside
+        /// it the torso's).
+        arm_pivots: ArmPivots = ArmPivots::ShoulderTop; ""; (choice);
         /// Whether the rigid parts' legs keep their sides: "free" (each leg fitted
         /// wherever the silhouette is) or "kept" (a leg's foot does not cross the point
         /// between the hips, across the torso, by more than half its leg's width: where

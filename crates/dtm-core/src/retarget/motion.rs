@@ -565,6 +565,7 @@ impl Retargeter {
                     joints: cfg.limb_joints,
                     bases: cfg.limb_bases,
                     arm_tops: cfg.arm_tops,
+                    arm_pivots: cfg.arm_pivots,
                     leg_sides: cfg.leg_sides,
                 };
                 let smoothing = part_smoothing(cfg);

@@ -14,7 +14,7 @@ use image::GrayImage;
 
 use nalgebra::Vector2;
 
-use crate::geom::{pt, Point};
+use crate::geom::{pt, segment_distance, Point};
 
 /// The opening radius that tells thin from thick, as a fraction of the silhouette's
 /// largest inscribed radius.
@@ -30,6 +30,17 @@ const EXTEND_MIN_ELONGATION: f64 = 3.0;
 /// ...by at most this fraction of its length (what hides of an arm above its armpit is
 /// less than half of what shows).
 const EXTEND_MAX_FRAC_LENGTH: f64 = 0.5;
+/// An upper arm's own axis is fitted to its pixels beyond this fraction of the way
+/// from its base to its elbow (nearer the base lies the shoulder's slanting seam)...
+const SHOULDER_AXIS_FROM: f64 = 1.0 / 3.0;
+/// ...and to its forearm's up to this many of the upper arm's lengths past the elbow
+/// (a reference arm hangs straight or nearly).
+const SHOULDER_AXIS_FOREARM: f64 = 0.5;
+/// After its first estimate, an arm's axis is fitted to its pixels within this many of
+/// its radii of it.
+const SHOULDER_AXIS_BAND: f64 = 2.0;
+/// Fewest pixels an arm's axis is fitted to.
+const SHOULDER_AXIS_MIN_PX: usize = 8;
 
 /// The box `[x0, y0, x1, y1]` (inclusive) of `mask`'s pixels grown by a pixel and
 /// clipped to the picture, or `None` for an empty mask: every pixel outside it is at
@@ -287,6 +298,135 @@ pub(crate) fn extend_limb(
     Some(base - u * (back - radius).max(0.0))
 }
 
+/// The shoulder joint of an arm and the arm's radius: the arm's own axis
+/// ([`arm_axis`]: upper arm `part` from `base` to its elbow `joint`, forearm `distal`)
+/// followed back from the pixels' centroid to where it leaves `mask`, then the arm's
+/// radius back inside — the centre of a rounded arm's end. `None` with too few pixels,
+/// or where the axis leaves the picture or runs on beyond twice the upper arm's length.
+pub(crate) fn shoulder_top(
+    mask: &GrayImage,
+    labels: &GrayImage,
+    (part, distal): (u8, u8),
+    (base, joint): (Point, Point),
+) -> Option<(Point, f64)> {
+    let win = mask_window(mask)?;
+    let (c, u, radius) = arm_axis(labels, win, (part, distal), (base, joint))?;
+    let (w, h) = (i64::from(mask.width()), i64::from(mask.height()));
+    let reach = 2.0 * (joint - base).norm();
+    let mut back = 0.0;
+    while back <= reach {
+        let q = c - u * back;
+        let (x, y) = (q.x.round() as i64, q.y.round() as i64);
+        if x < 0 || y < 0 || x >= w || y >= h {
+            return None;
+        }
+        if mask.get_pixel(x as u32, y as u32).0[0] == 0 {
+            return Some((c - u * (back - radius).max(0.0), radius));
+        }
+        back += 0.5;
+    }
+    None
+}
+
+/// An arm's own axis: the centroid and principal direction (pointing from the
+/// shoulder to the elbow) of its pixels (upper arm `part`, forearm `distal`) from
+/// [`SHOULDER_AXIS_FROM`] of the way from `base` to the elbow `joint` to
+/// [`SHOULDER_AXIS_FOREARM`] past it, with its radius (twice their mean distance from
+/// the axis); within the window `[x0, y0, x1, y1]` of `labels`. The pixels are taken
+/// across the direction `base → joint` first, then across the axis found and within
+/// [`SHOULDER_AXIS_BAND`] of its radii of it, twice: a seam's centre off the arm's
+/// axis cuts the band aslant, and the chest's wedge beside the arm is no part of it.
+fn arm_axis(
+    labels: &GrayImage,
+    win: [usize; 4],
+    parts: (u8, u8),
+    (base, joint): (Point, Point),
+) -> Option<(Point, Vector2<f64>, f64)> {
+    let len = (joint - base).norm();
+    if !(len > 1.0) {
+        return None;
+    }
+    let span = (
+        -(1.0 - SHOULDER_AXIS_FROM) * len,
+        SHOULDER_AXIS_FOREARM * len,
+    );
+    let mut axis = (joint, (joint - base) / len, f64::INFINITY);
+    let mut px = Vec::new();
+    for _ in 0..3 {
+        let (c, u, r) = axis;
+        let band = (c, u, SHOULDER_AXIS_BAND * r);
+        arm_pixels(labels, win, parts, (joint, span), band, &mut px);
+        axis = principal_axis(&px, u)?;
+    }
+    Some(axis)
+}
+
+/// The pixels of `labels` (within the window `[x0, y0, x1, y1]`) labelled either of
+/// `parts` whose distance along `u` from `joint` lies within `span` and whose distance
+/// from the line through `c` along `u` is at most `reach`, into `px`.
+fn arm_pixels(
+    labels: &GrayImage,
+    [x0, y0, x1, y1]: [usize; 4],
+    (part, distal): (u8, u8),
+    (joint, (lo, hi)): (Point, (f64, f64)),
+    (c, u, reach): (Point, Vector2<f64>, f64),
+    px: &mut Vec<Point>,
+) {
+    px.clear();
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            let l = labels.get_pixel(x as u32, y as u32).0[0];
+            let p = pt(x as f64, y as f64);
+            if (l == part || l == distal)
+                && (lo..=hi).contains(&(p - joint).dot(&u))
+                && (p - c).perp(&u).abs() <= reach
+            {
+                px.push(p);
+            }
+        }
+    }
+}
+
+/// The centroid, principal direction (the sign of `along`) and half-width (twice the
+/// mean distance from the axis: across a band of half-width r they average r / 2) of
+/// `px`; `None` with fewer than [`SHOULDER_AXIS_MIN_PX`].
+fn principal_axis(px: &[Point], along: Vector2<f64>) -> Option<(Point, Vector2<f64>, f64)> {
+    if px.len() < SHOULDER_AXIS_MIN_PX {
+        return None;
+    }
+    let count = px.len() as f64;
+    let c = Point::from(px.iter().map(|p| p.coords).sum::<Vector2<f64>>() / count);
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for v in px.iter().map(|p| p - c) {
+        (sxx, sxy, syy) = (sxx + v.x * v.x, sxy + v.x * v.y, syy + v.y * v.y);
+    }
+    let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let mut u = Vector2::new(theta.cos(), theta.sin());
+    if u.dot(&along) < 0.0 {
+        u = -u;
+    }
+    let side = px.iter().map(|p| (p - c).perp(&u).abs()).sum::<f64>() / count;
+    Some((c, u, 2.0 * side))
+}
+
+/// The pixels of `part` farther than `reach` from the segment `a → b` become the
+/// torso's (label 0).
+pub(crate) fn trim_to_capsule(
+    labels: &mut GrayImage,
+    part: u8,
+    (a, b): (Point, Point),
+    reach: f64,
+) {
+    for (x, y, l) in labels
+        .enumerate_pixels_mut()
+        .filter(|(_, _, l)| l.0[0] == part)
+    {
+        if segment_distance(&a, &b, &pt(f64::from(x), f64::from(y))) > reach {
+            l.0[0] = 0;
+        }
+    }
+}
+
 /// The torso pixels (label 0) within `width / 2` of the axis from `base` back along
 /// `-u` by `back` pixels become `part`'s.
 fn claim_strip(
@@ -458,5 +598,108 @@ mod tests {
         let base = extend_limb(&dist, &mut labels, 1, (pt(34.5, 50.0), pt(34.5, 70.0)));
         assert_eq!(base, Some(pt(34.5, 50.0)));
         assert!(labels == before, "the labels changed");
+    }
+
+    /// A torso and an arm hanging `tilt_deg` out from it, drawn as rounded capsules of
+    /// `radius` from the shoulder joint `sh` (elbow, then hand, `len` apart): the mask,
+    /// and labels as the DTM's branches give them — the upper arm (1) taking a wedge
+    /// of the chest up to a seam slanting from the armpit to the neck, the forearm (2)
+    /// beyond the elbow.
+    fn hanging_arm(
+        tilt_deg: f64,
+        radius: f64,
+        len: f64,
+        mirror: bool,
+    ) -> (GrayImage, GrayImage, [Point; 3]) {
+        let (w, h) = (200u32, 200u32);
+        let side = if mirror { -1.0 } else { 1.0 };
+        let sh = pt(100.0, 50.0);
+        let dir = Vector2::new(
+            side * tilt_deg.to_radians().sin(),
+            tilt_deg.to_radians().cos(),
+        );
+        let (el, hand) = (sh + dir * len, sh + dir * (2.0 * len));
+        let near = |p: Point, a: Point, b: Point, r: f64| {
+            let d = b - a;
+            let t = ((p - a).dot(&d) / d.norm_squared()).clamp(0.0, 1.0);
+            (p - (a + d * t)).norm() <= r
+        };
+        // The torso: from the neck (40 px inside the shoulder) to the shoulder, down.
+        let torso = |p: Point| {
+            let inside = side * (sh.x - p.x);
+            (0.0..=40.0).contains(&inside) && p.y >= sh.y && p.y <= sh.y + 100.0
+        };
+        let mut mask = GrayImage::new(w, h);
+        let mut labels = GrayImage::from_pixel(w, h, image::Luma([NO_LABEL]));
+        for (x, y, m) in mask.enumerate_pixels_mut() {
+            let p = pt(f64::from(x), f64::from(y));
+            let (upper, fore) = (near(p, sh, el, radius), near(p, el, hand, radius));
+            if !(upper || fore || torso(p)) {
+                continue;
+            }
+            m.0[0] = 255;
+            // The seam: from the armpit (a radius inside the elbow's side of the
+            // shoulder, two radii down) up to the neck.
+            let (armpit, neck) = (
+                sh + Vector2::new(-side * radius, 2.0 * radius),
+                pt(sh.x - side * 40.0, sh.y),
+            );
+            let e = armpit - neck;
+            let beyond_seam = side * ((p - neck).x * e.y - (p - neck).y * e.x) < 0.0;
+            let t = (p - sh).dot(&dir) / len;
+            let label = if (upper || fore) && t >= 1.0 {
+                2
+            } else if upper || (torso(p) && beyond_seam && p.y <= armpit.y) {
+                1
+            } else {
+                0
+            };
+            labels.put_pixel(x, y, image::Luma([label]));
+        }
+        (mask, labels, [sh, el, hand])
+    }
+
+    proptest! {
+        /// Whatever the arm's tilt, thickness and length, and its side, the shoulder
+        /// found lies within 0.4 of the arm's radius of the capsule's joint, nearer than
+        /// the seam's centre, and the radius is the arm's own, though the upper arm's
+        /// label takes a wedge of the chest.
+        #[test]
+        fn the_shoulder_top_is_the_rounded_arms_joint(
+            tilt_deg in 5.0f64..40.0,
+            radius in 4.0f64..9.0,
+            len in 28.0f64..45.0,
+            mirror in any::<bool>(),
+        ) {
+            let (mask, labels, [sh, el, _]) = hanging_arm(tilt_deg, radius, len, mirror);
+            let seam_centre = limb_base(&labels, 1, mask_window(&mask).unwrap()).unwrap();
+            let (top, r) = shoulder_top(&mask, &labels, (1, 2), (seam_centre, el))
+                .expect("a shoulder");
+            let off = (top - sh).norm();
+            prop_assert!(off <= 0.4 * radius, "top {top:?}, joint {sh:?}");
+            prop_assert!(off < (seam_centre - sh).norm(), "the seam's centre {seam_centre:?}");
+            prop_assert!((r - radius).abs() <= 1.0, "radius {r}, drawn {radius}");
+        }
+
+        /// Trimming keeps the part's pixels within its reach of the segment, gives the
+        /// rest to the torso and leaves every other label as it was.
+        #[test]
+        fn trimming_keeps_the_capsule_and_gives_the_rest_to_the_torso(
+            tilt_deg in 5.0f64..40.0,
+            reach in 3.0f64..12.0,
+        ) {
+            let (_, before, [sh, el, _]) = hanging_arm(tilt_deg, 6.0, 35.0, false);
+            let mut after = before.clone();
+            trim_to_capsule(&mut after, 1, (sh, el), reach);
+            for (x, y, b) in before.enumerate_pixels() {
+                let (b, a) = (b.0[0], after.get_pixel(x, y).0[0]);
+                let p = pt(f64::from(x), f64::from(y));
+                let d = el - sh;
+                let t = ((p - sh).dot(&d) / d.norm_squared()).clamp(0.0, 1.0);
+                let within = (p - (sh + d * t)).norm() <= reach;
+                let want = if b == 1 && !within { 0 } else { b };
+                prop_assert_eq!(a, want, "at ({}, {})", x, y);
+            }
+        }
     }
 }

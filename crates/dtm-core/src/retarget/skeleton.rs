@@ -33,13 +33,14 @@ use image::GrayImage;
 
 use super::filter::{OneEuro, OneEuroParams};
 use super::parts::Similarity;
-use super::{ArmTops, LegSides, LimbBases, LimbBranches, LimbJoints, LimbKinds};
+use super::{ArmPivots, ArmTops, LegSides, LimbBases, LimbBranches, LimbJoints, LimbKinds};
 use crate::dtm::{branches_into, pruned_branches_into, Branch, BranchScratch};
 use crate::geom::{floor_i64 as floor, pt, round_i32, Point};
 use crate::warp::{PartLayout, PartMotion, PartSpec, RigidParts, NO_PART};
 
 use super::part_labels::{
-    extend_limb, grow_limbs_by_thinness, inside_distance, limb_base, mask_window, split_limb,
+    extend_limb, grow_limbs_by_thinness, inside_distance, limb_base, mask_window, shoulder_top,
+    split_limb, trim_to_capsule,
 };
 
 /// Where a limb is cut into its proximal and distal parts, as a fraction of the
@@ -56,6 +57,9 @@ const JOINT_RADIUS_FRAC_WIDTH: f64 = 0.6;
 /// The head's pixels while the limbs grow (so that no limb grows into the neck); they
 /// are the torso's after: the head turns with the torso.
 const HEAD: u8 = NO_PART - 1;
+/// An upper arm turning from its shoulder's top keeps its label within this many of
+/// its radii of its axis (`retarget.arm_pivots = "shoulder_top"`).
+const SHOULDER_TRIM_FRAC_RADIUS: f64 = 1.5;
 /// A silhouette whose bottom row holds a run of pixels this wide (as a fraction of its
 /// height) is cut at the hips: it shows no legs.
 const CUT_TRUNK_FRAC_HEIGHT: f64 = 0.15;
@@ -117,6 +121,9 @@ struct Axis {
     width: f64,
     /// Where the limb is cut into its two parts, as a fraction of `base → tip`.
     joint_at: f64,
+    /// Where the limb turns from the torso and its own radius there, when not at
+    /// `base` (`retarget.arm_pivots`).
+    pivot: Option<(Point, f64)>,
 }
 
 impl Axis {
@@ -134,7 +141,19 @@ impl Axis {
             tip,
             width: (pts[ca] - pts[cb]).norm(),
             joint_at: JOINT_AT,
+            pivot: None,
         }
+    }
+
+    /// Where the limb turns from the torso.
+    fn turn_point(&self) -> Point {
+        self.pivot.map_or(self.base, |(p, _)| p)
+    }
+
+    /// How far from its joints the limb's parts fill the wedges a bend opens.
+    fn joint_radius(&self) -> f64 {
+        let width = self.pivot.map_or(self.width, |(_, r)| 2.0 * r);
+        (width * JOINT_RADIUS_FRAC_WIDTH).max(2.0)
     }
 
     fn joint(&self) -> Point {
@@ -165,6 +184,7 @@ pub(crate) struct LimbRules {
     pub joints: LimbJoints,
     pub bases: LimbBases,
     pub arm_tops: ArmTops,
+    pub arm_pivots: ArmPivots,
     pub leg_sides: LegSides,
 }
 
@@ -535,6 +555,30 @@ fn place_joints(limbs: &[Limb], performer: &mut Body, subject: &mut Body, k: f64
     }
 }
 
+/// Each arm of `body` turns from the top of its shoulder ([`shoulder_top`]); its upper
+/// arm is what lies within [`SHOULDER_TRIM_FRAC_RADIUS`] of its radii of the axis from
+/// there to the elbow, the rest of its label (the chest up to a slanting seam) the
+/// torso's.
+fn place_shoulders(limbs: &[Limb], body: &mut Body, mask: &GrayImage) {
+    for l in limbs.iter().filter(|l| l.kind == Kind::Arm) {
+        let (a, Some(d)) = (&body.axes[l.branch], l.distal) else {
+            continue;
+        };
+        let joint = a.joint();
+        let Some((top, radius)) = shoulder_top(
+            mask,
+            &body.labels,
+            (l.proximal as u8, d as u8),
+            (a.base, joint),
+        ) else {
+            continue;
+        };
+        let reach = radius * SHOULDER_TRIM_FRAC_RADIUS;
+        trim_to_capsule(&mut body.labels, l.proximal as u8, (top, joint), reach);
+        body.axes[l.branch].pivot = Some((top, radius));
+    }
+}
+
 /// Cuts each limb of `body` at its joint into its proximal and distal parts.
 fn split_limbs(limbs: &[Limb], body: &mut Body) {
     for l in limbs {
@@ -560,10 +604,10 @@ fn farther_base(
     (perf_pts, subj_pts): (&[Point], &[Point]),
     tris: &[[usize; 3]],
 ) -> Point {
-    let j = perf.joint();
-    match carry(&subj.base, (subj_pts, perf_pts), tris) {
-        Some(b) if (b - j).norm() > (perf.base - j).norm() => b,
-        _ => perf.base,
+    let (j, base) = (perf.joint(), perf.turn_point());
+    match carry(&subj.turn_point(), (subj_pts, perf_pts), tris) {
+        Some(b) if (b - j).norm() > (base - j).norm() => b,
+        _ => base,
     }
 }
 
@@ -704,10 +748,10 @@ fn layout_of(limbs: &[Limb], n_parts: usize, body: &Body) -> PartLayout {
     ];
     for l in limbs.iter().filter(|l| l.kind != Kind::Head) {
         let a = &body.axes[l.branch];
-        let radius = (a.width * JOINT_RADIUS_FRAC_WIDTH).max(2.0);
+        let radius = a.joint_radius();
         parts[l.proximal] = PartSpec {
             parent: Some(0),
-            joint_still: a.base,
+            joint_still: a.turn_point(),
             joint_radius_px: radius,
             bbox: [0; 4],
         };
@@ -800,9 +844,12 @@ impl PartModel {
             if rules.joints == LimbJoints::EdgeChecked {
                 place_joints(&limbs, &mut performer, &mut subject, k);
             }
-            for b in [&mut performer, &mut subject] {
+            for (b, mask) in [(&mut performer, perf.0), (&mut subject, subj.0)] {
                 split_limbs(&limbs, b);
                 b.pivot = torso_pivot(&limbs, &b.axes, &b.labels);
+                if rules.arm_pivots == ArmPivots::ShoulderTop {
+                    place_shoulders(&limbs, b, mask);
+                }
             }
             (limbs, n_parts, performer, subject)
         };
@@ -830,7 +877,7 @@ impl PartModel {
         for l in limbs.iter().filter(|l| l.kind != Kind::Head) {
             let a = &performer.axes[l.branch];
             joints_ref[l.proximal] = match rules.bases {
-                LimbBases::Seam => a.base,
+                LimbBases::Seam => a.turn_point(),
                 LimbBases::Farther => {
                     farther_base(a, &subject.axes[l.branch], (perf.1, subj.1), tris)
                 }
@@ -1687,6 +1734,7 @@ mod tests {
             tip,
             width: 10.0,
             joint_at: JOINT_AT,
+            pivot: None,
         }
     }
 
