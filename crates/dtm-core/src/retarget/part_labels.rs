@@ -299,17 +299,17 @@ pub(crate) fn extend_limb(
 }
 
 /// The shoulder joint of an arm and the arm's radius: the arm's own axis
-/// ([`arm_axis`]: upper arm `part` from `base` to its elbow `joint`, forearm `distal`)
-/// followed back from the pixels' centroid to where it leaves `mask`, then the arm's
-/// radius back inside — the centre of a rounded arm's end. `None` with too few pixels,
-/// or where the axis leaves the picture or runs on beyond twice the upper arm's length.
+/// ([`arm_axis`]: upper arm `part` from `base` to its elbow `joint`, forearm `distal`;
+/// their labels lie within the window `win` of `labels`, [`mask_window`]) followed back
+/// from the pixels' centroid to where it leaves `mask`, then the arm's radius back
+/// inside — the centre of a rounded arm's end. `None` with too few pixels, or where the
+/// axis leaves the picture or runs on beyond twice the upper arm's length.
 pub(crate) fn shoulder_top(
-    mask: &GrayImage,
+    (mask, win): (&GrayImage, [usize; 4]),
     labels: &GrayImage,
     (part, distal): (u8, u8),
     (base, joint): (Point, Point),
 ) -> Option<(Point, f64)> {
-    let win = mask_window(mask)?;
     let (c, u, radius) = arm_axis(labels, win, (part, distal), (base, joint))?;
     let (w, h) = (i64::from(mask.width()), i64::from(mask.height()));
     let reach = 2.0 * (joint - base).norm();
@@ -350,41 +350,35 @@ fn arm_axis(
         -(1.0 - SHOULDER_AXIS_FROM) * len,
         SHOULDER_AXIS_FOREARM * len,
     );
+    let arm = labelled(labels, win, parts);
     let mut axis = (joint, (joint - base) / len, f64::INFINITY);
-    let mut px = Vec::new();
+    let mut px = Vec::with_capacity(arm.len());
     for _ in 0..3 {
         let (c, u, r) = axis;
-        let band = (c, u, SHOULDER_AXIS_BAND * r);
-        arm_pixels(labels, win, parts, (joint, span), band, &mut px);
+        let reach = SHOULDER_AXIS_BAND * r;
+        px.clear();
+        px.extend(arm.iter().filter(|p| {
+            (span.0..=span.1).contains(&(*p - joint).dot(&u)) && (*p - c).perp(&u).abs() <= reach
+        }));
         axis = principal_axis(&px, u)?;
     }
     Some(axis)
 }
 
-/// The pixels of `labels` (within the window `[x0, y0, x1, y1]`) labelled either of
-/// `parts` whose distance along `u` from `joint` lies within `span` and whose distance
-/// from the line through `c` along `u` is at most `reach`, into `px`.
-fn arm_pixels(
-    labels: &GrayImage,
-    [x0, y0, x1, y1]: [usize; 4],
-    (part, distal): (u8, u8),
-    (joint, (lo, hi)): (Point, (f64, f64)),
-    (c, u, reach): (Point, Vector2<f64>, f64),
-    px: &mut Vec<Point>,
-) {
-    px.clear();
+/// The pixels of `labels` within the window `[x0, y0, x1, y1]` labelled either of
+/// `parts`, row by row.
+fn labelled(labels: &GrayImage, [x0, y0, x1, y1]: [usize; 4], (a, b): (u8, u8)) -> Vec<Point> {
+    let w = labels.width() as usize;
+    let raw = labels.as_raw();
+    let mut px = Vec::new();
     for y in y0..=y1 {
         for x in x0..=x1 {
-            let l = labels.get_pixel(x as u32, y as u32).0[0];
-            let p = pt(x as f64, y as f64);
-            if (l == part || l == distal)
-                && (lo..=hi).contains(&(p - joint).dot(&u))
-                && (p - c).perp(&u).abs() <= reach
-            {
-                px.push(p);
+            if raw[y * w + x] == a || raw[y * w + x] == b {
+                px.push(pt(x as f64, y as f64));
             }
         }
     }
+    px
 }
 
 /// The centroid, principal direction (the sign of `along`) and half-width (twice the
@@ -409,20 +403,23 @@ fn principal_axis(px: &[Point], along: Vector2<f64>) -> Option<(Point, Vector2<f
     Some((c, u, 2.0 * side))
 }
 
-/// The pixels of `part` farther than `reach` from the segment `a → b` become the
-/// torso's (label 0).
+/// The pixels of `part` (all within the window `[x0, y0, x1, y1]`) farther than
+/// `reach` from the segment `a → b` become the torso's (label 0).
 pub(crate) fn trim_to_capsule(
     labels: &mut GrayImage,
+    [x0, y0, x1, y1]: [usize; 4],
     part: u8,
     (a, b): (Point, Point),
     reach: f64,
 ) {
-    for (x, y, l) in labels
-        .enumerate_pixels_mut()
-        .filter(|(_, _, l)| l.0[0] == part)
-    {
-        if segment_distance(&a, &b, &pt(f64::from(x), f64::from(y))) > reach {
-            l.0[0] = 0;
+    let w = labels.width() as usize;
+    let raw: &mut [u8] = labels;
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            let l = &mut raw[y * w + x];
+            if *l == part && segment_distance(&a, &b, &pt(x as f64, y as f64)) > reach {
+                *l = 0;
+            }
         }
     }
 }
@@ -673,7 +670,8 @@ mod tests {
         ) {
             let (mask, labels, [sh, el, _]) = hanging_arm(tilt_deg, radius, len, mirror);
             let seam_centre = limb_base(&labels, 1, mask_window(&mask).unwrap()).unwrap();
-            let (top, r) = shoulder_top(&mask, &labels, (1, 2), (seam_centre, el))
+            let win = mask_window(&mask).unwrap();
+            let (top, r) = shoulder_top((&mask, win), &labels, (1, 2), (seam_centre, el))
                 .expect("a shoulder");
             let off = (top - sh).norm();
             prop_assert!(off <= 0.4 * radius, "top {top:?}, joint {sh:?}");
@@ -690,7 +688,8 @@ mod tests {
         ) {
             let (_, before, [sh, el, _]) = hanging_arm(tilt_deg, 6.0, 35.0, false);
             let mut after = before.clone();
-            trim_to_capsule(&mut after, 1, (sh, el), reach);
+            let whole = [0, 0, after.width() as usize - 1, after.height() as usize - 1];
+            trim_to_capsule(&mut after, whole, 1, (sh, el), reach);
             for (x, y, b) in before.enumerate_pixels() {
                 let (b, a) = (b.0[0], after.get_pixel(x, y).0[0]);
                 let p = pt(f64::from(x), f64::from(y));

@@ -560,21 +560,21 @@ fn place_joints(limbs: &[Limb], performer: &mut Body, subject: &mut Body, k: f64
 /// there to the elbow, the rest of its label (the chest up to a slanting seam) the
 /// torso's.
 fn place_shoulders(limbs: &[Limb], body: &mut Body, mask: &GrayImage) {
+    // Labels lie inside the mask, so its window holds them all.
+    let Some(win) = mask_window(mask) else {
+        return;
+    };
     for l in limbs.iter().filter(|l| l.kind == Kind::Arm) {
         let (a, Some(d)) = (&body.axes[l.branch], l.distal) else {
             continue;
         };
         let joint = a.joint();
-        let Some((top, radius)) = shoulder_top(
-            mask,
-            &body.labels,
-            (l.proximal as u8, d as u8),
-            (a.base, joint),
-        ) else {
+        let (arm, labels) = ((l.proximal as u8, d as u8), &body.labels);
+        let Some((top, radius)) = shoulder_top((mask, win), labels, arm, (a.base, joint)) else {
             continue;
         };
         let reach = radius * SHOULDER_TRIM_FRAC_RADIUS;
-        trim_to_capsule(&mut body.labels, l.proximal as u8, (top, joint), reach);
+        trim_to_capsule(&mut body.labels, win, arm.0, (top, joint), reach);
         body.axes[l.branch].pivot = Some((top, radius));
     }
 }
