@@ -616,11 +616,7 @@ mod tests {
             tilt_deg.to_radians().cos(),
         );
         let (el, hand) = (sh + dir * len, sh + dir * (2.0 * len));
-        let near = |p: Point, a: Point, b: Point, r: f64| {
-            let d = b - a;
-            let t = ((p - a).dot(&d) / d.norm_squared()).clamp(0.0, 1.0);
-            (p - (a + d * t)).norm() <= r
-        };
+        let near = |p: Point, a: Point, b: Point, r: f64| segment_distance(&a, &b, &p) <= r;
         // The torso: from the neck (40 px inside the shoulder) to the shoulder, down.
         let torso = |p: Point| {
             let inside = side * (sh.x - p.x);
@@ -693,9 +689,7 @@ mod tests {
             for (x, y, b) in before.enumerate_pixels() {
                 let (b, a) = (b.0[0], after.get_pixel(x, y).0[0]);
                 let p = pt(f64::from(x), f64::from(y));
-                let d = el - sh;
-                let t = ((p - sh).dot(&d) / d.norm_squared()).clamp(0.0, 1.0);
-                let within = (p - (sh + d * t)).norm() <= reach;
+                let within = segment_distance(&sh, &el, &p) <= reach;
                 let want = if b == 1 && !within { 0 } else { b };
                 prop_assert_eq!(a, want, "at ({}, {})", x, y);
             }
