@@ -77,6 +77,31 @@ fn bench(c: &mut Criterion) {
             })
         });
 
+        // The same with every shadow pixel left to the background (MOG2's rule): the
+        // cost of giving the enclosed shadow regions back (shadow_enclosed_fraction).
+        let mut bg_mog2 = bg.clone();
+        bg_mog2.shadow_enclosed_fraction = 1.0;
+        let mut model1 = model0.clone();
+        model1.set_config(&bg_mog2);
+        let mut model = model1.clone();
+        let mut i = 0usize;
+        c.bench_function(&format!("model_update_shadows_mog2/{id}"), |b| {
+            b.iter_custom(|iters| {
+                let mut t = Duration::ZERO;
+                for _ in 0..iters {
+                    if i.is_multiple_of(clip.moving.len()) {
+                        model = model1.clone();
+                    }
+                    let f = &clip.moving[i % clip.moving.len()];
+                    i += 1;
+                    let s = Instant::now();
+                    black_box(model.update(black_box(f), None, &mut gray, &mut bits));
+                    t += s.elapsed();
+                }
+                t
+            })
+        });
+
         // The fast path alone: the empty room after learning.
         let mut model_e = model0.clone();
         let mut i = 0usize;

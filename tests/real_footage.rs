@@ -144,9 +144,9 @@ fn distance_to_mask(m: &image::GrayImage, x: f64, y: f64, cap: i64) -> f64 {
 }
 
 /// The subject stays whole in the still on vtest (a small pedestrian, a tall subject:
-/// a large size ratio), and the log's subject vertices are what is drawn. Before the
-/// parts' whole box was kept inside, the matte fell under half its area in 227 of 795
-/// frames.
+/// a large size ratio), and the log's subject vertices inside the picture are what is
+/// drawn. Before the parts' whole box was kept inside, the matte fell under half its
+/// area in 227 of 795 frames.
 #[test]
 fn on_vtest_the_subject_stays_whole_and_the_log_shows_what_is_drawn() {
     let Some(clip) = footage() else { return };
@@ -179,6 +179,7 @@ fn on_vtest_the_subject_stays_whole_and_the_log_shows_what_is_drawn() {
         .collect();
     assert_eq!(lines.len(), 795);
     let (mut small, mut far, mut vertices, mut posed) = (Vec::new(), 0usize, 0usize, 0usize);
+    let mut outside = 0usize;
     for (i, l) in lines.iter().enumerate() {
         let m = image::open(d.join(format!("sm/{i:05}.png")))
             .unwrap()
@@ -194,16 +195,20 @@ fn on_vtest_the_subject_stays_whole_and_the_log_shows_what_is_drawn() {
         for v in vs {
             let (x, y) = (v["x"].as_f64().unwrap(), v["y"].as_f64().unwrap());
             vertices += 1;
-            if distance_to_mask(&m, x, y, 4) > 2.0 {
+            // A limb may reach out of the picture (keep.rs), where no matte is drawn.
+            if x < 0.0 || y < 0.0 || x > f64::from(m.width() - 1) || y > f64::from(m.height() - 1) {
+                outside += 1;
+            } else if distance_to_mask(&m, x, y, 4) > 2.0 {
                 far += 1;
             }
         }
     }
     assert!(posed > 300, "a subject pose in only {posed} of 795 frames");
     assert!(
-        small.is_empty() && far == 0,
+        small.is_empty() && far == 0 && outside * 100 < vertices,
         "the subject's matte under half its still area in {} frames ({:?} …); \
-         {far} of {vertices} logged subject vertices more than 2 px from the written matte",
+         {far} of {vertices} logged subject vertices inside the picture more than 2 px \
+         from the written matte, {outside} outside the picture (at most 1 % may be)",
         small.len(),
         &small[..small.len().min(5)]
     );

@@ -54,32 +54,36 @@ fn check(name: &str, min_iou: f64, min_psnr_db: f64, max_jitter_px: f64) {
 }
 
 // Measured 2026-12-22 at 320×240 with the default config (rigid parts, the arms turning
-// from their shoulders' tops; from their seams 0.903 / 23.55 dB, 0.937 / 27.58 dB,
-// 0.904 / 23.52 dB and 0.861 / 20.12 dB on these four): IoU, PSNR,
-// jitter (the mesh, `retarget.motion = "mesh"`, measured 0.914 / 26.79 dB, 0.935 /
-// 25.63 dB, 0.932 / 23.01 dB and 0.779 / 16.25 dB on these four).
+// from their shoulders' tops, the shadow regions enclosed by the performer given back to
+// it): IoU, PSNR, jitter. With every shadow pixel left to the background
+// (`background.shadow_enclosed_fraction = 1`, MOG2's rule) these four measured 0.925 /
+// 27.36 dB, 0.966 / 33.93 dB, 0.928 / 25.97 dB and 0.886 / 22.00 dB; with that and the
+// arms turning from their seams 0.903 / 23.55 dB, 0.937 / 27.58 dB, 0.904 / 23.52 dB and
+// 0.861 / 20.12 dB; with that and the mesh (`retarget.motion = "mesh"`) 0.914 / 26.79
+// dB, 0.935 / 25.63 dB, 0.932 / 23.01 dB and 0.779 / 16.25 dB.
 
 #[test]
 fn squat_checks() {
-    // measured 0.925, 27.36 dB, 0.000 px
-    check("squat-checks", 0.905, 26.36, 0.5);
+    // measured 0.925, 27.33 dB, 0.011 px
+    check("squat-checks", 0.905, 26.33, 0.5);
 }
 
 #[test]
 fn armsrest_logo_over_a_photograph() {
-    // measured 0.966, 33.93 dB, 0.000 px
-    check("armsrest-logo", 0.946, 32.93, 0.5);
+    // measured 0.967, 34.03 dB, 0.000 px
+    check("armsrest-logo", 0.947, 33.03, 0.5);
 }
 
 #[test]
 fn bend_dots() {
-    // measured 0.928, 25.97 dB, 0.008 px
-    check("bend-dots", 0.908, 24.97, 0.5);
+    // measured 0.928, 26.03 dB, 0.007 px
+    check("bend-dots", 0.908, 25.03, 0.5);
 }
 
 #[test]
 fn desk_onearm() {
-    // measured 0.886, 22.00 dB, 0.000 px: the webcam framing is the zoo's weak spot
-    // (0.7 dB above the still left unchanged, 21.28 dB)
-    check("desk-onearm", 0.866, 21.00, 0.5);
+    // measured 0.940, 25.58 dB, 0.046 px (the still left unchanged: 21.28 dB); the
+    // webcam framing was the zoo's weak spot while its checked shirt's dark squares
+    // against the wall passed for shadow (0.886, 22.00 dB)
+    check("desk-onearm", 0.920, 24.58, 0.5);
 }

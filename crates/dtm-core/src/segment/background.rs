@@ -30,7 +30,10 @@
 //!   `[shadow_min_brightness, 1]`, but with its own, tighter colour-distortion bound
 //!   `‖aμ − x‖² < shadow_distortion_sigma2 · σ²` (MOG2 uses `var_threshold_sigma2 · σ² ·
 //!   a²`, which lets skin in front of a beige wall pass for a shadow; sensor noise is
-//!   mostly additive, so the bound does not shrink with `a`).
+//!   mostly additive, so the bound does not shrink with `a`). Even so dark clothes or
+//!   skin in front of a lighter wall of the same hue pass it; a region of shadow pixels
+//!   whose border is at least `shadow_enclosed_fraction` foreground lies inside the
+//!   performer, not beside it, and is foreground ([`super::shadows`]).
 //! - **A performer standing still.** Pixels under the previous frame's silhouette learn
 //!   at `silhouette_learning_factor × learning_rate`, so a still performer takes tens of
 //!   seconds instead of under two to fade into the background.
@@ -40,6 +43,7 @@
 use image::{GrayImage, RgbImage};
 
 use super::cleanup::BitMask;
+use super::shadows::{reclaim_enclosed, ReclaimScratch};
 use super::BackgroundConfig;
 
 /// Most components per pixel.
@@ -217,6 +221,9 @@ pub struct BackgroundModel {
     hist: Vec<u32>,
     row: RowScratch,
     stats: BackgroundStats,
+    /// The last frame's shadow pixels.
+    shadow: BitMask,
+    reclaim: ReclaimScratch,
 }
 
 impl BackgroundModel {
@@ -238,6 +245,8 @@ impl BackgroundModel {
                 gain: [1.0; 3],
                 ..Default::default()
             },
+            shadow: BitMask::default(),
+            reclaim: ReclaimScratch::default(),
         };
         m.resize(width, height);
         m
@@ -318,6 +327,7 @@ impl BackgroundModel {
             self.resize(w, h);
         }
         fg_bits.resize(w, h);
+        self.shadow.resize(w, h);
         let n = w as usize * h as usize;
         if fg_gray.dimensions() != (w, h) {
             *fg_gray = GrayImage::new(w, h);
@@ -358,8 +368,9 @@ impl BackgroundModel {
             .zip(self.cold.chunks_exact_mut(wu * cs))
             .zip(fg_gray.chunks_exact_mut(wu))
             .zip(fg_bits.words_mut().chunks_exact_mut(wpr))
+            .zip(self.shadow.words_mut().chunks_exact_mut(wpr))
             .enumerate();
-        for (y, (((src, cold), gray), bits)) in rows {
+        for (y, ((((src, cold), gray), bits), shadow)) in rows {
             let base = y * wu;
             row.a.fill(a_bg as u16);
             if let Some(e) = exclude {
@@ -387,23 +398,55 @@ impl BackgroundModel {
             }
             gray.fill(0);
             bits.fill(0);
+            shadow.fill(0);
             let out = SlowRow {
                 cold,
                 cold_stride: cs,
                 gray,
                 bits,
+                shadow,
             };
             slow_row(&p, row, hot, base, out, &mut counts);
         }
         if learning {
             fg_gray.fill(0);
             fg_bits.clear();
+            self.shadow.clear();
         } else {
-            self.stats.foreground_px = counts[Class::Foreground as usize];
-            self.stats.shadow_px = counts[Class::Shadow as usize];
+            let given_back =
+                self.shadows_enclosed(fg_bits, fg_gray, counts[Class::Shadow as usize]);
+            self.stats.foreground_px = counts[Class::Foreground as usize] + given_back;
+            self.stats.shadow_px = counts[Class::Shadow as usize] - given_back;
         }
         self.stats.slow_px = counts.iter().sum();
         learning
+    }
+
+    /// Gives the shadow regions inside the foreground back to it
+    /// (`shadow_enclosed_fraction`, see [`super::shadows`]); returns their pixels.
+    fn shadows_enclosed(
+        &mut self,
+        fg_bits: &mut BitMask,
+        fg_gray: &mut [u8],
+        shadow_px: u32,
+    ) -> u32 {
+        let fraction = self.cfg.shadow_enclosed_fraction;
+        if shadow_px == 0 || fraction >= 1.0 {
+            return 0;
+        }
+        let added = reclaim_enclosed(fg_bits, &mut self.shadow, fraction, &mut self.reclaim);
+        let w = self.width as usize;
+        for r in &self.reclaim.reclaimed {
+            let s = r.y as usize * w;
+            fg_gray[s + r.x0 as usize..s + r.x1 as usize].fill(255);
+        }
+        added
+    }
+
+    /// The last frame's shadow pixels (the shadow test's, less those given back to the
+    /// foreground).
+    pub fn shadow_bits(&self) -> &BitMask {
+        &self.shadow
     }
 
     /// The learning rates (0.16) of the background and of the pixels under the
@@ -550,6 +593,7 @@ struct SlowRow<'a> {
     cold_stride: usize,
     gray: &'a mut [u8],
     bits: &'a mut [u64],
+    shadow: &'a mut [u64],
 }
 
 /// The slow path for the pixels the fast path flagged in `row` (skipping 8 at a
@@ -589,6 +633,8 @@ fn slow_row(
             if class == Class::Foreground {
                 out.gray[x] = 255;
                 out.bits[x >> 6] |= 1u64 << (x & 63);
+            } else if class == Class::Shadow {
+                out.shadow[x >> 6] |= 1u64 << (x & 63);
             }
         }
     }
@@ -1075,6 +1121,56 @@ mod tests {
             assert_eq!(g[70 + x] == 255, (10..20).contains(&x), "x = {x}");
         }
         assert_eq!(m.stats().shadow_px, 10);
+    }
+
+    /// A dark stripe across the performer that passes the shadow test is given back to
+    /// the foreground (its border is the body), a cast shadow beside it is not; with
+    /// `shadow_enclosed_fraction = 1` (MOG2's rule) both stay shadow.
+    #[test]
+    fn a_shadow_like_stripe_inside_the_performer_is_foreground() {
+        let wall = [120, 140, 160];
+        let bg = flat(60, 40, wall);
+        let mut f = bg.clone();
+        for y in 5..35 {
+            for x in 10..30 {
+                let stripe = (18..21).contains(&y);
+                f.put_pixel(
+                    x,
+                    y,
+                    image::Rgb(if stripe { [72, 84, 96] } else { [20, 200, 40] }),
+                );
+            }
+        }
+        for y in 28..35 {
+            for x in 30..55 {
+                f.put_pixel(x, y, image::Rgb([72, 84, 96])); // cast on the floor
+            }
+        }
+        for (fraction, stripe_fg) in [(0.8, true), (1.0, false)] {
+            let cfg = BackgroundConfig {
+                learn_frames: 3,
+                shadow_enclosed_fraction: fraction,
+                ..Default::default()
+            };
+            let mut m = BackgroundModel::new(&cfg, 60, 40);
+            for _ in 0..3 {
+                run(&mut m, &bg);
+            }
+            let (_, g) = run(&mut m, &f);
+            let at = |x: usize, y: usize| g[y * 60 + x] == 255;
+            assert_eq!(at(15, 19) && at(29, 20), stripe_fg, "fraction {fraction}");
+            assert!(
+                at(15, 10) && !at(40, 30) && !at(54, 34),
+                "fraction {fraction}"
+            );
+            let stripe_px = if stripe_fg { 0 } else { 60 };
+            assert_eq!(
+                m.stats().shadow_px,
+                7 * 25 + stripe_px,
+                "fraction {fraction}"
+            );
+            assert_eq!(m.shadow_bits().count_ones(), 7 * 25 + stripe_px as u64);
+        }
     }
 
     #[test]

@@ -10,8 +10,9 @@
 //! - [`Silhouette::from_mask`]`(&GrayImage, &SilhouetteConfig) -> Option<Silhouette>`,
 //!   and the allocation-free [`Silhouette::from_mask_into`] with a [`SilhouetteScratch`].
 //!
-//! Layout: [`background`] (the mixture model), [`cleanup`] (bit-packed morphology),
-//! [`label`] (run-length labelling, hole filling), [`contour`] (Moore tracing).
+//! Layout: [`background`] (the mixture model), [`shadows`] (shadow regions inside the
+//! performer given back to it), [`cleanup`] (bit-packed morphology), [`label`]
+//! (run-length labelling, hole filling), [`contour`] (Moore tracing).
 //!
 //! ```
 //! use dtm_core::segment::{Silhouette, SilhouetteConfig};
@@ -34,6 +35,7 @@ pub mod background;
 pub mod cleanup;
 pub mod contour;
 pub mod label;
+pub mod shadows;
 
 use image::{GrayImage, RgbImage};
 
@@ -79,6 +81,12 @@ crate::params! {
         /// Shadow test: a shadow's colour may differ from a darkened copy of the
         /// background by at most this many variances (squared distance).
         shadow_distortion_sigma2: f64 = 4.0; "sigma²"; (range 0.1, 100.0);
+        /// A region of shadow pixels at least this fraction of whose border is
+        /// foreground is foreground: dark clothes or skin in front of a lighter wall of
+        /// the same hue pass the shadow test, but lie inside the performer, while a
+        /// cast shadow lies beside it. 1 = never (MOG2: every shadow pixel is
+        /// background).
+        shadow_enclosed_fraction: f64 = 0.8; "fraction of the region's border"; (range 0.0, 1.0);
         /// Largest global per-channel gain change (auto-exposure, brightness drift)
         /// compensated per frame; 1 disables gain compensation.
         gain_max_ratio: f64 = 1.5; "ratio"; (range 1.0, 4.0);
