@@ -3,10 +3,13 @@
 # standing in for a 30 fps camera (`live --device clip --realtime --loop`), default
 # config, for a fixed time, into the preview window (under Xvfb when there is no
 # display) and a recording. Prints capture-to-sink latency p50/p95, drops and fps.
-# Usage: scripts/bench-live.sh [seconds]
+# Usage: scripts/bench-live.sh [seconds [live options for every run...]]
+#   e.g. scripts/bench-live.sh 20 --set live.reference_off_thread=false
 set -euo pipefail
 cd "$(dirname "$0")/.."
 secs=${1:-20}
+shift || true
+extra=("$@")
 scripts/setup-debian.sh
 export PATH="$HOME/.cargo/bin:$PATH"
 cargo build --release --quiet
@@ -29,7 +32,8 @@ run() { # name clip extra-args...
   local name=$1 clip=$2
   shift 2
   timeout -s INT "$secs" "$bin" live --device "$clip" --realtime --loop \
-    --subject "$dir/demo/subject.png" --stats-json "$dir/$name.json" --quiet "$@" || true
+    --subject "$dir/demo/subject.png" --stats-json "$dir/$name.json" --quiet "$@" \
+    ${extra[@]+"${extra[@]}"} || true
   python3 - "$dir/$name.json" "$name" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))

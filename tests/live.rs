@@ -659,3 +659,80 @@ fn controls_relearn_the_background_and_recapture_the_reference() {
     );
     assert!(seen.iter().filter(|f| f.0 < 110 && f.0 > 40).all(|f| f.2));
 }
+
+/// Keeps, per frame: (index, is the reference, has a subject pose).
+struct Posed(Arc<Mutex<Vec<(u64, bool, bool)>>>);
+
+impl Sink<Frame> for Posed {
+    fn consume(&mut self, f: &Frame) -> Result<(), BoxError> {
+        let reference = f.dtm.as_ref().is_some_and(|d| d.is_reference);
+        self.0
+            .lock()
+            .unwrap()
+            .push((f.timing.index, reference, f.subject_pose.is_some()));
+        Ok(())
+    }
+}
+
+/// A live run (a fake camera at 30 fps, links that block so that nothing is dropped) with
+/// `live.reference_off_thread` as given: each frame's (index, reference, posed).
+fn posed_frames(still: &Path, off_thread: bool) -> Vec<(u64, bool, bool)> {
+    let sc = Scene::new(SceneConfig {
+        frames: 90,
+        motion: Motion::Wave,
+        empty_frames: 35,
+        ..SceneConfig::small_test()
+    });
+    let cfg = CameraConfig {
+        width_px: 320,
+        height_px: 240,
+        ..CameraConfig::default()
+    };
+    // At the camera's 30 fps: the reference takes a fraction of a frame's time.
+    let cam = fake_camera("/dev/video7", &cfg, sc)
+        .unplug_after(90)
+        .paced();
+    let mut config = Config::default();
+    config.live.link_policy = dtm_retarget::runtime::LinkPolicy::Block;
+    config.live.reference_off_thread = off_thread;
+    let (mut p, _) = pipeline::build_with(
+        &fake_spec(still, &LiveOutputs::default()),
+        &config,
+        BuildOptions {
+            source: Some(Box::new(CameraSource::new(Box::new(cam)))),
+            ..BuildOptions::default()
+        },
+    )
+    .unwrap();
+    let seen = Arc::new(Mutex::new(Vec::new()));
+    p.sink("posed", Box::new(Posed(seen.clone())), config.live.link());
+    let _ = p.run_report(&StopToken::new(), |_| {});
+    let v = seen.lock().unwrap().clone();
+    v
+}
+
+/// Built in the stage, the reference frame is posed at once; built off the stage's
+/// thread, the reference frame goes on unposed (the still unchanged: nothing to hold
+/// yet) and the pose follows within a third of a second (ten frames; building it takes
+/// milliseconds at 320×240), then stays on every frame as in the stage.
+#[test]
+fn the_reference_built_off_the_thread_lets_the_frames_go_on() {
+    let d = tmpdir("live-reference-thread");
+    let (_, still) = inputs(&d, 2);
+    let first_posed = |v: &[(u64, bool, bool)]| v.iter().find(|f| f.2).map(|f| f.0);
+    let inline = posed_frames(&still, false);
+    let aside = posed_frames(&still, true);
+    for v in [&inline, &aside] {
+        assert_eq!(v.len(), 90, "every frame comes out");
+    }
+    let r = inline.iter().find(|f| f.1).expect("a reference frame").0;
+    assert_eq!(aside.iter().find(|f| f.1).map(|f| f.0), Some(r));
+    assert_eq!(first_posed(&inline), Some(r));
+    let late = first_posed(&aside).expect("a pose once the reference is built");
+    assert!(
+        late > r && late <= r + 10,
+        "reference at {r}, first pose at {late}"
+    );
+    assert!(aside.iter().filter(|f| f.0 >= late).all(|f| f.2));
+    assert!(inline.iter().filter(|f| f.0 >= late).all(|f| f.2));
+}

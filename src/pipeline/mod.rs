@@ -629,8 +629,9 @@ pub fn build_with(
     } else {
         cfg.links.spec()
     };
+    let live = spec.source.is_live();
     for st in &spec.stages {
-        let stage = stage_of(st.kind, cfg, &controls, &built, (&subject, &plate));
+        let stage = stage_of(st.kind, cfg, live, &controls, &built, (&subject, &plate));
         let stage = aids.wrap(st.kind.name(), stage);
         p.stage(st.kind.name(), stage, st.link.unwrap_or(default_link));
     }
@@ -688,10 +689,11 @@ fn plate_of(
     }))
 }
 
-/// One processing stage of `kind`, on the run's controls.
+/// One processing stage of `kind`, on the run's controls (`live`: a device source).
 fn stage_of(
     kind: StageKind,
     cfg: &Config,
+    live: bool,
     controls: &Arc<Controls>,
     built: &BuildInfo,
     (subject, plate): (&Option<Arc<Subject>>, &Option<RgbImage>),
@@ -707,7 +709,11 @@ fn stage_of(
         ),
         StageKind::Retarget => {
             let sub = subject.clone().expect("checked: a subject");
-            Box::new(RetargetStage::new(&cfg.retarget, sub).with_controls(controls.watch()))
+            Box::new(
+                RetargetStage::new(&cfg.retarget, sub)
+                    .with_controls(controls.watch())
+                    .with_reference_off_thread(live && cfg.live.reference_off_thread),
+            )
         }
         StageKind::Warp => {
             let sub = subject.clone().expect("checked: a subject");

@@ -13,7 +13,7 @@ use crate::dtm::{DtmConfig, DtmTracker, TrackState};
 use crate::media::{self, FrameSource, FrameWriter, InputConfig, MediaError, Picture, StreamInfo};
 use crate::media::{BackgroundMode, OutputConfig};
 use crate::retarget::{
-    keep_in_frame, keep_parts_in_frame, RetargetConfig, Retargeter, SubjectPose,
+    keep_in_frame, keep_parts_in_frame, RetargetConfig, RetargetError, Retargeter, SubjectPose,
 };
 use crate::runtime::{BoxError, Output, Sink, Source, Stage};
 use crate::segment::{BackgroundConfig, Miss, Segmenter, SilhouetteConfig};
@@ -350,6 +350,8 @@ impl Stage<Frame> for DtmStage {
 ///
 /// Before the reference frame the subject is shown unchanged (no pose); at the reference
 /// frame the subject's DTM is built; while the performer is lost the last pose is held.
+/// Off the stage's thread ([`RetargetStage::with_reference_off_thread`]), the frames
+/// go on meanwhile with the last pose held (the still unchanged before the first).
 pub struct RetargetStage {
     cfg: RetargetConfig,
     subject: Arc<Subject>,
@@ -358,6 +360,12 @@ pub struct RetargetStage {
     warned_flips: bool,
     warned_frame: bool,
     controls: Option<ControlWatch>,
+    off_thread: bool,
+    /// The reference being built off the stage's thread, and its frame's index.
+    pending: Option<(
+        u64,
+        std::thread::JoinHandle<Result<Retargeter, RetargetError>>,
+    )>,
 }
 
 impl RetargetStage {
@@ -371,6 +379,8 @@ impl RetargetStage {
             warned_flips: false,
             warned_frame: false,
             controls: None,
+            off_thread: false,
+            pending: None,
         }
     }
 
@@ -379,6 +389,66 @@ impl RetargetStage {
         self.controls = Some(c);
         self
     }
+
+    /// Builds each reference (tens of milliseconds) on a thread of its own
+    /// (`live.reference_off_thread`), so that a live pipeline does not stall on it.
+    pub fn with_reference_off_thread(mut self, on: bool) -> Self {
+        self.off_thread = on;
+        self
+    }
+
+    /// Takes `r` as the retargeter from the reference at frame `index`.
+    fn adopt(&mut self, index: u64, r: Retargeter) {
+        for w in &r.subject().warnings {
+            ::log::warn!("frame {index}: {w}");
+        }
+        self.retargeter = Some(r);
+    }
+
+    /// A new reference at frame `index`: built here, or started off the thread (a
+    /// reference still being built is then forgotten).
+    fn start_reference(
+        &mut self,
+        index: u64,
+        d: &Arc<crate::dtm::DtmFrame>,
+        sil: &Arc<crate::segment::Silhouette>,
+    ) -> Result<(), BoxError> {
+        if !self.off_thread {
+            let r = Retargeter::new(&self.cfg, d, sil, &self.subject.silhouette)?;
+            self.adopt(index, r);
+            self.last = None;
+            return Ok(());
+        }
+        let (cfg, d, sil, subject) = (
+            self.cfg.clone(),
+            d.clone(),
+            sil.clone(),
+            self.subject.clone(),
+        );
+        let h = std::thread::Builder::new()
+            .name("reference".into())
+            .spawn(move || Retargeter::new(&cfg, &d, &sil, &subject.silhouette))?;
+        // Until it is ready the last pose is held; the old retargeter's vertices are
+        // the old reference's.
+        self.retargeter = None;
+        self.pending = Some((index, h));
+        Ok(())
+    }
+
+    /// The reference built off the thread, once it is ready (`wait`: now).
+    fn collect_reference(&mut self, wait: bool) -> Result<(), BoxError> {
+        if !self
+            .pending
+            .as_ref()
+            .is_some_and(|(_, h)| wait || h.is_finished())
+        {
+            return Ok(());
+        }
+        let (index, h) = self.pending.take().expect("checked: pending");
+        let r = h.join().map_err(|_| "the reference's thread panicked")??;
+        self.adopt(index, r);
+        Ok(())
+    }
 }
 
 impl Stage<Frame> for RetargetStage {
@@ -386,16 +456,12 @@ impl Stage<Frame> for RetargetStage {
         if let Some(cfg) = self.controls.as_mut().and_then(|c| c.config()) {
             self.cfg = cfg.retarget.clone();
         }
-        if let (Some(d), Some(sil)) = (f.dtm.as_deref(), f.silhouette.as_deref()) {
+        if let (Some(d), Some(sil)) = (&f.dtm, &f.silhouette) {
             if d.is_reference {
-                let r = Retargeter::new(&self.cfg, d, sil, &self.subject.silhouette)?;
-                for w in &r.subject().warnings {
-                    ::log::warn!("frame {}: {w}", f.timing.index);
-                }
-                self.retargeter = Some(r);
-                self.last = None;
+                self.start_reference(f.timing.index, d, sil)?;
             }
         }
+        self.collect_reference(false)?;
         match (f.dtm.as_deref(), self.retargeter.as_mut()) {
             (Some(d), Some(r)) if d.state == TrackState::Tracking => {
                 let pose = r.update_seen(d, f.silhouette.as_deref());
@@ -442,6 +508,7 @@ impl Stage<Frame> for RetargetStage {
     }
 
     fn flush(&mut self, _out: &mut Output<'_, Frame>) -> Result<(), BoxError> {
+        self.collect_reference(true)?;
         if self.retargeter.is_none() {
             ::log::warn!(
                     "no performer was found in the input: every output frame shows the subject still unchanged");
