@@ -30,11 +30,12 @@ dtm_core::params! {
         watch_interval_ms: u64 = 250; "milliseconds"; (range 20, 10000);
         /// Pixel format written to a virtual camera.
         virtual_camera_format: VirtualFormat = VirtualFormat::Yuyv; ""; (choice);
-        /// Build the subject's reference pose (tens of milliseconds, when the performer
-        /// is first seen or recaptured) on a thread of its own: meanwhile the frames go
-        /// on with the last pose held (the still unchanged before the first), instead
-        /// of the retarget stage stalling for that frame and the camera's frames being
-        /// dropped. A file's transcode always builds it in the stage.
+        /// Build the subject's reference pose (30–40 ms at 640×480, 100–170 ms at
+        /// 1280×720, when the performer is first seen or recaptured) on a thread of its
+        /// own: meanwhile the frames go on with the last pose held (the still unchanged
+        /// before the first), instead of the retarget stage stalling for that frame and
+        /// the camera's frames being dropped. A file's transcode always builds it in the
+        /// stage.
         reference_off_thread: bool = true; ""; (any);
     }
 }

@@ -362,11 +362,21 @@ pub struct RetargetStage {
     controls: Option<ControlWatch>,
     off_thread: bool,
     /// The reference being built off the stage's thread, and its frame's index.
-    pending: Option<(
-        u64,
-        std::thread::JoinHandle<Result<Retargeter, RetargetError>>,
-    )>,
+    pending: Option<(u64, ReferenceBuild)>,
+    /// A newer reference, started once the pending one ends (which is then dropped).
+    queued: Option<ReferenceInput>,
 }
+
+/// What a reference is built from: its frame's index, the performer's DTM and
+/// silhouette there.
+type ReferenceInput = (
+    u64,
+    Arc<crate::dtm::DtmFrame>,
+    Arc<crate::segment::Silhouette>,
+);
+
+/// A reference being built on a thread of its own.
+type ReferenceBuild = std::thread::JoinHandle<Result<Retargeter, RetargetError>>;
 
 impl RetargetStage {
     /// A stage retargeting onto `subject`.
@@ -381,6 +391,7 @@ impl RetargetStage {
             controls: None,
             off_thread: false,
             pending: None,
+            queued: None,
         }
     }
 
@@ -405,48 +416,56 @@ impl RetargetStage {
         self.retargeter = Some(r);
     }
 
-    /// A new reference at frame `index`: built here, or started off the thread (a
-    /// reference still being built is then forgotten).
-    fn start_reference(
-        &mut self,
-        index: u64,
-        d: &Arc<crate::dtm::DtmFrame>,
-        sil: &Arc<crate::segment::Silhouette>,
-    ) -> Result<(), BoxError> {
+    /// A new reference at frame `index`: built here, or off the thread (after the one
+    /// being built there, if any, which the new one supersedes).
+    fn start_reference(&mut self, input: ReferenceInput) -> Result<(), BoxError> {
         if !self.off_thread {
-            let r = Retargeter::new(&self.cfg, d, sil, &self.subject.silhouette)?;
+            let (index, d, sil) = input;
+            let r = Retargeter::new(&self.cfg, &d, &sil, &self.subject.silhouette)?;
             self.adopt(index, r);
             self.last = None;
             return Ok(());
         }
-        let (cfg, d, sil, subject) = (
-            self.cfg.clone(),
-            d.clone(),
-            sil.clone(),
-            self.subject.clone(),
-        );
-        let h = std::thread::Builder::new()
-            .name("reference".into())
-            .spawn(move || Retargeter::new(&cfg, &d, &sil, &subject.silhouette))?;
-        // Until it is ready the last pose is held; the old retargeter's vertices are
-        // the old reference's.
+        // Until the new one is ready the last pose is held; the old retargeter's
+        // vertices are the old reference's.
         self.retargeter = None;
+        if self.pending.is_some() {
+            self.queued = Some(input);
+            return Ok(());
+        }
+        self.spawn_reference(input)
+    }
+
+    /// Starts building the reference from `input` on a thread of its own.
+    fn spawn_reference(&mut self, (index, d, sil): ReferenceInput) -> Result<(), BoxError> {
+        let (cfg, subject) = (self.cfg.clone(), self.subject.clone());
+        let h = std::thread::Builder::new()
+            .name("stage-retarget-reference".into())
+            .spawn(move || Retargeter::new(&cfg, &d, &sil, &subject.silhouette))?;
         self.pending = Some((index, h));
         Ok(())
     }
 
-    /// The reference built off the thread, once it is ready (`wait`: now).
+    /// The reference built off the thread, once it is ready (`wait`: until the newest
+    /// one is). A superseded one is dropped and the queued one started.
     fn collect_reference(&mut self, wait: bool) -> Result<(), BoxError> {
-        if !self
+        while self
             .pending
             .as_ref()
             .is_some_and(|(_, h)| wait || h.is_finished())
         {
-            return Ok(());
+            let (index, h) = self.pending.take().expect("checked: pending");
+            let built = h.join().map_err(|p| {
+                format!(
+                    "building the reference: {}",
+                    crate::runtime::panic_message(p)
+                )
+            })?;
+            match self.queued.take() {
+                Some(newer) => self.spawn_reference(newer)?,
+                None => self.adopt(index, built?),
+            }
         }
-        let (index, h) = self.pending.take().expect("checked: pending");
-        let r = h.join().map_err(|_| "the reference's thread panicked")??;
-        self.adopt(index, r);
         Ok(())
     }
 }
@@ -458,7 +477,7 @@ impl Stage<Frame> for RetargetStage {
         }
         if let (Some(d), Some(sil)) = (&f.dtm, &f.silhouette) {
             if d.is_reference {
-                self.start_reference(f.timing.index, d, sil)?;
+                self.start_reference((f.timing.index, d.clone(), sil.clone()))?;
             }
         }
         self.collect_reference(false)?;

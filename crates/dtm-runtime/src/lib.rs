@@ -357,7 +357,8 @@ impl Shared {
     }
 }
 
-fn panic_message(p: Box<dyn Any + Send>) -> String {
+/// The message of a thread's panic payload (a `&str` or a `String`), for errors.
+pub fn panic_message(p: Box<dyn Any + Send>) -> String {
     if let Some(s) = p.downcast_ref::<&str>() {
         s.to_string()
     } else if let Some(s) = p.downcast_ref::<String>() {

@@ -314,7 +314,8 @@ impl BackgroundModel {
     /// whether this frame was a learning frame (then the outputs are all clear).
     ///
     /// A frame of another size re-initialises the model (and starts learning).
-    /// Allocates nothing once the sizes are settled.
+    /// Allocates nothing once the sizes are settled and the shadow mask has had its most
+    /// runs (the enclosed shadow regions' buffers grow with them).
     pub fn update(
         &mut self,
         frame: &RgbImage,
@@ -408,6 +409,19 @@ impl BackgroundModel {
             };
             slow_row(&p, row, hot, base, out, &mut counts);
         }
+        self.finish_classes(learning, fg_bits, fg_gray, &counts);
+        learning
+    }
+
+    /// After the rows: clear outputs while learning, else the enclosed shadow regions
+    /// given back; the statistics.
+    fn finish_classes(
+        &mut self,
+        learning: bool,
+        fg_bits: &mut BitMask,
+        fg_gray: &mut [u8],
+        counts: &[u32; 4],
+    ) {
         if learning {
             fg_gray.fill(0);
             fg_bits.clear();
@@ -419,7 +433,6 @@ impl BackgroundModel {
             self.stats.shadow_px = counts[Class::Shadow as usize] - given_back;
         }
         self.stats.slow_px = counts.iter().sum();
-        learning
     }
 
     /// Gives the shadow regions inside the foreground back to it

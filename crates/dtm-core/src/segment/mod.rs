@@ -85,7 +85,7 @@ crate::params! {
         /// foreground is foreground: dark clothes or skin in front of a lighter wall of
         /// the same hue pass the shadow test, but lie inside the performer, while a
         /// cast shadow lies beside it. 1 = never (MOG2: every shadow pixel is
-        /// background).
+        /// background); 0 = always (as without the shadow test).
         shadow_enclosed_fraction: f64 = 0.8; "fraction of the region's border"; (range 0.0, 1.0);
         /// Largest global per-channel gain change (auto-exposure, brightness drift)
         /// compensated per frame; 1 disables gain compensation.

@@ -78,8 +78,13 @@ pub fn reclaim_enclosed(
 
 /// Clears the pixels of a run in a packed row.
 fn clear_run(row: &mut [u64], x0: u32, x1: u32) {
-    for x in x0..x1 {
-        row[(x / 64) as usize] &= !(1u64 << (x % 64));
+    let mut x = x0;
+    while x < x1 {
+        let (wi, lo) = ((x / 64) as usize, x % 64);
+        let hi = (x1 - (x - lo)).min(64);
+        let upper = if hi >= 64 { !0u64 } else { (1u64 << hi) - 1 };
+        row[wi] &= !(upper & !((1u64 << lo) - 1));
+        x += hi - lo;
     }
 }
 
