@@ -867,7 +867,12 @@ mod tests {
         #[test]
         fn the_bounded_dtw_gives_up_only_when_it_cannot_win(
             n in 2usize..24, band_frac in 0.05f64..1.0, o in 0usize..24,
-            costs in proptest::collection::vec(-1e-7f32..4.0, 24 * 24),
+            // From integers: proptest's f32 sampler can fail its own assertion on a
+            // range whose low end is this small.
+            costs in proptest::collection::vec(
+                (0u32..40_000_001).prop_map(|k| k as f32 * 1e-7 - 1e-7),
+                24 * 24,
+            ),
             limit_frac in 0.0f64..1.5,
         ) {
             let cost: Vec<f32> = costs[..n * n].to_vec();
