@@ -44,6 +44,31 @@ fn clip(w: u32, h: u32) -> Clip {
     }
 }
 
+/// Times `model0`'s update over the moving frames in turn, starting again from `model0`
+/// at each pass.
+fn bench_updates(c: &mut Criterion, name: &str, model0: &BackgroundModel, moving: &[RgbImage]) {
+    let (w, h) = model0.size();
+    let (mut gray, mut bits) = (GrayImage::new(w, h), BitMask::new(w, h));
+    let mut model = model0.clone();
+    let mut i = 0usize;
+    c.bench_function(name, |b| {
+        b.iter_custom(|iters| {
+            let mut t = Duration::ZERO;
+            for _ in 0..iters {
+                if i.is_multiple_of(moving.len()) {
+                    model = model0.clone();
+                }
+                let f = &moving[i % moving.len()];
+                i += 1;
+                let s = Instant::now();
+                black_box(model.update(black_box(f), None, &mut gray, &mut bits));
+                t += s.elapsed();
+            }
+            t
+        })
+    });
+}
+
 fn bench(c: &mut Criterion) {
     let bg = BackgroundConfig::default();
     let sil = SilhouetteConfig::default();
@@ -58,24 +83,7 @@ fn bench(c: &mut Criterion) {
         for f in &clip.empty {
             model0.update(f, None, &mut gray, &mut bits);
         }
-        let mut model = model0.clone();
-        let mut i = 0usize;
-        c.bench_function(&format!("model_update/{id}"), |b| {
-            b.iter_custom(|iters| {
-                let mut t = Duration::ZERO;
-                for _ in 0..iters {
-                    if i.is_multiple_of(clip.moving.len()) {
-                        model = model0.clone();
-                    }
-                    let f = &clip.moving[i % clip.moving.len()];
-                    i += 1;
-                    let s = Instant::now();
-                    black_box(model.update(black_box(f), None, &mut gray, &mut bits));
-                    t += s.elapsed();
-                }
-                t
-            })
-        });
+        bench_updates(c, &format!("model_update/{id}"), &model0, &clip.moving);
 
         // The same with every shadow pixel left to the background (MOG2's rule): the
         // cost of giving the enclosed shadow regions back (shadow_enclosed_fraction).
@@ -83,24 +91,12 @@ fn bench(c: &mut Criterion) {
         bg_mog2.shadow_enclosed_fraction = 1.0;
         let mut model1 = model0.clone();
         model1.set_config(&bg_mog2);
-        let mut model = model1.clone();
-        let mut i = 0usize;
-        c.bench_function(&format!("model_update_shadows_mog2/{id}"), |b| {
-            b.iter_custom(|iters| {
-                let mut t = Duration::ZERO;
-                for _ in 0..iters {
-                    if i.is_multiple_of(clip.moving.len()) {
-                        model = model1.clone();
-                    }
-                    let f = &clip.moving[i % clip.moving.len()];
-                    i += 1;
-                    let s = Instant::now();
-                    black_box(model.update(black_box(f), None, &mut gray, &mut bits));
-                    t += s.elapsed();
-                }
-                t
-            })
-        });
+        bench_updates(
+            c,
+            &format!("model_update_shadows_mog2/{id}"),
+            &model1,
+            &clip.moving,
+        );
 
         // The fast path alone: the empty room after learning.
         let mut model_e = model0.clone();

@@ -580,16 +580,21 @@ fn the_webcam_pipelines_are_valid_and_fail_clearly_without_hardware() {
     one_line_error(&o, 2, "cannot open the preview window");
 }
 
-/// Per frame: (index, is the reference frame, has a silhouette).
-struct Track(Arc<Mutex<Vec<(u64, bool, bool)>>>);
+/// Per frame: (index, is the reference frame, has a silhouette, has a subject pose).
+type Tracked = (u64, bool, bool, bool);
+
+/// Keeps [`Tracked`] for every frame that reaches it.
+struct Track(Arc<Mutex<Vec<Tracked>>>);
 
 impl Sink<Frame> for Track {
     fn consume(&mut self, f: &Frame) -> Result<(), BoxError> {
         let reference = f.dtm.as_ref().is_some_and(|d| d.is_reference);
-        self.0
-            .lock()
-            .unwrap()
-            .push((f.timing.index, reference, f.silhouette.is_some()));
+        self.0.lock().unwrap().push((
+            f.timing.index,
+            reference,
+            f.silhouette.is_some(),
+            f.subject_pose.is_some(),
+        ));
         Ok(())
     }
 }
@@ -660,23 +665,9 @@ fn controls_relearn_the_background_and_recapture_the_reference() {
     assert!(seen.iter().filter(|f| f.0 < 110 && f.0 > 40).all(|f| f.2));
 }
 
-/// Keeps, per frame: (index, is the reference, has a subject pose).
-struct Posed(Arc<Mutex<Vec<(u64, bool, bool)>>>);
-
-impl Sink<Frame> for Posed {
-    fn consume(&mut self, f: &Frame) -> Result<(), BoxError> {
-        let reference = f.dtm.as_ref().is_some_and(|d| d.is_reference);
-        self.0
-            .lock()
-            .unwrap()
-            .push((f.timing.index, reference, f.subject_pose.is_some()));
-        Ok(())
-    }
-}
-
 /// A live run (a fake camera at 30 fps, links that block so that nothing is dropped) with
-/// `live.reference_off_thread` as given: each frame's (index, reference, posed).
-fn posed_frames(still: &Path, off_thread: bool) -> Vec<(u64, bool, bool)> {
+/// `live.reference_off_thread` as given: each frame's [`Tracked`].
+fn posed_frames(still: &Path, off_thread: bool) -> Vec<Tracked> {
     let sc = Scene::new(SceneConfig {
         frames: 90,
         motion: Motion::Wave,
@@ -705,7 +696,7 @@ fn posed_frames(still: &Path, off_thread: bool) -> Vec<(u64, bool, bool)> {
     )
     .unwrap();
     let seen = Arc::new(Mutex::new(Vec::new()));
-    p.sink("posed", Box::new(Posed(seen.clone())), config.live.link());
+    p.sink("track", Box::new(Track(seen.clone())), config.live.link());
     let _ = p.run_report(&StopToken::new(), |_| {});
     let v = seen.lock().unwrap().clone();
     v
@@ -720,7 +711,7 @@ fn posed_frames(still: &Path, off_thread: bool) -> Vec<(u64, bool, bool)> {
 fn the_reference_built_off_the_thread_lets_the_frames_go_on() {
     let d = tmpdir("live-reference-thread");
     let (_, still) = inputs(&d, 2);
-    let first_posed = |v: &[(u64, bool, bool)]| v.iter().find(|f| f.2).map(|f| f.0);
+    let first_posed = |v: &[Tracked]| v.iter().find(|f| f.3).map(|f| f.0);
     let inline = posed_frames(&still, false);
     let aside = posed_frames(&still, true);
     for v in [&inline, &aside] {
@@ -734,6 +725,6 @@ fn the_reference_built_off_the_thread_lets_the_frames_go_on() {
         late > r && late <= 70,
         "reference at {r}, first pose at {late}"
     );
-    assert!(aside.iter().filter(|f| f.0 >= late).all(|f| f.2));
-    assert!(inline.iter().filter(|f| f.0 >= late).all(|f| f.2));
+    assert!(aside.iter().filter(|f| f.0 >= late).all(|f| f.3));
+    assert!(inline.iter().filter(|f| f.0 >= late).all(|f| f.3));
 }

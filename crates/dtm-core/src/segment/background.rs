@@ -328,7 +328,7 @@ impl BackgroundModel {
             self.resize(w, h);
         }
         fg_bits.resize(w, h);
-        self.shadow.resize(w, h);
+        self.shadow.resize(w, h); // cleared
         let n = w as usize * h as usize;
         if fg_gray.dimensions() != (w, h) {
             *fg_gray = GrayImage::new(w, h);
@@ -399,7 +399,6 @@ impl BackgroundModel {
             }
             gray.fill(0);
             bits.fill(0);
-            shadow.fill(0);
             let out = SlowRow {
                 cold,
                 cold_stride: cs,
@@ -448,11 +447,7 @@ impl BackgroundModel {
             return 0;
         }
         let added = reclaim_enclosed(fg_bits, &mut self.shadow, fraction, &mut self.reclaim);
-        let w = self.width as usize;
-        for r in &self.reclaim.reclaimed {
-            let s = r.y as usize * w;
-            fg_gray[s + r.x0 as usize..s + r.x1 as usize].fill(255);
-        }
+        super::label::paint_runs(fg_gray, self.width as usize, &self.reclaim.reclaimed);
         added
     }
 

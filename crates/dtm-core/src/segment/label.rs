@@ -207,15 +207,47 @@ impl Labeler {
 /// Sets the pixels of a run in a packed row.
 #[inline]
 pub fn fill_run(row: &mut [u64], x0: u32, x1: u32) {
-    if x0 >= x1 {
-        return;
+    for (i, m) in run_words(x0, x1) {
+        row[i] |= m;
     }
-    let (w0, w1) = ((x0 / 64) as usize, ((x1 - 1) / 64) as usize);
-    for (i, w) in row.iter_mut().enumerate().take(w1 + 1).skip(w0) {
-        let base = i as u32 * 64;
-        let lo = x0.max(base) - base;
-        let hi = x1.min(base + 64) - base;
-        *w |= bit_range(lo, hi);
+}
+
+/// Clears the pixels of a run in a packed row.
+#[inline]
+pub fn clear_run(row: &mut [u64], x0: u32, x1: u32) {
+    for (i, m) in run_words(x0, x1) {
+        row[i] &= !m;
+    }
+}
+
+/// The set pixels of a packed row in `[x0, x1)`.
+#[inline]
+pub fn count_run(row: &[u64], x0: u32, x1: u32) -> u32 {
+    run_words(x0, x1)
+        .map(|(i, m)| (row[i] & m).count_ones())
+        .sum()
+}
+
+/// The words a run `[x0, x1)` covers, each with the run's bits in it.
+#[inline]
+fn run_words(x0: u32, x1: u32) -> impl Iterator<Item = (usize, u64)> {
+    let words = if x0 < x1 {
+        x0 / 64..(x1 - 1) / 64 + 1
+    } else {
+        0..0
+    };
+    words.map(move |i| {
+        let base = i * 64;
+        let (lo, hi) = (x0.max(base) - base, x1.min(base + 64) - base);
+        (i as usize, bit_range(lo, hi))
+    })
+}
+
+/// Sets `255` in a row-major byte mask `width` pixels wide over each of `runs`.
+pub fn paint_runs<'a>(gray: &mut [u8], width: usize, runs: impl IntoIterator<Item = &'a Run>) {
+    for r in runs {
+        let s = r.y as usize * width;
+        gray[s + r.x0 as usize..s + r.x1 as usize].fill(255);
     }
 }
 

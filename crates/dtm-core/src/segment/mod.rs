@@ -397,11 +397,8 @@ impl SilhouetteScratch {
         let gap = (cfg.join_gap_frac_height * f64::from(region.bbox[3] - region.bbox[1] + 1))
             .round() as u32;
         label::near_fragments(&mut self.fill, &region, gap, &mut self.fragments);
-        let buf: &mut [u8] = &mut out.mask;
-        for r in self.fill.filled_runs.iter().chain(&self.fragments) {
-            let s = r.y as usize * w as usize;
-            buf[s + r.x0 as usize..s + r.x1 as usize].fill(255);
-        }
+        let runs = self.fill.filled_runs.iter().chain(&self.fragments);
+        label::paint_runs(&mut out.mask, w as usize, runs);
         contour::trace(
             &self.filled,
             [region.start[0] as i32, region.start[1] as i32],

@@ -9,7 +9,7 @@
 //! has its far side on the background, so the fraction is set well above a half.
 
 use super::cleanup::BitMask;
-use super::label::{fill_run, Labeler, Run};
+use super::label::{clear_run, count_run, fill_run, Labeler, Run};
 
 /// Reusable buffers for [`reclaim_enclosed`].
 #[derive(Clone, Debug, Default)]
@@ -19,20 +19,6 @@ pub struct ReclaimScratch {
     contacts: Vec<[u32; 2]>,
     /// The runs given back by the last call.
     pub reclaimed: Vec<Run>,
-}
-
-/// Set bits of `row` in `[x0, x1)`.
-fn count_range(row: &[u64], x0: u32, x1: u32) -> u32 {
-    let mut n = 0;
-    let mut x = x0;
-    while x < x1 {
-        let (wi, lo) = ((x / 64) as usize, x % 64);
-        let hi = (x1 - (x - lo)).min(64);
-        let upper = if hi >= 64 { !0u64 } else { (1u64 << hi) - 1 };
-        n += (row[wi] & upper & !((1u64 << lo) - 1)).count_ones();
-        x += hi - lo;
-    }
-    n
 }
 
 /// One run's border: (foreground, background) pixels beside it.
@@ -50,8 +36,8 @@ fn run_contacts(fg: &BitMask, shadow: &BitMask, r: Run) -> [u32; 2] {
         .into_iter()
         .flatten()
     {
-        let f = count_range(fg.row(y), r.x0, r.x1);
-        let s = count_range(shadow.row(y), r.x0, r.x1);
+        let f = count_run(fg.row(y), r.x0, r.x1);
+        let s = count_run(shadow.row(y), r.x0, r.x1);
         c[0] += f;
         c[1] += r.len() - f - s;
     }
@@ -74,18 +60,6 @@ pub fn reclaim_enclosed(
         clear_run(shadow.row_mut(r.y), r.x0, r.x1);
     }
     added
-}
-
-/// Clears the pixels of a run in a packed row.
-fn clear_run(row: &mut [u64], x0: u32, x1: u32) {
-    let mut x = x0;
-    while x < x1 {
-        let (wi, lo) = ((x / 64) as usize, x % 64);
-        let hi = (x1 - (x - lo)).min(64);
-        let upper = if hi >= 64 { !0u64 } else { (1u64 << hi) - 1 };
-        row[wi] &= !(upper & !((1u64 << lo) - 1));
-        x += hi - lo;
-    }
 }
 
 /// The runs of the regions of `shadow` to give back, into `s.reclaimed`; their pixels.
